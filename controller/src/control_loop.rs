@@ -1,0 +1,294 @@
+//! The 400 Hz loop (DESIGN.md §3): exchange, step, record.
+//!
+//! ```text
+//! sample  = io.exchange(previous_command)?
+//! command = law.step(&sample, &reference(t))
+//! recorder.record(tick, &sample, &command, law.diagnostics())
+//! ```
+//!
+//! The loop owns no clock and no thread. A [`Clock`] may be passed to measure the law's compute
+//! time; simulated runs pass [`NoClock`] so that their traces stay bit-identical.
+
+use crate::io::{AXES, Axes, Command, RigIo, RigIoError, Sample, TrueState};
+use crate::law::{ControlLaw, LawDiagnostics};
+use crate::signal::{Signal, SignalError, SignalSource};
+
+/// A monotonic time source [s], only used to measure compute time.
+pub trait Clock {
+    /// Seconds since an arbitrary origin.
+    fn now_s(&mut self) -> f64;
+}
+
+/// A clock that always reads 0: compute time is not measured. Keeps simulated traces
+/// deterministic.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct NoClock;
+
+impl Clock for NoClock {
+    fn now_s(&mut self) -> f64 {
+        0.0
+    }
+}
+
+/// The references of both axes [m], one signal each.
+#[derive(Clone, Debug)]
+pub struct References {
+    sources: Vec<SignalSource>,
+}
+
+impl References {
+    /// References from one signal per axis [m], at period `dt_s`.
+    pub fn new(signals: &[Signal; AXES], dt_s: f64) -> Result<Self, SignalError> {
+        Ok(References {
+            sources: signals
+                .iter()
+                .map(|s| s.source(dt_s))
+                .collect::<Result<Vec<_>, _>>()?,
+        })
+    }
+
+    /// Zero references.
+    pub fn zero(dt_s: f64) -> Self {
+        // Zero is always valid.
+        References::new(&[Signal::Zero, Signal::Zero], dt_s).unwrap_or(References {
+            sources: Vec::new(),
+        })
+    }
+
+    /// The references at the next tick.
+    pub fn next_values(&mut self) -> Axes {
+        let mut r = [0.0; AXES];
+        for (i, s) in self.sources.iter_mut().enumerate().take(AXES) {
+            r[i] = s.next_value();
+        }
+        r
+    }
+
+    /// Replaces the signal of one axis (0 or 1), continuing at the current tick.
+    pub fn set(&mut self, axis: usize, signal: &Signal, dt_s: f64) -> Result<(), SignalError> {
+        let tick = self.sources.first().map_or(0, |s| s.tick());
+        let mut src = signal.source(dt_s)?;
+        for _ in 0..tick {
+            src.next_value();
+        }
+        if let Some(slot) = self.sources.get_mut(axis) {
+            *slot = src;
+        }
+        Ok(())
+    }
+}
+
+/// Everything that happened in one tick, handed to the recorder.
+#[derive(Clone, Copy, Debug)]
+pub struct TickRecord<'a> {
+    /// The sample the law saw.
+    pub sample: &'a Sample,
+    /// The references [m].
+    pub reference_m: Axes,
+    /// The command the law computed (applied from the next tick on).
+    pub command: Command,
+    /// The law's diagnostics for this tick.
+    pub diagnostics: &'a LawDiagnostics,
+    /// The plant's true state, when simulated.
+    pub truth: Option<TrueState>,
+    /// The law's compute time [s] (0 with [`NoClock`]).
+    pub compute_s: f64,
+}
+
+/// Takes every tick of a run.
+pub trait Recorder {
+    /// Records one tick. An error stops the loop.
+    fn record(&mut self, rec: &TickRecord<'_>) -> Result<(), String>;
+}
+
+/// A recorder that keeps nothing.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct NullRecorder;
+
+impl Recorder for NullRecorder {
+    fn record(&mut self, _rec: &TickRecord<'_>) -> Result<(), String> {
+        Ok(())
+    }
+}
+
+/// An owned copy of one tick.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RecordedTick {
+    /// The sample.
+    pub sample: Sample,
+    /// References [m].
+    pub reference_m: Axes,
+    /// The computed command.
+    pub command: Command,
+    /// The law's diagnostics.
+    pub diagnostics: LawDiagnostics,
+    /// True state, when simulated.
+    pub truth: Option<TrueState>,
+}
+
+/// A recorder that keeps every tick in memory (tests, short runs).
+#[derive(Clone, Debug, Default)]
+pub struct MemoryRecorder {
+    /// The ticks, in order.
+    pub ticks: Vec<RecordedTick>,
+}
+
+impl Recorder for MemoryRecorder {
+    fn record(&mut self, rec: &TickRecord<'_>) -> Result<(), String> {
+        self.ticks.push(RecordedTick {
+            sample: *rec.sample,
+            reference_m: rec.reference_m,
+            command: rec.command,
+            diagnostics: rec.diagnostics.clone(),
+            truth: rec.truth,
+        });
+        Ok(())
+    }
+}
+
+/// Why the loop stopped early.
+#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+pub enum LoopError {
+    /// The rig reported an error; the law was stopped.
+    #[error("tick {tick}: {source}")]
+    Rig {
+        /// The tick at which it happened.
+        tick: u64,
+        /// The rig's error.
+        source: RigIoError,
+    },
+    /// The recorder failed (a full disk, a closed file).
+    #[error("tick {tick}: recorder: {message}")]
+    Record {
+        /// The tick.
+        tick: u64,
+        /// The recorder's message.
+        message: String,
+    },
+}
+
+/// A running loop: the command to hand over next and the tick count.
+#[derive(Clone, Debug, Default)]
+pub struct ControlLoop {
+    previous: Command,
+    ticks: u64,
+    max_compute_s: f64,
+    total_compute_s: f64,
+}
+
+impl ControlLoop {
+    /// A loop before its first tick.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Ticks completed.
+    pub fn ticks(&self) -> u64 {
+        self.ticks
+    }
+
+    /// Longest law compute time seen [s].
+    pub fn max_compute_s(&self) -> f64 {
+        self.max_compute_s
+    }
+
+    /// Mean law compute time [s].
+    pub fn mean_compute_s(&self) -> f64 {
+        if self.ticks == 0 {
+            0.0
+        } else {
+            self.total_compute_s / self.ticks as f64
+        }
+    }
+
+    /// The command that the next exchange hands over.
+    pub fn pending_command(&self) -> Command {
+        self.previous
+    }
+
+    /// Overrides the pending command (e-stop: zero volts from the next tick on).
+    pub fn set_pending_command(&mut self, c: Command) {
+        self.previous = c;
+    }
+
+    /// Runs one tick. Returns the sample and the command computed from it.
+    pub fn step<I, L, R, C>(
+        &mut self,
+        io: &mut I,
+        law: &mut L,
+        references: &mut References,
+        recorder: &mut R,
+        clock: &mut C,
+    ) -> Result<(Sample, Command), LoopError>
+    where
+        I: RigIo + ?Sized,
+        L: ControlLaw + ?Sized,
+        R: Recorder + ?Sized,
+        C: Clock + ?Sized,
+    {
+        let tick = self.ticks;
+        let sample = io
+            .exchange(&self.previous)
+            .map_err(|source| LoopError::Rig { tick, source })?;
+        let reference_m = references.next_values();
+        let t0 = clock.now_s();
+        let command = law.step(&sample, &reference_m);
+        let compute_s = (clock.now_s() - t0).max(0.0);
+        self.max_compute_s = self.max_compute_s.max(compute_s);
+        self.total_compute_s += compute_s;
+        let rec = TickRecord {
+            sample: &sample,
+            reference_m,
+            command,
+            diagnostics: law.diagnostics(),
+            truth: io.true_state(),
+            compute_s,
+        };
+        recorder
+            .record(&rec)
+            .map_err(|message| LoopError::Record { tick, message })?;
+        self.previous = command;
+        self.ticks += 1;
+        Ok((sample, command))
+    }
+
+    /// Runs `n` ticks, stopping at the first error.
+    pub fn run<I, L, R, C>(
+        &mut self,
+        n: u64,
+        io: &mut I,
+        law: &mut L,
+        references: &mut References,
+        recorder: &mut R,
+        clock: &mut C,
+    ) -> Result<(), LoopError>
+    where
+        I: RigIo + ?Sized,
+        L: ControlLaw + ?Sized,
+        R: Recorder + ?Sized,
+        C: Clock + ?Sized,
+    {
+        for _ in 0..n {
+            self.step(io, law, references, recorder, clock)?;
+        }
+        Ok(())
+    }
+}
+
+/// Runs `n` ticks of `law` against `io` from rest and records every tick: the one-call form.
+pub fn run_loop<I, L, R>(
+    io: &mut I,
+    law: &mut L,
+    references: &mut References,
+    n: u64,
+    recorder: &mut R,
+) -> Result<ControlLoop, LoopError>
+where
+    I: RigIo + ?Sized,
+    L: ControlLaw + ?Sized,
+    R: Recorder + ?Sized,
+{
+    let mut lp = ControlLoop::new();
+    lp.run(n, io, law, references, recorder, &mut NoClock)?;
+    Ok(lp)
+}

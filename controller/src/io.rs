@@ -1,0 +1,137 @@
+//! The rig I/O capability that the loop talks to (DESIGN.md §3).
+//!
+//! A law never knows which implementation it is talking to: the rapier scene, the linear or ARX
+//! reference plant (crate `sim`), or the physical rig over the serial bridge.
+//!
+//! # Timing contract
+//! One call of [`RigIo::exchange`] is one tick of period [`RigIo::dt_s`]:
+//!
+//! * The first call returns sample 0, taken at rest at t = 0, and applies nothing yet.
+//! * Call k ≥ 1 passes the command computed from sample k − 1. The implementation holds that command
+//!   and applies it from tick k on, for one whole tick (zero-order hold); over the interval
+//!   [t(k − 1), t(k)] it applies the command it was handed at call k − 1. It then returns sample k.
+//!
+//! So a command computed from sample k first acts on the interval [t(k+1), t(k+2)] and first shows in
+//! sample k + 2: one sample of computation delay on top of the ARX model's own one-sample delay.
+//! This is the paper's d = 2, exactly as on the physical rig where the rig's timer is the clock
+//! master and the host answers each sample with the command for the next tick.
+
+use thiserror::Error;
+
+/// Number of actuated axes of the rig: the main mass M1 and the secondary mass M2.
+pub const AXES: usize = 2;
+
+/// A value per axis: index 0 is the main mass (M1), index 1 the secondary mass (M2).
+pub type Axes = [f64; AXES];
+
+/// The command a law sends: one voltage per motor, in volts, for the next tick.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Command {
+    /// Motor voltages [V]. The rig clamps and quantises them (DAC); the sample reports what it
+    /// actually applied.
+    pub volts: Axes,
+}
+
+impl Command {
+    /// Zero volts on both motors.
+    pub const ZERO: Command = Command { volts: [0.0; AXES] };
+}
+
+/// Health of the rig as reported with each sample.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct RigStatus {
+    /// A latched rig-side fault code (0 = none). See `docs/protocol.md` for the codes.
+    pub fault_code: u8,
+    /// Whether the rig is armed (the output stage follows commands). Simulated rigs are always armed.
+    pub armed: bool,
+    /// Per axis: the mass touches its end stop.
+    pub end_stop: [bool; AXES],
+    /// Commands the rig expected but did not receive in time (cumulative).
+    pub missed_commands: u32,
+}
+
+/// What the rig measured at one tick: what a controller sees.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Sample {
+    /// Tick index, starting at 0.
+    pub tick: u64,
+    /// Rig time [s] at which the sample was taken.
+    pub t_s: f64,
+    /// Measured positions [m], quantised by the encoders, positive up, zero at the position where
+    /// the rig booted (the static equilibrium for the simulated rigs).
+    pub y_m: Axes,
+    /// The voltages [V] actually applied over the interval that ended at this sample, after the
+    /// rig's clamp and DAC quantisation. This is u(k − 1) of the ARX regressor.
+    pub applied_v: Axes,
+    /// Rig health.
+    pub status: RigStatus,
+}
+
+/// The true physical state of a simulated plant, for traces (never seen by a law).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct TrueState {
+    /// True positions [m] relative to the static equilibrium, positive up.
+    pub x_m: Axes,
+    /// True velocities [m/s].
+    pub v_m_per_s: Axes,
+    /// Eccentric wheel angles [rad].
+    pub wheel_angle_rad: Axes,
+    /// Disturbance force on each mass [N] over the last tick (wheel reaction or random excitation).
+    pub disturbance_n: Axes,
+}
+
+/// Errors a rig can report to the loop. The loop stops the law on any of them.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum RigIoError {
+    /// No sample arrived within the stale-link timeout.
+    #[error("link stale: no sample from the rig for {elapsed_ms:.1} ms (limit {limit_ms:.1} ms)")]
+    LinkStale {
+        /// Time since the last sample [ms].
+        elapsed_ms: f64,
+        /// The stale limit [ms].
+        limit_ms: f64,
+    },
+    /// The link to the rig is gone (port closed, unplugged).
+    #[error("rig disconnected: {0}")]
+    Disconnected(String),
+    /// The rig reports a latched fault.
+    #[error("rig fault {code}: {text}")]
+    Fault {
+        /// Fault code (see `docs/protocol.md`).
+        code: u8,
+        /// Human-readable meaning of the code.
+        text: String,
+    },
+    /// The plant's numerical state became invalid (a simulated plant only).
+    #[error("plant state invalid: {0}")]
+    InvalidState(String),
+    /// Any other I/O problem, with its description.
+    #[error("rig I/O: {0}")]
+    Other(String),
+}
+
+/// The capability the 400 Hz loop needs from a rig. See the module docs for the timing contract.
+pub trait RigIo {
+    /// Tick period [s]. 0.0025 s (400 Hz) for the paper's rig.
+    fn dt_s(&self) -> f64;
+
+    /// Hands over the command computed from the previous sample and returns the next sample.
+    fn exchange(&mut self, command: &Command) -> Result<Sample, RigIoError>;
+
+    /// The true state of a simulated plant, for traces. `None` for a physical rig.
+    fn true_state(&self) -> Option<TrueState> {
+        None
+    }
+}
+
+impl<T: RigIo + ?Sized> RigIo for Box<T> {
+    fn dt_s(&self) -> f64 {
+        (**self).dt_s()
+    }
+    fn exchange(&mut self, command: &Command) -> Result<Sample, RigIoError> {
+        (**self).exchange(command)
+    }
+    fn true_state(&self) -> Option<TrueState> {
+        (**self).true_state()
+    }
+}

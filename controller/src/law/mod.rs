@@ -1,0 +1,88 @@
+//! Control laws behind one trait, so the loop, the scenarios and the viewer treat them alike.
+//!
+//! * [`SelfTuning`]: the paper's pole-placement self-tuning controller (estimate, redesign, eq. 27).
+//! * [`FixedRst`]: the same pole placement from a fixed model, without adaptation.
+//! * [`Pid`]: one PID per axis with a derivative filter and back-calculation anti-windup.
+//! * [`OpenLoop`]: a voltage signal per axis, for identification.
+
+mod open_loop;
+mod pid;
+mod rst;
+mod self_tuning;
+
+pub use open_loop::OpenLoop;
+pub use pid::{Pid, PidAxis, PidGains};
+pub use rst::{FixedRst, RstController, RstStep};
+pub use self_tuning::{SelfTuning, SelfTuningConfig};
+
+use crate::design::DesignError;
+use crate::estimator::EstimatorDiagnostics;
+use crate::io::{AXES, Axes, Command, Sample};
+
+/// Default output rail [V]: the paper's ±9 V output stage.
+pub const DEFAULT_U_MAX_V: f64 = 9.0;
+
+/// The state of the pole-placement design inside a law, for traces.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct DesignStatus {
+    /// 1-norm condition number of the last successful Diophantine solve.
+    pub condition: Option<f64>,
+    /// The last redesign failed and the law holds its last good controller.
+    pub held: bool,
+    /// Why the last redesign failed (when `held`).
+    pub error: Option<DesignError>,
+    /// Number of ticks on which the redesign failed since the start.
+    pub held_ticks: u64,
+}
+
+/// What a law reports each tick. Fields a law does not use stay at their defaults.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct LawDiagnostics {
+    /// The command before the law's own saturation [V].
+    pub unsaturated_v: Axes,
+    /// Per axis: the law saturated its output at the rail this tick.
+    pub saturated: [bool; AXES],
+    /// Per output: the estimator's report (self-tuning only).
+    pub estimator: Option<[EstimatorDiagnostics; AXES]>,
+    /// The current θ, row after row (m · m(na+nb) values; empty when the law has no model).
+    pub theta: Vec<f64>,
+    /// The design state (pole-placement laws only).
+    pub design: Option<DesignStatus>,
+    /// The controller state hit its bound this tick and was clipped (RST laws).
+    pub state_limited: bool,
+    /// The controller state was back-calculated from the saturated output this tick.
+    pub conditioned: bool,
+}
+
+/// A control law: one call per tick, sample in, command out.
+pub trait ControlLaw: Send {
+    /// A short name for traces and the UI (`self_tuning`, `pid`, `fixed_rst`, `open_loop`).
+    fn name(&self) -> &'static str;
+
+    /// Computes the command for the next tick from sample k and the reference [m].
+    fn step(&mut self, sample: &Sample, reference_m: &Axes) -> Command;
+
+    /// The diagnostics of the last step.
+    fn diagnostics(&self) -> &LawDiagnostics;
+
+    /// Returns the law to its initial state (controller state, estimates, integrators).
+    fn reset(&mut self);
+
+    /// The law's current model and controller, for z-plane analysis; `None` for laws without one.
+    /// Not called on the hot path.
+    fn design_report(&self) -> Option<crate::design::DesignReport> {
+        None
+    }
+}
+
+/// Clamps each axis to ±`u_max_v`, reporting which saturated.
+pub fn saturate(u: &Axes, u_max_v: f64) -> (Axes, [bool; AXES]) {
+    let mut out = [0.0; AXES];
+    let mut sat = [false; AXES];
+    for i in 0..AXES {
+        let v = if u[i].is_finite() { u[i] } else { 0.0 };
+        out[i] = v.clamp(-u_max_v, u_max_v);
+        sat[i] = v.abs() >= u_max_v;
+    }
+    (out, sat)
+}

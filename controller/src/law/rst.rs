@@ -1,0 +1,277 @@
+//! The RST control law of eq. (27), `U = S̃ R⁻¹ (Y_r − Y)`, as a state recursion, and the fixed
+//! (non-adaptive) pole-placement law built on it.
+
+use super::{ControlLaw, DEFAULT_U_MAX_V, DesignStatus, LawDiagnostics, saturate};
+use crate::arx::ArxModel;
+use crate::design::{self, DesignError, DesignReport, DesignSpec, Designer, RstCoefficients};
+use crate::io::{AXES, Axes, Command, Sample};
+use nalgebra::{DMatrix, DVector};
+
+/// Default bound on each element of the RST state v, in the model's output unit (mm): far beyond
+/// anything a working loop reaches (v = A_m⁻¹ A Y_r is of the order of the reference), small enough
+/// that a winding-up R⁻¹ never overflows.
+pub const DEFAULT_STATE_LIMIT: f64 = 1e6;
+
+/// `U = S̃ R⁻¹ E` computed as `R v = E, U = S̃ v`:
+///
+/// ```text
+/// v(k) = e(k) − R₁ v(k−1) − … − R_nr v(k−nr)
+/// u(k) = S̃₀ v(k) + S̃₁ v(k−1) + … + S̃_ns v(k−ns)
+/// ```
+///
+/// R⁻¹ is often unstable (det R has roots near |z| = 2 for Table 1), so while the output saturates
+/// the loop is open and v grows geometrically. Two safeguards, both reported:
+///
+/// * **Bound** (always on): each element of v is clipped to ±`state_limit`, so the state stays finite
+///   even in the paper's plain law. Clipping is flagged (`state_limited`).
+/// * **Conditioning** (optional, Hanus-style back-calculation): when u saturates, v(k) is recomputed
+///   so that the law would have produced exactly the applied, saturated u:
+///   `v(k) = S̃₀⁻¹ (u_sat − Σ_{j≥1} S̃_j v(k−j))`. The paper's law is the plain one; conditioning is
+///   our option, off by default.
+#[derive(Clone, Debug)]
+pub struct RstController {
+    m: usize,
+    r: Vec<DMatrix<f64>>,
+    s: Vec<DMatrix<f64>>,
+    s0_inv: Option<DMatrix<f64>>,
+    hist: Vec<DVector<f64>>,
+    state_limit: f64,
+    conditioning: bool,
+    scratch: DVector<f64>,
+}
+
+/// The result of one RST step.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RstStep {
+    /// u before saturation.
+    pub unsaturated: DVector<f64>,
+    /// u after saturation at ±u_max.
+    pub saturated: DVector<f64>,
+    /// v was clipped at the state bound.
+    pub state_limited: bool,
+    /// v was back-calculated from the saturated u.
+    pub conditioned: bool,
+}
+
+impl RstController {
+    /// A controller at rest with the given polynomials.
+    pub fn new(coeffs: &RstCoefficients, state_limit: f64, conditioning: bool) -> Self {
+        let m = coeffs.r.first().map_or(1, |c| c.nrows());
+        let depth = coeffs.r.len().max(coeffs.s.len()).max(1);
+        let mut c = RstController {
+            m,
+            r: Vec::new(),
+            s: Vec::new(),
+            s0_inv: None,
+            hist: vec![DVector::zeros(m); depth],
+            state_limit,
+            conditioning,
+            scratch: DVector::zeros(m),
+        };
+        c.set_coefficients(coeffs);
+        c
+    }
+
+    /// Replaces R and S̃, keeping the state (the self-tuning law redesigns every tick).
+    pub fn set_coefficients(&mut self, coeffs: &RstCoefficients) {
+        self.r.clone_from(&coeffs.r);
+        self.s.clone_from(&coeffs.s);
+        let depth = self.r.len().max(self.s.len()).max(1);
+        self.hist.resize(depth, DVector::zeros(self.m));
+        self.s0_inv = self.s.first().and_then(|s0| {
+            let inv = s0.clone().try_inverse()?;
+            // Refuse a near-singular S̃₀: back-calculation through it would blow up.
+            let cond = s0.norm() * inv.norm();
+            (cond.is_finite() && cond < 1e12).then_some(inv)
+        });
+    }
+
+    /// Turns conditioning on or off.
+    pub fn set_conditioning(&mut self, on: bool) {
+        self.conditioning = on;
+    }
+
+    /// Whether conditioning is on.
+    pub fn conditioning(&self) -> bool {
+        self.conditioning
+    }
+
+    /// The state bound.
+    pub fn state_limit(&self) -> f64 {
+        self.state_limit
+    }
+
+    /// Sets the state bound (positive; non-positive values are ignored).
+    pub fn set_state_limit(&mut self, limit: f64) {
+        if limit > 0.0 && limit.is_finite() {
+            self.state_limit = limit;
+        }
+    }
+
+    /// The current v(k−1) … history, newest first.
+    pub fn state(&self) -> &[DVector<f64>] {
+        &self.hist
+    }
+
+    /// Zeroes the state.
+    pub fn reset(&mut self) {
+        for h in &mut self.hist {
+            h.fill(0.0);
+        }
+    }
+
+    /// One step with error e(k) (model unit) and rail ±u_max [V].
+    pub fn step(&mut self, e: &DVector<f64>, u_max_v: f64) -> RstStep {
+        let m = self.m;
+        // v(k) = e − Σ R_j v(k−j)
+        let mut v = e.clone();
+        for (j, rj) in self.r.iter().enumerate().skip(1) {
+            v.gemv(-1.0, rj, &self.hist[j - 1], 1.0);
+        }
+        let mut state_limited = self.clip(&mut v);
+        // Σ_{j≥1} S̃_j v(k−j)
+        self.scratch.fill(0.0);
+        for (j, sj) in self.s.iter().enumerate().skip(1) {
+            self.scratch.gemv(1.0, sj, &self.hist[j - 1], 1.0);
+        }
+        let mut u = self.scratch.clone();
+        if let Some(s0) = self.s.first() {
+            u.gemv(1.0, s0, &v, 1.0);
+        }
+        let mut sat = u.clone();
+        let mut any_sat = false;
+        for i in 0..m {
+            let x = if u[i].is_finite() { u[i] } else { 0.0 };
+            sat[i] = x.clamp(-u_max_v, u_max_v);
+            any_sat |= x.abs() > u_max_v || !u[i].is_finite();
+        }
+        let mut conditioned = false;
+        if self.conditioning && any_sat {
+            if let Some(inv) = &self.s0_inv {
+                let back = inv * (&sat - &self.scratch);
+                if back.iter().all(|x| x.is_finite()) {
+                    v = back;
+                    state_limited |= self.clip(&mut v);
+                    conditioned = true;
+                }
+            }
+        }
+        self.hist.rotate_right(1);
+        self.hist[0] = v;
+        RstStep {
+            unsaturated: u,
+            saturated: sat,
+            state_limited,
+            conditioned,
+        }
+    }
+
+    fn clip(&self, v: &mut DVector<f64>) -> bool {
+        let mut hit = false;
+        for x in v.iter_mut() {
+            if !x.is_finite() {
+                *x = 0.0;
+                hit = true;
+            } else if x.abs() > self.state_limit {
+                *x = x.signum() * self.state_limit;
+                hit = true;
+            }
+        }
+        hit
+    }
+}
+
+/// Pole placement on a fixed model: the design is solved once, the law never adapts.
+#[derive(Clone, Debug)]
+pub struct FixedRst {
+    model: ArxModel,
+    spec: DesignSpec,
+    rst: RstCoefficients,
+    controller: RstController,
+    u_max_v: f64,
+    per_metre: f64,
+    diag: LawDiagnostics,
+}
+
+impl FixedRst {
+    /// Designs for `model` and builds the law (±9 V rails, no conditioning, default state bound).
+    pub fn new(model: ArxModel, spec: DesignSpec) -> Result<Self, DesignError> {
+        let rst = Designer::for_model(&model, spec.clone())?.solve(&model)?;
+        let controller = RstController::new(&rst, DEFAULT_STATE_LIMIT, false);
+        let diag = LawDiagnostics {
+            theta: model.theta().transpose().iter().copied().collect(),
+            design: Some(DesignStatus {
+                condition: Some(rst.condition),
+                ..Default::default()
+            }),
+            ..Default::default()
+        };
+        Ok(FixedRst {
+            per_metre: model.output_unit().per_metre(),
+            model,
+            spec,
+            rst,
+            controller,
+            u_max_v: DEFAULT_U_MAX_V,
+            diag,
+        })
+    }
+
+    /// Sets the rail [V].
+    #[must_use]
+    pub fn with_u_max_v(mut self, u_max_v: f64) -> Self {
+        self.u_max_v = u_max_v;
+        self
+    }
+
+    /// Turns anti-windup conditioning on or off.
+    #[must_use]
+    pub fn with_conditioning(mut self, on: bool) -> Self {
+        self.controller.set_conditioning(on);
+        self
+    }
+
+    /// The controller polynomials.
+    pub fn coefficients(&self) -> &RstCoefficients {
+        &self.rst
+    }
+}
+
+impl ControlLaw for FixedRst {
+    fn name(&self) -> &'static str {
+        "fixed_rst"
+    }
+
+    fn step(&mut self, sample: &Sample, reference_m: &Axes) -> Command {
+        let m = self.model.outputs().min(AXES);
+        let mut e = DVector::zeros(self.model.outputs());
+        for i in 0..m {
+            e[i] = (reference_m[i] - sample.y_m[i]) * self.per_metre;
+        }
+        let out = self.controller.step(&e, self.u_max_v);
+        let mut u = [0.0; AXES];
+        let mut raw = [0.0; AXES];
+        for i in 0..m {
+            u[i] = out.saturated[i];
+            raw[i] = out.unsaturated[i];
+        }
+        let (_, sat) = saturate(&raw, self.u_max_v);
+        self.diag.unsaturated_v = raw;
+        self.diag.saturated = sat;
+        self.diag.state_limited = out.state_limited;
+        self.diag.conditioned = out.conditioned;
+        Command { volts: u }
+    }
+
+    fn diagnostics(&self) -> &LawDiagnostics {
+        &self.diag
+    }
+
+    fn reset(&mut self) {
+        self.controller.reset();
+    }
+
+    fn design_report(&self) -> Option<DesignReport> {
+        Some(design::analyse(&self.model, &self.spec, self.rst.clone()))
+    }
+}

@@ -1,0 +1,315 @@
+//! The paper's pole-placement self-tuning controller (Section 3, Fig. 3).
+
+use super::rst::DEFAULT_STATE_LIMIT;
+use super::{ControlLaw, DEFAULT_U_MAX_V, DesignStatus, LawDiagnostics, RstController, saturate};
+use crate::arx::{ArxModel, Regressor};
+use crate::design::{self, DesignError, DesignReport, DesignSpec, Designer, RstCoefficients};
+use crate::estimator::{Estimator, EstimatorConfig, EstimatorDiagnostics, EstimatorError};
+use crate::io::{AXES, Axes, Command, Sample};
+use nalgebra::{DMatrix, DVector};
+use serde::{Deserialize, Serialize};
+
+/// Parameters of the self-tuning law. Defaults are the paper's (Figs. 7–8).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SelfTuningConfig {
+    /// The estimator, one per output.
+    pub estimator: EstimatorConfig,
+    /// Desired poles, delay d and sample period.
+    pub design: DesignSpec,
+    /// Output rail [V], default 9.
+    pub u_max_v: f64,
+    /// Back-calculate the controller state when u saturates (our option; the paper's law is plain).
+    pub conditioning: bool,
+    /// Bound on each element of the RST state (model unit).
+    pub state_limit: f64,
+}
+
+impl Default for SelfTuningConfig {
+    fn default() -> Self {
+        SelfTuningConfig {
+            estimator: EstimatorConfig::paper_modified(),
+            design: DesignSpec::default(),
+            u_max_v: DEFAULT_U_MAX_V,
+            conditioning: false,
+            state_limit: DEFAULT_STATE_LIMIT,
+        }
+    }
+}
+
+/// Why a self-tuning law could not be built.
+#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+pub enum SelfTuningError {
+    /// The estimator parameters are invalid.
+    #[error(transparent)]
+    Estimator(#[from] EstimatorError),
+    /// The initial model gives no controller (θ(0) must yield a design).
+    #[error("initial design from theta(0): {0}")]
+    Design(#[from] DesignError),
+    /// A law parameter breaks its rule.
+    #[error("self-tuning parameter `{name}` = {value}: {rule}")]
+    Parameter {
+        /// The parameter.
+        name: &'static str,
+        /// Its value.
+        value: f64,
+        /// The rule.
+        rule: &'static str,
+    },
+}
+
+/// Pole-placement self-tuning control, every tick:
+///
+/// 1. estimate θᵢ(k) for each output with its own estimator (eqs. 5–10, or LS with forgetting);
+/// 2. solve A R + q^-(d−1) B S̃ = A_m (eq. 25) for the new model;
+/// 3. apply u = S̃ R⁻¹ (y_r − y) (eq. 27), saturated at ±u_max.
+///
+/// The regressor holds the voltages the rig reports as applied (after its clamp and DAC), so the
+/// estimator sees what the plant saw. When a redesign fails (near-common factors, a singular or
+/// ill-conditioned system) the law keeps its last good controller and flags it; it never emits NaN.
+/// Outputs are converted to the model's unit (mm) at the boundary, once.
+pub struct SelfTuning {
+    config: SelfTuningConfig,
+    model0: ArxModel,
+    estimators: Vec<Box<dyn Estimator>>,
+    designer: Designer,
+    rst: RstCoefficients,
+    controller: RstController,
+    regressor: Regressor,
+    theta: DMatrix<f64>,
+    ticks: u64,
+    per_metre: f64,
+    diag: LawDiagnostics,
+}
+
+impl SelfTuning {
+    /// Builds the law from θ(0) (an identified model) and the configuration.
+    pub fn new(model0: ArxModel, config: SelfTuningConfig) -> Result<Self, SelfTuningError> {
+        if !(config.u_max_v > 0.0 && config.u_max_v.is_finite()) {
+            return Err(SelfTuningError::Parameter {
+                name: "u_max_v",
+                value: config.u_max_v,
+                rule: "must be a positive voltage",
+            });
+        }
+        if !(config.state_limit > 0.0 && config.state_limit.is_finite()) {
+            return Err(SelfTuningError::Parameter {
+                name: "state_limit",
+                value: config.state_limit,
+                rule: "must be positive",
+            });
+        }
+        let m = model0.outputs();
+        let estimators = (0..m)
+            .map(|i| config.estimator.build(&model0.theta_row(i)))
+            .collect::<Result<Vec<_>, _>>()?;
+        let mut designer = Designer::for_model(&model0, config.design.clone())?;
+        let rst = designer.solve(&model0)?;
+        let controller = RstController::new(&rst, config.state_limit, config.conditioning);
+        let diag = LawDiagnostics {
+            theta: model0.theta().transpose().iter().copied().collect(),
+            design: Some(DesignStatus {
+                condition: Some(rst.condition),
+                ..Default::default()
+            }),
+            estimator: Some([EstimatorDiagnostics {
+                trace_p: config.estimator.p0() * model0.n_params() as f64,
+                ..Default::default()
+            }; AXES]),
+            ..Default::default()
+        };
+        Ok(SelfTuning {
+            per_metre: model0.output_unit().per_metre(),
+            regressor: Regressor::new(m, model0.na(), model0.nb()),
+            theta: model0.theta().clone(),
+            model0,
+            estimators,
+            designer,
+            rst,
+            controller,
+            ticks: 0,
+            diag,
+            config,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &SelfTuningConfig {
+        &self.config
+    }
+
+    /// The current model estimate.
+    pub fn model(&self) -> ArxModel {
+        let mut m = self.model0.clone();
+        // θ stays finite: estimators reject non-finite updates.
+        let _ = m.set_theta(self.theta.clone());
+        m
+    }
+
+    /// The initial model θ(0).
+    pub fn initial_model(&self) -> &ArxModel {
+        &self.model0
+    }
+
+    /// The controller in use (the last good design).
+    pub fn coefficients(&self) -> &RstCoefficients {
+        &self.rst
+    }
+
+    /// The estimators, one per output.
+    pub fn estimators(&self) -> &[Box<dyn Estimator>] {
+        &self.estimators
+    }
+
+    /// Restarts the estimators from θ(0) and P(0); keeps the controller state.
+    pub fn reset_estimator(&mut self) {
+        let p0 = self.config.estimator.p0();
+        for (i, e) in self.estimators.iter_mut().enumerate() {
+            e.reset(&self.model0.theta_row(i), p0);
+        }
+        self.theta.copy_from(self.model0.theta());
+    }
+
+    /// Switches the estimator (type or parameters), restarting it from θ(0).
+    pub fn set_estimator(&mut self, cfg: EstimatorConfig) -> Result<(), SelfTuningError> {
+        let estimators = (0..self.model0.outputs())
+            .map(|i| cfg.build(&self.model0.theta_row(i)))
+            .collect::<Result<Vec<_>, _>>()?;
+        self.estimators = estimators;
+        self.config.estimator = cfg;
+        self.theta.copy_from(self.model0.theta());
+        Ok(())
+    }
+
+    /// Changes the desired poles or delay; takes effect at the next tick.
+    pub fn set_design(&mut self, spec: DesignSpec) -> Result<(), SelfTuningError> {
+        let mut designer = Designer::for_model(&self.model0, spec.clone())?;
+        // If the current estimate cannot be designed for, keep the old controller; the next
+        // successful solve takes over.
+        if let Ok(rst) = designer.solve_theta(&self.theta) {
+            // The history depth follows R's degree.
+            self.controller.set_coefficients(&rst);
+            self.rst = rst;
+        }
+        self.designer = designer;
+        self.config.design = spec;
+        Ok(())
+    }
+
+    /// Sets the rail [V].
+    pub fn set_u_max_v(&mut self, u_max_v: f64) {
+        if u_max_v > 0.0 && u_max_v.is_finite() {
+            self.config.u_max_v = u_max_v;
+        }
+    }
+
+    /// Turns anti-windup conditioning on or off.
+    pub fn set_conditioning(&mut self, on: bool) {
+        self.config.conditioning = on;
+        self.controller.set_conditioning(on);
+    }
+}
+
+impl ControlLaw for SelfTuning {
+    fn name(&self) -> &'static str {
+        "self_tuning"
+    }
+
+    fn step(&mut self, sample: &Sample, reference_m: &Axes) -> Command {
+        let m = self.model0.outputs().min(AXES);
+        let mut y = [0.0; AXES];
+        for i in 0..m {
+            y[i] = sample.y_m[i] * self.per_metre;
+        }
+        // Ψ(k) needs u(k−1), the voltage applied over the interval that just ended.
+        self.regressor.push_u(&sample.applied_v[..m]);
+        let warm = self.ticks >= self.model0.na().max(self.model0.nb()) as u64;
+        let mut changed = false;
+        let mut est_diag = self.diag.estimator.unwrap_or_default();
+        if warm {
+            let psi = self.regressor.psi();
+            for (i, est) in self.estimators.iter_mut().enumerate().take(m) {
+                let d = est.update(psi, y[i]);
+                est_diag[i] = d;
+                if !d.dead_zone_active && !d.guarded {
+                    changed = true;
+                    let th = est.theta();
+                    for j in 0..th.len() {
+                        self.theta[(i, j)] = th[j];
+                    }
+                }
+            }
+        }
+        let status = self.diag.design.get_or_insert_with(DesignStatus::default);
+        if changed {
+            match self.designer.solve_theta(&self.theta) {
+                Ok(rst) => {
+                    self.controller.set_coefficients(&rst);
+                    status.condition = Some(rst.condition);
+                    status.held = false;
+                    status.error = None;
+                    self.rst = rst;
+                }
+                Err(e) => {
+                    status.held = true;
+                    status.error = Some(e);
+                    status.held_ticks += 1;
+                }
+            }
+        } else if status.held {
+            status.held_ticks += 1;
+        }
+        let mut e = DVector::zeros(self.model0.outputs());
+        for i in 0..m {
+            e[i] = reference_m[i] * self.per_metre - y[i];
+        }
+        let out = self.controller.step(&e, self.config.u_max_v);
+        self.regressor.push_y(&y[..m]);
+        self.ticks += 1;
+
+        let mut raw = [0.0; AXES];
+        for i in 0..m {
+            raw[i] = out.unsaturated[i];
+        }
+        let (u, sat) = saturate(&raw, self.config.u_max_v);
+        self.diag.unsaturated_v = raw;
+        self.diag.saturated = sat;
+        self.diag.state_limited = out.state_limited;
+        self.diag.conditioned = out.conditioned;
+        self.diag.estimator = Some(est_diag);
+        if changed {
+            self.diag.theta.clear();
+            for i in 0..self.theta.nrows() {
+                self.diag.theta.extend(self.theta.row(i).iter());
+            }
+        }
+        Command { volts: u }
+    }
+
+    fn diagnostics(&self) -> &LawDiagnostics {
+        &self.diag
+    }
+
+    fn reset(&mut self) {
+        self.reset_estimator();
+        self.controller.reset();
+        self.regressor.clear();
+        self.ticks = 0;
+        if let Ok(rst) = self.designer.solve(&self.model0) {
+            self.controller.set_coefficients(&rst);
+            self.rst = rst;
+        }
+        self.diag = LawDiagnostics {
+            theta: self.model0.theta().transpose().iter().copied().collect(),
+            design: Some(DesignStatus {
+                condition: Some(self.rst.condition),
+                ..Default::default()
+            }),
+            ..Default::default()
+        };
+    }
+
+    fn design_report(&self) -> Option<DesignReport> {
+        Some(design::analyse(&self.model(), &self.config.design, self.rst.clone()))
+    }
+}

@@ -1,0 +1,23 @@
+//! # controller
+//!
+//! Everything the 400 Hz loop of the two-mass rig needs, with no physics and no GUI: the MIMO ARX
+//! model (Huang & Shu eqs. 3–4), its estimators (eqs. 5–10 and the baselines), MIMO pole placement
+//! (eqs. 11–27), the control laws, the signals, the [`io::RigIo`] capability and the loop.
+//!
+//! Units are SI (metres, seconds, volts) at every interface. The one exception is inside the ARX
+//! models and estimators, which work in millimetres as the paper's Table 1 does (DESIGN.md §6);
+//! laws convert at the boundary.
+
+#![warn(missing_docs)]
+
+pub mod arx;
+pub mod control_loop;
+pub mod design;
+pub mod estimator;
+pub mod io;
+pub mod law;
+pub mod poly;
+pub mod signal;
+
+pub use control_loop::{ControlLoop, References, run_loop};
+pub use io::{AXES, Axes, Command, RigIo, RigIoError, Sample};

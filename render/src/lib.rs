@@ -1,0 +1,1 @@
+//! The viewer (issue 5 fills it).
