@@ -124,7 +124,10 @@ fn default_input_unit() -> String {
 pub fn line_col(text: &str, offset: usize) -> (usize, usize) {
     let before = &text[..offset.min(text.len())];
     let line = before.matches('\n').count() + 1;
-    let column = before.rfind('\n').map_or(before.len(), |p| before.len() - p - 1) + 1;
+    let column = before
+        .rfind('\n')
+        .map_or(before.len(), |p| before.len() - p - 1)
+        + 1;
     (line, column)
 }
 
@@ -392,10 +395,7 @@ impl ArxModel {
     /// Parses a model from TOML text; `file` names the source in errors.
     pub fn from_toml_str(text: &str, file: &str) -> Result<Self, ModelError> {
         let mf: ModelFile = toml::from_str(text).map_err(|e| {
-            let (line, column) = e
-                .span()
-                .map(|s| line_col(text, s.start))
-                .unwrap_or((1, 1));
+            let (line, column) = e.span().map(|s| line_col(text, s.start)).unwrap_or((1, 1));
             ModelError::Parse {
                 file: file.to_string(),
                 line,
@@ -464,10 +464,16 @@ impl ArxModel {
             "# Outputs in {}, inputs in volts (DESIGN.md §6).\n",
             self.output_unit.symbol()
         ));
-        s.push_str(&format!("output_unit = \"{}\"\n", self.output_unit.symbol()));
+        s.push_str(&format!(
+            "output_unit = \"{}\"\n",
+            self.output_unit.symbol()
+        ));
         s.push_str("input_unit = \"V\"\n");
         s.push_str(&format!("sample_rate_hz = {:?}\n", self.sample_rate_hz));
-        s.push_str(&format!("outputs = {}\nna = {}\nnb = {}\n", self.m, self.na, self.nb));
+        s.push_str(&format!(
+            "outputs = {}\nna = {}\nnb = {}\n",
+            self.m, self.na, self.nb
+        ));
         s.push_str("# One row per output, the paper's eq. (4) layout:\n");
         s.push_str("# [a(i,1) 1..na, a(i,2) 1..na, ..., b(i,1) 1..nb, b(i,2) 1..nb, ...]\n");
         s.push_str("theta = [\n");
@@ -605,10 +611,12 @@ mod tests {
         reg.push_y(&[3.0, 4.0]); // y(k-1)
         reg.push_u(&[1.5, 2.5]); // u(k-1)
         let psi = reg.psi();
-        assert_eq!(psi.as_slice(), &[-3.0, -1.0, -4.0, -2.0, 1.5, 0.5, 2.5, -0.5]);
+        assert_eq!(
+            psi.as_slice(),
+            &[-3.0, -1.0, -4.0, -2.0, 1.5, 0.5, 2.5, -0.5]
+        );
         let y = m.predict(psi);
-        let by_hand = 1.9641 * 3.0 - 0.9687 * 1.0 + 0.0022 * 4.0 - 0.0020 * 2.0
-            + 0.0134 * 1.5
+        let by_hand = 1.9641 * 3.0 - 0.9687 * 1.0 + 0.0022 * 4.0 - 0.0020 * 2.0 + 0.0134 * 1.5
             - 0.0150 * 0.5
             + 0.0020 * 2.5
             + 0.0070 * -0.5;
@@ -629,10 +637,15 @@ mod tests {
         let e = ArxModel::from_toml_str(&wrong_len, "bad.toml").unwrap_err();
         let s = e.to_string();
         assert!(s.starts_with("bad.toml"), "{s}");
-        assert!(s.contains("theta[0]") && s.contains("expected 8 values"), "{s}");
+        assert!(
+            s.contains("theta[0]") && s.contains("expected 8 values"),
+            "{s}"
+        );
 
         let unknown = format!("{TABLE1}\ncolour = \"red\"\n");
-        let s = ArxModel::from_toml_str(&unknown, "bad.toml").unwrap_err().to_string();
+        let s = ArxModel::from_toml_str(&unknown, "bad.toml")
+            .unwrap_err()
+            .to_string();
         assert!(s.starts_with("bad.toml:"), "{s}");
         assert!(s.contains("colour"), "{s}");
 
@@ -640,14 +653,20 @@ mod tests {
         let e = ArxModel::from_toml_str(&unit, "u.toml").unwrap_err();
         match e {
             ModelError::Parse { line, .. } => {
-                let want = TABLE1.lines().position(|l| l.starts_with("output_unit")).unwrap() + 1;
+                let want = TABLE1
+                    .lines()
+                    .position(|l| l.starts_with("output_unit"))
+                    .unwrap()
+                    + 1;
                 assert_eq!(line, want);
             }
             other => panic!("expected a parse error, got {other}"),
         }
 
         let rate = TABLE1.replace("sample_rate_hz = 400.0", "sample_rate_hz = -1.0");
-        let s = ArxModel::from_toml_str(&rate, "r.toml").unwrap_err().to_string();
+        let s = ArxModel::from_toml_str(&rate, "r.toml")
+            .unwrap_err()
+            .to_string();
         assert!(s.contains("sample_rate_hz") && s.contains("r.toml"), "{s}");
 
         let missing = ArxModel::from_toml_file(Path::new("/nonexistent/model.toml"))

@@ -147,7 +147,7 @@ impl DesignSpec {
         if !(self.dt_s > 0.0 && self.dt_s.is_finite()) {
             return bad("dt_s", self.dt_s, "must be positive");
         }
-        if !(self.condition_limit > 1.0) {
+        if self.condition_limit.is_nan() || self.condition_limit <= 1.0 {
             return bad("condition_limit", self.condition_limit, "must exceed 1");
         }
         Ok(())
@@ -194,7 +194,9 @@ pub enum DesignError {
     #[error("the Diophantine system is singular: A and q^-(d-1)B share a factor")]
     Singular,
     /// The Diophantine system is too ill-conditioned to trust.
-    #[error("the Diophantine system is ill-conditioned: condition number {condition:.3e} exceeds {limit:.1e}")]
+    #[error(
+        "the Diophantine system is ill-conditioned: condition number {condition:.3e} exceeds {limit:.1e}"
+    )]
     IllConditioned {
         /// Its 1-norm condition number.
         condition: f64,
@@ -392,7 +394,9 @@ impl Designer {
         for j in 1..=nr {
             r.push(x.rows((j - 1) * m, m).into_owned());
         }
-        let s = (0..na).map(|j| x.rows((nr + j) * m, m).into_owned()).collect();
+        let s = (0..na)
+            .map(|j| x.rows((nr + j) * m, m).into_owned())
+            .collect();
         Ok(RstCoefficients { r, s, condition })
     }
 
@@ -523,15 +527,30 @@ mod tests {
             };
             let rep = design(&table1(), &spec).unwrap();
             // A R + B_d S̃ equals A_m coefficient by coefficient.
-            let diff = rep.achieved.add(&PolyMatrix::from_coeffs(
-                rep.am.coeffs().iter().map(|c| -c).collect(),
-            ).unwrap()).unwrap();
-            assert!(diff.max_abs() < 1e-9, "d = {d}: residual {}", diff.max_abs());
+            let diff = rep
+                .achieved
+                .add(
+                    &PolyMatrix::from_coeffs(rep.am.coeffs().iter().map(|c| -c).collect()).unwrap(),
+                )
+                .unwrap();
+            assert!(
+                diff.max_abs() < 1e-9,
+                "d = {d}: residual {}",
+                diff.max_abs()
+            );
             // Degree nc = na + nb + d - 1 = 3 + d; poles: 4 desired + 2(nc - 2) at the origin.
             let nc = 3 + d;
             assert_eq!(rep.closed_loop_poles.len(), 2 * nc);
-            assert!(rep.pole_error() < 1e-9, "d = {d}: pole error {}", rep.pole_error());
-            let origin = rep.closed_loop_poles.iter().filter(|p| p.norm() < 1e-9).count();
+            assert!(
+                rep.pole_error() < 1e-9,
+                "d = {d}: pole error {}",
+                rep.pole_error()
+            );
+            let origin = rep
+                .closed_loop_poles
+                .iter()
+                .filter(|p| p.norm() < 1e-9)
+                .count();
             assert_eq!(origin, 2 * nc - 4, "d = {d}");
             assert_eq!(rep.rst.r.len(), 2 + d);
             assert_eq!(rep.rst.s.len(), 2);
@@ -544,7 +563,10 @@ mod tests {
         let got = characteristic_polynomial(&rep);
         let want = rep.am.det().unwrap();
         for i in 0..got.0.len().max(want.0.len()) {
-            assert!((got.coeff(i) - want.coeff(i)).abs() < 1e-9, "coefficient {i}");
+            assert!(
+                (got.coeff(i) - want.coeff(i)).abs() < 1e-9,
+                "coefficient {i}"
+            );
         }
     }
 
@@ -562,7 +584,13 @@ mod tests {
         );
         let model = ArxModel::new(2, 2, 2, theta, crate::arx::OutputUnit::Mm, 400.0).unwrap();
         let e = design(&model, &DesignSpec::default()).unwrap_err();
-        assert!(matches!(e, DesignError::Singular | DesignError::IllConditioned { .. }), "{e}");
+        assert!(
+            matches!(
+                e,
+                DesignError::Singular | DesignError::IllConditioned { .. }
+            ),
+            "{e}"
+        );
     }
 
     #[test]
@@ -580,6 +608,11 @@ mod tests {
             }],
             ..DesignSpec::default()
         };
-        assert!(design(&table1(), &spec).unwrap_err().to_string().contains("zeta"));
+        assert!(
+            design(&table1(), &spec)
+                .unwrap_err()
+                .to_string()
+                .contains("zeta")
+        );
     }
 }

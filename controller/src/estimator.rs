@@ -61,11 +61,19 @@ pub trait Estimator: Send {
     fn p(&self) -> &DMatrix<f64>;
     /// Restarts from θ(0) and P(0) = p0·I.
     fn reset(&mut self, theta0: &DVector<f64>, p0: f64);
+    /// Replaces θ, keeping P (values must be finite and of the estimator's length; others are
+    /// ignored).
+    fn set_theta(&mut self, theta: &DVector<f64>);
     /// The diagnostics of the last update.
     fn diagnostics(&self) -> EstimatorDiagnostics;
 }
 
-fn check(name: &'static str, value: f64, ok: bool, rule: &'static str) -> Result<(), EstimatorError> {
+fn check(
+    name: &'static str,
+    value: f64,
+    ok: bool,
+    rule: &'static str,
+) -> Result<(), EstimatorError> {
     if ok && value.is_finite() {
         Ok(())
     } else {
@@ -193,7 +201,12 @@ pub struct RlsForgetting {
 impl RlsForgetting {
     /// A new estimator from θ(0) and P(0) = p0·I with forgetting factor λ ∈ (0, 1].
     pub fn new(theta0: DVector<f64>, p0: f64, lambda: f64) -> Result<Self, EstimatorError> {
-        check("lambda", lambda, lambda > 0.0 && lambda <= 1.0, "must be in (0, 1]")?;
+        check(
+            "lambda",
+            lambda,
+            lambda > 0.0 && lambda <= 1.0,
+            "must be in (0, 1]",
+        )?;
         check("p0", p0, p0 > 0.0, "must be positive")?;
         let n = theta0.len();
         Ok(RlsForgetting {
@@ -255,6 +268,11 @@ impl Estimator for RlsForgetting {
             ..Default::default()
         };
     }
+    fn set_theta(&mut self, theta: &DVector<f64>) {
+        if theta.len() == self.theta.len() && theta.iter().all(|v| v.is_finite()) {
+            self.theta.copy_from(theta);
+        }
+    }
     fn diagnostics(&self) -> EstimatorDiagnostics {
         self.diag
     }
@@ -313,10 +331,30 @@ impl ConstantTraceDeadZone {
         params: ConstantTraceParams,
     ) -> Result<Self, EstimatorError> {
         check("c1", params.c1, params.c1 > 0.0, "must be positive")?;
-        check("c2", params.c2, params.c2 >= 0.0, "must be zero or positive")?;
-        check("a_bar", params.a_bar, params.a_bar > 0.0 && params.a_bar <= 1.0, "must be in (0, 1]")?;
-        check("delta", params.delta, params.delta >= 0.0, "must be zero or positive")?;
-        check("c_bar", params.c_bar, params.c_bar >= 0.0, "must be zero or positive")?;
+        check(
+            "c2",
+            params.c2,
+            params.c2 >= 0.0,
+            "must be zero or positive",
+        )?;
+        check(
+            "a_bar",
+            params.a_bar,
+            params.a_bar > 0.0 && params.a_bar <= 1.0,
+            "must be in (0, 1]",
+        )?;
+        check(
+            "delta",
+            params.delta,
+            params.delta >= 0.0,
+            "must be zero or positive",
+        )?;
+        check(
+            "c_bar",
+            params.c_bar,
+            params.c_bar >= 0.0,
+            "must be zero or positive",
+        )?;
         check("p0", p0, p0 > 0.0, "must be positive")?;
         let n = theta0.len();
         Ok(ConstantTraceDeadZone {
@@ -395,6 +433,11 @@ impl Estimator for ConstantTraceDeadZone {
             ..Default::default()
         };
     }
+    fn set_theta(&mut self, theta: &DVector<f64>) {
+        if theta.len() == self.theta.len() && theta.iter().all(|v| v.is_finite()) {
+            self.theta.copy_from(theta);
+        }
+    }
     fn diagnostics(&self) -> EstimatorDiagnostics {
         self.diag
     }
@@ -457,7 +500,7 @@ impl BatchLeastSquares {
         let svd = phi.clone().svd(true, true);
         let smax = svd.singular_values.max();
         let smin = svd.singular_values.min();
-        if !(smin > 1e-10 * smax) {
+        if smin.is_nan() || smin <= 1e-10 * smax {
             return Err(EstimatorError::Batch(format!(
                 "the data do not excite every parameter (singular values {smin:.3e} .. {smax:.3e})"
             )));
@@ -503,6 +546,11 @@ impl Estimator for BatchLeastSquares {
         *self = BatchLeastSquares::new(n);
         self.theta = theta0.clone();
     }
+    fn set_theta(&mut self, theta: &DVector<f64>) {
+        if theta.len() == self.theta.len() && theta.iter().all(|v| v.is_finite()) {
+            self.theta.copy_from(theta);
+        }
+    }
     fn diagnostics(&self) -> EstimatorDiagnostics {
         EstimatorDiagnostics {
             trace_p: self.p.trace(),
@@ -522,7 +570,9 @@ mod tests {
     const TABLE1: &str = include_str!("../../assets/models/table1.toml");
 
     /// PRBS-excited data from Table 1 with optional white output noise [mm].
-    fn arx_data(noise_mm: f64, n: usize, seed: u64) -> (ArxModel, Vec<(DVector<f64>, [f64; 2])>) {
+    type Data = Vec<(DVector<f64>, [f64; 2])>;
+
+    fn arx_data(noise_mm: f64, n: usize, seed: u64) -> (ArxModel, Data) {
         let model = ArxModel::from_toml_str(TABLE1, "t").unwrap();
         let mut p1 = Prbs::new(5.0, 3, 1);
         let mut p2 = Prbs::new(5.0, 3, 2);
@@ -633,7 +683,9 @@ mod tests {
         // The paper's point (Section 2): regulation gives no new information; λ < 1 lets P grow.
         let psi = DVector::zeros(8);
         let mut rls = RlsForgetting::new(DVector::zeros(8), 0.1, 0.995).unwrap();
-        let mut ct = EstimatorConfig::paper_modified().build(&DVector::zeros(8)).unwrap();
+        let mut ct = EstimatorConfig::paper_modified()
+            .build(&DVector::zeros(8))
+            .unwrap();
         let mut last = rls.p().trace();
         for k in 0..4000 {
             let d = rls.update(&psi, 0.0);
@@ -688,7 +740,9 @@ mod tests {
 
     #[test]
     fn bad_parameters_are_named() {
-        let e = RlsForgetting::new(DVector::zeros(2), 0.1, 1.5).unwrap_err().to_string();
+        let e = RlsForgetting::new(DVector::zeros(2), 0.1, 1.5)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("lambda") && e.contains("(0, 1]"), "{e}");
         let e = EstimatorConfig::ConstantTraceDeadZone {
             c1: -1.0,

@@ -110,7 +110,10 @@ impl Poly {
             return Vec::new();
         }
         let c = &self.0;
-        let first = c.iter().position(|x| x.abs() > DEFLATION_TOLERANCE * scale).unwrap_or(0);
+        let first = c
+            .iter()
+            .position(|x| x.abs() > DEFLATION_TOLERANCE * scale)
+            .unwrap_or(0);
         let mut last = c.len() - 1;
         let mut zeros = 0;
         while last > first && c[last].abs() <= DEFLATION_TOLERANCE * scale {
@@ -307,9 +310,7 @@ impl PolyMatrix {
 
     /// Largest absolute coefficient over all entries.
     pub fn max_abs(&self) -> f64 {
-        self.coeffs
-            .iter()
-            .fold(0.0_f64, |m, c| m.max(c.amax()))
+        self.coeffs.iter().fold(0.0_f64, |m, c| m.max(c.amax()))
     }
 
     /// Drops trailing coefficient matrices whose entries are all at most `tol` times the largest
@@ -360,7 +361,9 @@ impl PolyMatrix {
     /// Its eigenvalues are the roots of `det(zⁿ P₀ + zⁿ⁻¹ P₁ + … + Pₙ)`.
     pub fn block_companion(&self) -> Result<DMatrix<f64>, PolyError> {
         if self.rows != self.cols {
-            return Err(PolyError::Shape("block companion of a non-square matrix".into()));
+            return Err(PolyError::Shape(
+                "block companion of a non-square matrix".into(),
+            ));
         }
         let m = self.rows;
         let n = self.degree();
@@ -407,7 +410,11 @@ fn det_rec(e: &[Vec<Poly>], row: usize, cols: &[usize]) -> Poly {
         let rest: Vec<usize> = cols.iter().copied().filter(|&x| x != c).collect();
         let minor = det_rec(e, row + 1, &rest);
         let term = e[row][c].mul(&minor);
-        acc = if k % 2 == 0 { acc.add(&term) } else { acc.sub(&term) };
+        acc = if k % 2 == 0 {
+            acc.add(&term)
+        } else {
+            acc.sub(&term)
+        };
     }
     acc
 }
@@ -451,7 +458,11 @@ mod tests {
         .unwrap();
         let d = p.det().unwrap();
         assert_eq!(d.degree(), 4);
-        for z in [Complex::new(0.7, 0.2), Complex::new(-1.3, 0.5), Complex::new(2.0, 0.0)] {
+        for z in [
+            Complex::new(0.7, 0.2),
+            Complex::new(-1.3, 0.5),
+            Complex::new(2.0, 0.0),
+        ] {
             let pz = p.eval_z(z);
             let direct = pz[(0, 0)] * pz[(1, 1)] - pz[(0, 1)] * pz[(1, 0)];
             let via = d.eval_z(z);
@@ -471,7 +482,10 @@ mod tests {
         let via_det = p.det().unwrap().roots();
         assert_eq!(via_comp.len(), 4);
         for r in &via_comp {
-            let best = via_det.iter().map(|s| (s - r).norm()).fold(f64::MAX, f64::min);
+            let best = via_det
+                .iter()
+                .map(|s| (s - r).norm())
+                .fold(f64::MAX, f64::min);
             assert!(best < 1e-10, "root {r} not among det roots");
             // And det P(z) really vanishes there.
             let pz = p.eval_z(*r);
@@ -482,9 +496,14 @@ mod tests {
 
     #[test]
     fn product_and_sum_agree_with_evaluation() {
-        let a = PolyMatrix::from_coeffs(vec![m2(1.0, 2.0, 0.0, 1.0), m2(0.3, -0.1, 0.2, 0.4)]).unwrap();
-        let b = PolyMatrix::from_coeffs(vec![m2(0.5, 0.0, 1.0, 1.0), m2(0.0, 1.0, -1.0, 0.0), m2(0.2, 0.2, 0.2, 0.2)])
-            .unwrap();
+        let a =
+            PolyMatrix::from_coeffs(vec![m2(1.0, 2.0, 0.0, 1.0), m2(0.3, -0.1, 0.2, 0.4)]).unwrap();
+        let b = PolyMatrix::from_coeffs(vec![
+            m2(0.5, 0.0, 1.0, 1.0),
+            m2(0.0, 1.0, -1.0, 0.0),
+            m2(0.2, 0.2, 0.2, 0.2),
+        ])
+        .unwrap();
         let z = Complex::new(0.4, -0.9);
         let prod = a.mul(&b).unwrap().eval_z(z);
         let direct = a.eval_z(z) * b.eval_z(z);

@@ -229,9 +229,7 @@ impl Signal {
                 Ok(())
             }
             Signal::Noise {
-                std_dev,
-                cutoff_hz,
-                ..
+                std_dev, cutoff_hz, ..
             } => {
                 if !(std_dev >= 0.0 && std_dev.is_finite()) {
                     return err("std_dev", std_dev, "must be zero or positive".into());
@@ -262,7 +260,9 @@ impl Signal {
                 std_dev,
                 cutoff_hz,
                 seed,
-            } => State::Noise(Box::new(BandLimitedNoise::new(std_dev, cutoff_hz, dt_s, seed))),
+            } => State::Noise(Box::new(BandLimitedNoise::new(
+                std_dev, cutoff_hz, dt_s, seed,
+            ))),
             _ => State::Pure,
         };
         Ok(SignalSource {
@@ -306,7 +306,8 @@ impl Signal {
             } => {
                 // Phase of a linear sweep: 2π (f0 t + (f1 − f0) t² / (2 D)), then constant f1.
                 let t = t_s.min(duration_s);
-                let mut phase = 2.0 * PI * (f0_hz * t + (f1_hz - f0_hz) * t * t / (2.0 * duration_s));
+                let mut phase =
+                    2.0 * PI * (f0_hz * t + (f1_hz - f0_hz) * t * t / (2.0 * duration_s));
                 if t_s > duration_s {
                     phase += 2.0 * PI * f1_hz * (t_s - duration_s);
                 }
@@ -508,7 +509,11 @@ impl BandLimitedNoise {
                 break;
             }
         }
-        let gain = if energy > 0.0 { std_dev / energy.sqrt() } else { 0.0 };
+        let gain = if energy > 0.0 {
+            std_dev / energy.sqrt()
+        } else {
+            0.0
+        };
         BandLimitedNoise {
             rng: rand_chacha::ChaCha8Rng::seed_from_u64(seed),
             b,
@@ -549,7 +554,11 @@ mod tests {
             // ... and no shorter period divides it.
             for d in 1..period {
                 if period % d == 0 {
-                    assert_ne!(seq[..period - d], seq[d..period], "bits {bits}, sub-period {d}");
+                    assert_ne!(
+                        seq[..period - d],
+                        seq[d..period],
+                        "bits {bits}, sub-period {d}"
+                    );
                 }
             }
             // 2^(n-1) ones and 2^(n-1) - 1 zeros.
@@ -630,7 +639,10 @@ mod tests {
         let v2: Vec<f64> = (0..1000).map(|_| s2.next_value()).collect();
         assert_eq!(v[..1000], v2[..]);
         // Band-limited: the lag-1 autocorrelation of 20 Hz noise at 400 Hz is high.
-        let r1 = v.windows(2).map(|w| (w[0] - mean) * (w[1] - mean)).sum::<f64>()
+        let r1 = v
+            .windows(2)
+            .map(|w| (w[0] - mean) * (w[1] - mean))
+            .sum::<f64>()
             / (sd * sd * (v.len() - 1) as f64);
         assert!(r1 > 0.8, "{r1}");
     }

@@ -148,7 +148,8 @@ impl Pid {
     /// PIDs with the given gains per axis at period `dt_s`, rails ±9 V.
     pub fn new(gains: [PidGains; AXES], dt_s: f64) -> Result<Self, String> {
         for (i, g) in gains.iter().enumerate() {
-            g.validate().map_err(|e| format!("pid axis {}: {e}", i + 1))?;
+            g.validate()
+                .map_err(|e| format!("pid axis {}: {e}", i + 1))?;
         }
         if !(dt_s > 0.0 && dt_s.is_finite()) {
             return Err(format!("pid: `dt_s` = {dt_s}: must be positive"));

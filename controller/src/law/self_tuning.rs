@@ -77,6 +77,7 @@ pub struct SelfTuning {
     controller: RstController,
     regressor: Regressor,
     theta: DMatrix<f64>,
+    redesign: bool,
     ticks: u64,
     per_metre: f64,
     diag: LawDiagnostics,
@@ -106,22 +107,12 @@ impl SelfTuning {
         let mut designer = Designer::for_model(&model0, config.design.clone())?;
         let rst = designer.solve(&model0)?;
         let controller = RstController::new(&rst, config.state_limit, config.conditioning);
-        let diag = LawDiagnostics {
-            theta: model0.theta().transpose().iter().copied().collect(),
-            design: Some(DesignStatus {
-                condition: Some(rst.condition),
-                ..Default::default()
-            }),
-            estimator: Some([EstimatorDiagnostics {
-                trace_p: config.estimator.p0() * model0.n_params() as f64,
-                ..Default::default()
-            }; AXES]),
-            ..Default::default()
-        };
+        let diag = initial_diagnostics(&model0, &config, &rst);
         Ok(SelfTuning {
             per_metre: model0.output_unit().per_metre(),
             regressor: Regressor::new(m, model0.na(), model0.nb()),
             theta: model0.theta().clone(),
+            redesign: false,
             model0,
             estimators,
             designer,
@@ -181,6 +172,37 @@ impl SelfTuning {
         Ok(())
     }
 
+    /// Replaces the estimate with `model` (same shape), keeping each estimator's P; the controller
+    /// is redesigned at the next tick. A model that gives no design leaves the last good
+    /// controller in place, flagged as held.
+    pub fn set_estimate(&mut self, model: &ArxModel) -> Result<(), SelfTuningError> {
+        if model.outputs() != self.model0.outputs()
+            || model.na() != self.model0.na()
+            || model.nb() != self.model0.nb()
+        {
+            return Err(SelfTuningError::Design(DesignError::Shape(format!(
+                "estimate is {}x ARX({}, {}), the law runs {}x ARX({}, {})",
+                model.outputs(),
+                model.na(),
+                model.nb(),
+                self.model0.outputs(),
+                self.model0.na(),
+                self.model0.nb()
+            ))));
+        }
+        for (i, e) in self.estimators.iter_mut().enumerate() {
+            e.set_theta(&model.theta_row(i));
+        }
+        self.theta.copy_from(model.theta());
+        self.redesign = true;
+        Ok(())
+    }
+
+    /// The RST controller state v(k−1), v(k−2), … (model unit), newest first.
+    pub fn controller_state(&self) -> &[DVector<f64>] {
+        self.controller.state()
+    }
+
     /// Changes the desired poles or delay; takes effect at the next tick.
     pub fn set_design(&mut self, spec: DesignSpec) -> Result<(), SelfTuningError> {
         let mut designer = Designer::for_model(&self.model0, spec.clone())?;
@@ -210,6 +232,28 @@ impl SelfTuning {
     }
 }
 
+/// The diagnostics before the first tick: θ(0), P(0), the initial design.
+fn initial_diagnostics(
+    model0: &ArxModel,
+    config: &SelfTuningConfig,
+    rst: &RstCoefficients,
+) -> LawDiagnostics {
+    LawDiagnostics {
+        theta: model0.theta().transpose().iter().copied().collect(),
+        design: Some(DesignStatus {
+            condition: Some(rst.condition),
+            ..Default::default()
+        }),
+        estimator: Some(
+            [EstimatorDiagnostics {
+                trace_p: config.estimator.p0() * model0.n_params() as f64,
+                ..Default::default()
+            }; AXES],
+        ),
+        ..Default::default()
+    }
+}
+
 impl ControlLaw for SelfTuning {
     fn name(&self) -> &'static str {
         "self_tuning"
@@ -218,8 +262,8 @@ impl ControlLaw for SelfTuning {
     fn step(&mut self, sample: &Sample, reference_m: &Axes) -> Command {
         let m = self.model0.outputs().min(AXES);
         let mut y = [0.0; AXES];
-        for i in 0..m {
-            y[i] = sample.y_m[i] * self.per_metre;
+        for (yi, ym) in y.iter_mut().zip(sample.y_m.iter()).take(m) {
+            *yi = ym * self.per_metre;
         }
         // Ψ(k) needs u(k−1), the voltage applied over the interval that just ended.
         self.regressor.push_u(&sample.applied_v[..m]);
@@ -241,7 +285,8 @@ impl ControlLaw for SelfTuning {
             }
         }
         let status = self.diag.design.get_or_insert_with(DesignStatus::default);
-        if changed {
+        if changed || self.redesign {
+            self.redesign = false;
             match self.designer.solve_theta(&self.theta) {
                 Ok(rst) => {
                     self.controller.set_coefficients(&rst);
@@ -268,8 +313,8 @@ impl ControlLaw for SelfTuning {
         self.ticks += 1;
 
         let mut raw = [0.0; AXES];
-        for i in 0..m {
-            raw[i] = out.unsaturated[i];
+        for (r, u) in raw.iter_mut().zip(out.unsaturated.iter()).take(m) {
+            *r = *u;
         }
         let (u, sat) = saturate(&raw, self.config.u_max_v);
         self.diag.unsaturated_v = raw;
@@ -299,17 +344,14 @@ impl ControlLaw for SelfTuning {
             self.controller.set_coefficients(&rst);
             self.rst = rst;
         }
-        self.diag = LawDiagnostics {
-            theta: self.model0.theta().transpose().iter().copied().collect(),
-            design: Some(DesignStatus {
-                condition: Some(self.rst.condition),
-                ..Default::default()
-            }),
-            ..Default::default()
-        };
+        self.diag = initial_diagnostics(&self.model0, &self.config, &self.rst);
     }
 
     fn design_report(&self) -> Option<DesignReport> {
-        Some(design::analyse(&self.model(), &self.config.design, self.rst.clone()))
+        Some(design::analyse(
+            &self.model(),
+            &self.config.design,
+            self.rst.clone(),
+        ))
     }
 }

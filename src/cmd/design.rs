@@ -1,0 +1,316 @@
+//! `rig design`: pole placement for an ARX model, printed for people or as JSON for tools.
+//!
+//! The JSON shape is documented in `docs/design-json.md` and versioned by its `schema` field.
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use controller::arx::{ArxModel, pole_decay_per_s, pole_frequency_hz};
+use controller::design::{AxisPoles, DEFAULT_CONDITION_LIMIT, DesignSpec, design};
+use nalgebra::{Complex, DMatrix};
+use serde::Serialize;
+use std::path::PathBuf;
+
+/// The paper's Table 1, built in so that `rig design` works anywhere.
+pub const TABLE1_TOML: &str = include_str!("../../assets/models/table1.toml");
+
+/// Arguments of `rig design`.
+#[derive(Args, Debug)]
+pub struct DesignArgs {
+    /// ARX model file (TOML). Default: the paper's Table 1 (built in).
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// Damping ratio ζ of the desired poles; one value for both axes or one per axis ("0.7,0.8").
+    #[arg(
+        long,
+        default_value = "0.7",
+        value_delimiter = ',',
+        allow_negative_numbers = true
+    )]
+    pub zeta: Vec<f64>,
+    /// Natural frequency ωn [rad/s] of the desired poles; one value or one per axis.
+    #[arg(
+        long = "wn",
+        default_value = "200",
+        value_delimiter = ',',
+        allow_negative_numbers = true
+    )]
+    pub wn_rad_per_s: Vec<f64>,
+    /// Total delay d in samples (the paper's d = 2: one tick of computation delay on top of the
+    /// model's own).
+    #[arg(long, default_value_t = 2)]
+    pub d: usize,
+    /// Print JSON (schema `rig-design/1`, see docs/design-json.md) instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// A complex number with its z-plane readings.
+#[derive(Serialize, Debug)]
+pub struct PoleJson {
+    /// Real part.
+    pub re: f64,
+    /// Imaginary part.
+    pub im: f64,
+    /// Modulus |z|.
+    pub abs: f64,
+    /// Natural frequency [Hz] of s = ln(z)/T (null at the origin).
+    pub freq_hz: Option<f64>,
+    /// Decay rate −ln|z|/T [1/s] (null at the origin).
+    pub decay_per_s: Option<f64>,
+}
+
+fn pole(z: &Complex<f64>, dt_s: f64) -> PoleJson {
+    let at_origin = z.norm() < 1e-12;
+    PoleJson {
+        re: z.re,
+        im: z.im,
+        abs: z.norm(),
+        freq_hz: (!at_origin).then(|| pole_frequency_hz(*z, dt_s)),
+        decay_per_s: (!at_origin).then(|| pole_decay_per_s(*z, dt_s)),
+    }
+}
+
+fn rows(m: &DMatrix<f64>) -> Vec<Vec<f64>> {
+    (0..m.nrows())
+        .map(|i| m.row(i).iter().copied().collect())
+        .collect()
+}
+
+/// The model part of the JSON.
+#[derive(Serialize, Debug)]
+pub struct ModelJson {
+    /// The model's name.
+    pub name: String,
+    /// Where it came from (a path, or `builtin:table1`).
+    pub source: String,
+    /// Outputs m.
+    pub outputs: usize,
+    /// Order of A.
+    pub na: usize,
+    /// Order of B.
+    pub nb: usize,
+    /// Output unit (`mm` or `m`).
+    pub output_unit: String,
+    /// Sample rate [Hz].
+    pub sample_rate_hz: f64,
+}
+
+/// The spec part of the JSON.
+#[derive(Serialize, Debug)]
+pub struct SpecJson {
+    /// ζ per axis.
+    pub zeta: Vec<f64>,
+    /// ωn [rad/s] per axis.
+    pub wn_rad_per_s: Vec<f64>,
+    /// Delay d [samples].
+    pub d: usize,
+    /// Sample period [s].
+    pub dt_s: f64,
+}
+
+/// The whole `rig design --json` document (schema `rig-design/1`).
+#[derive(Serialize, Debug)]
+pub struct DesignJson {
+    /// Always `rig-design/1` for this shape.
+    pub schema: &'static str,
+    /// The model designed for.
+    pub model: ModelJson,
+    /// The design specification.
+    pub spec: SpecJson,
+    /// R₀ … R_nr, each an m×m matrix as a list of rows.
+    pub r: Vec<Vec<Vec<f64>>>,
+    /// S̃₀ … S̃_ns, each an m×m matrix as a list of rows.
+    pub s_tilde: Vec<Vec<Vec<f64>>>,
+    /// 1-norm condition number of the Diophantine system.
+    pub condition_number: f64,
+    /// Desired poles (2 per axis).
+    pub desired_poles: Vec<PoleJson>,
+    /// Achieved closed-loop poles (all of them, including those at the origin).
+    pub closed_loop_poles: Vec<PoleJson>,
+    /// Largest distance from a desired pole to the nearest achieved one.
+    pub pole_error: f64,
+    /// Roots of det R: the controller's own poles.
+    pub controller_poles: Vec<PoleJson>,
+    /// True when every root of det R is inside the unit circle (R⁻¹ stable).
+    pub controller_stable: bool,
+    /// Open-loop poles of the model (roots of det A).
+    pub model_poles: Vec<PoleJson>,
+    /// Transmission zeros of the model (roots of det B without its delay).
+    pub model_zeros: Vec<PoleJson>,
+}
+
+/// Builds the design document.
+pub fn design_json(model: &ArxModel, source: &str, spec: &DesignSpec) -> Result<DesignJson> {
+    let rep = design(model, spec).context("pole placement failed")?;
+    let dt = spec.dt_s;
+    let m = model.outputs();
+    let list = |v: &[Complex<f64>]| v.iter().map(|z| pole(z, dt)).collect::<Vec<_>>();
+    Ok(DesignJson {
+        schema: "rig-design/1",
+        model: ModelJson {
+            name: model.name().to_string(),
+            source: source.to_string(),
+            outputs: m,
+            na: model.na(),
+            nb: model.nb(),
+            output_unit: model.output_unit().symbol().to_string(),
+            sample_rate_hz: model.sample_rate_hz(),
+        },
+        spec: SpecJson {
+            zeta: (0..m).map(|i| spec.axis(i).zeta).collect(),
+            wn_rad_per_s: (0..m).map(|i| spec.axis(i).wn_rad_per_s).collect(),
+            d: spec.d,
+            dt_s: dt,
+        },
+        r: rep.rst.r.iter().map(rows).collect(),
+        s_tilde: rep.rst.s.iter().map(rows).collect(),
+        condition_number: rep.rst.condition,
+        pole_error: rep.pole_error(),
+        desired_poles: list(&rep.desired_poles),
+        closed_loop_poles: list(&rep.closed_loop_poles),
+        controller_stable: rep.controller_poles.iter().all(|z| z.norm() < 1.0),
+        controller_poles: list(&rep.controller_poles),
+        model_poles: list(&rep.model_poles),
+        model_zeros: list(&rep.model_zeros),
+    })
+}
+
+/// Loads the model named by `--model`, or the built-in Table 1.
+pub fn load_model(path: Option<&PathBuf>) -> Result<(ArxModel, String)> {
+    match path {
+        Some(p) => Ok((ArxModel::from_toml_file(p)?, p.display().to_string())),
+        None => Ok((
+            ArxModel::from_toml_str(TABLE1_TOML, "builtin:table1")?,
+            "builtin:table1".to_string(),
+        )),
+    }
+}
+
+fn spec_from(args: &DesignArgs, dt_s: f64) -> Result<DesignSpec> {
+    if args.zeta.is_empty() || args.wn_rad_per_s.is_empty() {
+        bail!("--zeta and --wn need at least one value");
+    }
+    let n = args.zeta.len().max(args.wn_rad_per_s.len());
+    if args.zeta.len() > 2 || args.wn_rad_per_s.len() > 2 {
+        bail!("--zeta and --wn take one value, or one per axis (two)");
+    }
+    let poles = (0..n)
+        .map(|i| AxisPoles {
+            zeta: args.zeta[i.min(args.zeta.len() - 1)],
+            wn_rad_per_s: args.wn_rad_per_s[i.min(args.wn_rad_per_s.len() - 1)],
+        })
+        .collect();
+    Ok(DesignSpec {
+        poles,
+        d: args.d,
+        dt_s,
+        condition_limit: DEFAULT_CONDITION_LIMIT,
+    })
+}
+
+fn fmt_z(p: &PoleJson) -> String {
+    let z = if p.im.abs() < 1e-15 {
+        format!("{:+.6}", p.re)
+    } else {
+        format!(
+            "{:+.6} {} {:.6}j",
+            p.re,
+            if p.im < 0.0 { '-' } else { '+' },
+            p.im.abs()
+        )
+    };
+    match (p.freq_hz, p.decay_per_s) {
+        (Some(f), Some(d)) => format!("{z:<28} |z| {:.6}  {f:8.3} Hz  decay {d:9.3} 1/s", p.abs),
+        _ => format!("{z:<28} |z| {:.6}  (origin)", p.abs),
+    }
+}
+
+fn print_matrices(name: &str, ms: &[Vec<Vec<f64>>]) {
+    for (k, m) in ms.iter().enumerate() {
+        println!("  {name}{k} =");
+        for row in m {
+            let cells: Vec<String> = row.iter().map(|v| format!("{v:>14.6e}")).collect();
+            println!("    [{}]", cells.join(" "));
+        }
+    }
+}
+
+/// Runs `rig design`.
+pub fn run(args: &DesignArgs) -> Result<()> {
+    let (model, source) = load_model(args.model.as_ref())?;
+    let spec = spec_from(args, 1.0 / model.sample_rate_hz())?;
+    let doc = design_json(&model, &source, &spec)?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&doc)?);
+        return Ok(());
+    }
+    println!(
+        "Pole placement for {} ({}), {}x{} ARX({}, {}), y in {}, {} Hz",
+        if doc.model.name.is_empty() {
+            "model"
+        } else {
+            &doc.model.name
+        },
+        doc.model.source,
+        doc.model.outputs,
+        doc.model.outputs,
+        doc.model.na,
+        doc.model.nb,
+        doc.model.output_unit,
+        doc.model.sample_rate_hz
+    );
+    let zw: Vec<String> = doc
+        .spec
+        .zeta
+        .iter()
+        .zip(&doc.spec.wn_rad_per_s)
+        .map(|(z, w)| format!("zeta {z}, wn {w} rad/s"))
+        .collect();
+    println!(
+        "Desired: {} per axis; d = {} (B_design = q^-{} B); T = {} s",
+        zw.join(" | "),
+        doc.spec.d,
+        doc.spec.d - 1,
+        doc.spec.dt_s
+    );
+    println!("\nR (monic, degree {}):", doc.r.len() - 1);
+    print_matrices("R", &doc.r);
+    println!("S~ (degree {}):", doc.s_tilde.len() - 1);
+    print_matrices("S", &doc.s_tilde);
+    println!(
+        "\nCondition number of the Diophantine system (1-norm): {:.4e}",
+        doc.condition_number
+    );
+    println!("\nDesired closed-loop poles:");
+    for p in &doc.desired_poles {
+        println!("  {}", fmt_z(p));
+    }
+    println!("Achieved closed-loop poles (eigenvalues of the block companion of A R + B_d S~):");
+    for p in &doc.closed_loop_poles {
+        println!("  {}", fmt_z(p));
+    }
+    println!(
+        "  largest distance desired -> achieved: {:.3e}",
+        doc.pole_error
+    );
+    println!(
+        "\nController poles, roots of det R ({}):",
+        if doc.controller_stable {
+            "all inside the unit circle: R^-1 is stable"
+        } else {
+            "R^-1 is UNSTABLE: the controller state winds up while u saturates"
+        }
+    );
+    for p in &doc.controller_poles {
+        println!("  {}", fmt_z(p));
+    }
+    println!("\nModel poles (det A):");
+    for p in &doc.model_poles {
+        println!("  {}", fmt_z(p));
+    }
+    println!("Model zeros (det B, delay removed):");
+    for p in &doc.model_zeros {
+        println!("  {}", fmt_z(p));
+    }
+    Ok(())
+}
