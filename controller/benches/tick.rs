@@ -44,6 +44,33 @@ fn samples(n: usize) -> Vec<Sample> {
         .collect()
 }
 
+/// Samples of Table 1 itself under PRBS (the estimator's prediction is exact).
+fn exact_samples(model: &ArxModel, n: usize) -> Vec<Sample> {
+    let mut p1 = Prbs::new(2.0, 10, 1);
+    let mut p2 = Prbs::new(2.0, 10, 2);
+    let u: Vec<Vec<f64>> = (0..n)
+        .map(|_| vec![p1.next_value(), p2.next_value()])
+        .collect();
+    let y = model.simulate(&u);
+    to_samples(&u, &y)
+}
+
+fn to_samples(u: &[Vec<f64>], y: &[Vec<f64>]) -> Vec<Sample> {
+    (0..y.len())
+        .map(|k| Sample {
+            tick: k as u64,
+            t_s: k as f64 * 0.0025,
+            y_m: [y[k][0] * 1e-3, y[k][1] * 1e-3],
+            applied_v: if k > 0 {
+                [u[k - 1][0], u[k - 1][1]]
+            } else {
+                [0.0; 2]
+            },
+            status: Default::default(),
+        })
+        .collect()
+}
+
 fn bench(c: &mut Criterion) {
     let model = ArxModel::from_toml_str(TABLE1, "table1").expect("table 1");
     let data = samples(4000);
@@ -68,6 +95,21 @@ fn bench(c: &mut Criterion) {
                 law.reset();
             }
             black_box(law.step(black_box(s), &[0.0, 0.0]))
+        })
+    });
+    // The same tick on data the model predicts exactly: the dead zone holds θ, so there is no
+    // redesign. The difference to the tick above is the redesign's share.
+    let exact = exact_samples(&model, 4000);
+    let mut frozen = SelfTuning::new(model.clone(), SelfTuningConfig::default()).expect("law");
+    let mut j = 0usize;
+    c.bench_function("self_tuning_tick_no_redesign", |b| {
+        b.iter(|| {
+            let s = &exact[j % exact.len()];
+            j += 1;
+            if j % exact.len() == 0 {
+                frozen.reset();
+            }
+            black_box(frozen.step(black_box(s), &[0.0, 0.0]))
         })
     });
     let mut designer = Designer::for_model(&model, DesignSpec::default()).expect("designer");

@@ -16,6 +16,7 @@ pub mod design;
 pub mod estimator;
 pub mod io;
 pub mod law;
+pub mod metrics;
 pub mod poly;
 pub mod signal;
 
