@@ -79,7 +79,7 @@ impl References {
 }
 
 /// Everything that happened in one tick, handed to the recorder.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy)]
 pub struct TickRecord<'a> {
     /// The sample the law saw.
     pub sample: &'a Sample,
@@ -93,6 +93,8 @@ pub struct TickRecord<'a> {
     pub truth: Option<TrueState>,
     /// The law's compute time [s] (0 with [`NoClock`]).
     pub compute_s: f64,
+    /// The law itself, read-only, for recorders that analyse it (e.g. z-plane poles).
+    pub law: &'a dyn ControlLaw,
 }
 
 /// Takes every tick of a run.
@@ -212,17 +214,16 @@ impl ControlLoop {
     }
 
     /// Runs one tick. Returns the sample and the command computed from it.
-    pub fn step<I, L, R, C>(
+    pub fn step<I, R, C>(
         &mut self,
         io: &mut I,
-        law: &mut L,
+        law: &mut dyn ControlLaw,
         references: &mut References,
         recorder: &mut R,
         clock: &mut C,
     ) -> Result<(Sample, Command), LoopError>
     where
         I: RigIo + ?Sized,
-        L: ControlLaw + ?Sized,
         R: Recorder + ?Sized,
         C: Clock + ?Sized,
     {
@@ -243,6 +244,7 @@ impl ControlLoop {
             diagnostics: law.diagnostics(),
             truth: io.true_state(),
             compute_s,
+            law: &*law,
         };
         recorder
             .record(&rec)
@@ -253,18 +255,17 @@ impl ControlLoop {
     }
 
     /// Runs `n` ticks, stopping at the first error.
-    pub fn run<I, L, R, C>(
+    pub fn run<I, R, C>(
         &mut self,
         n: u64,
         io: &mut I,
-        law: &mut L,
+        law: &mut dyn ControlLaw,
         references: &mut References,
         recorder: &mut R,
         clock: &mut C,
     ) -> Result<(), LoopError>
     where
         I: RigIo + ?Sized,
-        L: ControlLaw + ?Sized,
         R: Recorder + ?Sized,
         C: Clock + ?Sized,
     {
@@ -276,16 +277,15 @@ impl ControlLoop {
 }
 
 /// Runs `n` ticks of `law` against `io` from rest and records every tick: the one-call form.
-pub fn run_loop<I, L, R>(
+pub fn run_loop<I, R>(
     io: &mut I,
-    law: &mut L,
+    law: &mut dyn ControlLaw,
     references: &mut References,
     n: u64,
     recorder: &mut R,
 ) -> Result<ControlLoop, LoopError>
 where
     I: RigIo + ?Sized,
-    L: ControlLaw + ?Sized,
     R: Recorder + ?Sized,
 {
     let mut lp = ControlLoop::new();
