@@ -1,1 +1,6 @@
-//! The rig simulation (issue 3 fills it): rapier scene, reference plants, emulator.
+//! # sim
+//!
+//! The two-mass rig simulated: the rapier3d scene, the linear and ARX reference plants (issue 3),
+//! and the experiment machinery around them: traces.
+
+pub mod trace;
