@@ -38,7 +38,7 @@ use controller::arx::pole_frequency_hz;
 use controller::control_loop::{Recorder, TickRecord};
 use controller::io::AXES;
 use std::fs::File;
-use std::io::{BufWriter, Write};
+use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
 /// Rows between flushes: 100 ticks = 0.25 s at 400 Hz.
