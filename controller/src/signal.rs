@@ -670,3 +670,20 @@ mod tests {
         assert_eq!(e.field, "clock_ticks");
     }
 }
+
+#[cfg(test)]
+mod serde_tests {
+    use super::*;
+
+    #[test]
+    fn unknown_keys_in_a_signal_are_errors() {
+        let ok: Signal = toml::from_str("kind = \"sine\"\namplitude = 1.0\nfrequency_hz = 2.0\n").unwrap();
+        assert_eq!(ok.kind(), "sine");
+        let e = toml::from_str::<Signal>("kind = \"sine\"\namplitude = 1.0\nfrequency_hz = 2.0\nfoo = 1\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("foo"), "{e}");
+        let e = toml::from_str::<Signal>("kind = \"sinus\"\n").unwrap_err().to_string();
+        assert!(e.contains("sinus") && e.contains("sine"), "{e}");
+    }
+}
