@@ -677,13 +677,18 @@ mod serde_tests {
 
     #[test]
     fn unknown_keys_in_a_signal_are_errors() {
-        let ok: Signal = toml::from_str("kind = \"sine\"\namplitude = 1.0\nfrequency_hz = 2.0\n").unwrap();
+        let ok: Signal =
+            toml::from_str("kind = \"sine\"\namplitude = 1.0\nfrequency_hz = 2.0\n").unwrap();
         assert_eq!(ok.kind(), "sine");
-        let e = toml::from_str::<Signal>("kind = \"sine\"\namplitude = 1.0\nfrequency_hz = 2.0\nfoo = 1\n")
+        let e = toml::from_str::<Signal>(
+            "kind = \"sine\"\namplitude = 1.0\nfrequency_hz = 2.0\nfoo = 1\n",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("foo"), "{e}");
+        let e = toml::from_str::<Signal>("kind = \"sinus\"\n")
             .unwrap_err()
             .to_string();
-        assert!(e.contains("foo"), "{e}");
-        let e = toml::from_str::<Signal>("kind = \"sinus\"\n").unwrap_err().to_string();
         assert!(e.contains("sinus") && e.contains("sine"), "{e}");
     }
 }

@@ -1,1 +1,5 @@
-//! The viewer (issue 5 fills it).
+//! # render
+//!
+//! The viewer (issue 5) and headless rendering: PNG plots of runs ([`report`]).
+
+pub mod report;

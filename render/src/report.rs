@@ -1,0 +1,505 @@
+//! PNG plots of runs, the paper's kind: reference vs output per mass, control voltage with the
+//! rails, estimates and tr P, and uncontrolled-vs-controlled comparisons (Fig. 9).
+//!
+//! Drawn with plotters on its bitmap backend, with the Ubuntu Light font embedded (no system
+//! fonts needed). Long runs are decimated by min/max per pixel column, so every extreme shows.
+
+use plotters::prelude::*;
+use plotters::style::FontStyle;
+use sim::trace::TraceReader;
+use std::path::{Path, PathBuf};
+use std::sync::Once;
+
+/// Width and height [px] of the figures.
+pub const FIGURE_SIZE: (u32, u32) = (1400, 900);
+
+/// Errors drawing a figure; they name the file.
+#[derive(Debug, thiserror::Error)]
+pub enum ReportError {
+    /// Drawing or writing the PNG failed.
+    #[error("{path}: {message}")]
+    Draw {
+        /// The PNG file.
+        path: String,
+        /// What failed.
+        message: String,
+    },
+    /// A trace lacks a column the plot needs.
+    #[error("{0}")]
+    Trace(#[from] sim::trace::TraceError),
+}
+
+static FONT: Once = Once::new();
+
+fn register_font() {
+    FONT.call_once(|| {
+        // The bytes are a valid TTF shipped with egui; failure would only lose the labels.
+        let _ = plotters::style::register_font(
+            "sans-serif",
+            FontStyle::Normal,
+            epaint_default_fonts::UBUNTU_LIGHT,
+        );
+    });
+}
+
+/// One line on a panel.
+#[derive(Clone, Debug)]
+pub struct Series {
+    /// Legend label.
+    pub label: String,
+    /// Times [s].
+    pub t_s: Vec<f64>,
+    /// Values, in the panel's unit.
+    pub values: Vec<f64>,
+    /// Colour.
+    pub color: RGBColor,
+    /// Dashed (references, comparisons).
+    pub dashed: bool,
+}
+
+/// One panel: a y axis with a unit, its lines and horizontal markers.
+#[derive(Clone, Debug)]
+pub struct Panel {
+    /// Caption.
+    pub title: String,
+    /// Y-axis label, with the unit (`"position [mm]"`).
+    pub y_label: String,
+    /// The lines.
+    pub series: Vec<Series>,
+    /// Horizontal lines (value, label), e.g. the ±9 V rails.
+    pub hlines: Vec<(f64, String)>,
+    /// Logarithmic y axis (tr P).
+    pub log_y: bool,
+}
+
+/// Stacked panels sharing the time axis.
+#[derive(Clone, Debug)]
+pub struct Figure {
+    /// Title over all panels.
+    pub title: String,
+    /// Panels, top to bottom.
+    pub panels: Vec<Panel>,
+}
+
+/// Colours: a qualitative palette readable on white.
+pub const PALETTE: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(255, 127, 14),
+    RGBColor(148, 103, 189),
+    RGBColor(23, 190, 207),
+];
+
+/// At most `2·columns` points keeping the min and max of each column, in time order.
+pub fn decimate(t: &[f64], v: &[f64], columns: usize) -> Vec<(f64, f64)> {
+    let n = t.len().min(v.len());
+    if n <= 2 * columns || columns == 0 {
+        return (0..n)
+            .filter(|&i| v[i].is_finite())
+            .map(|i| (t[i], v[i]))
+            .collect();
+    }
+    let mut out = Vec::with_capacity(2 * columns);
+    for c in 0..columns {
+        let lo = c * n / columns;
+        let hi = ((c + 1) * n / columns).max(lo + 1);
+        let (mut imin, mut imax) = (usize::MAX, usize::MAX);
+        for i in lo..hi {
+            if !v[i].is_finite() {
+                continue;
+            }
+            if imin == usize::MAX || v[i] < v[imin] {
+                imin = i;
+            }
+            if imax == usize::MAX || v[i] > v[imax] {
+                imax = i;
+            }
+        }
+        if imin == usize::MAX {
+            continue;
+        }
+        let (a, b) = if imin <= imax {
+            (imin, imax)
+        } else {
+            (imax, imin)
+        };
+        out.push((t[a], v[a]));
+        if b != a {
+            out.push((t[b], v[b]));
+        }
+    }
+    out
+}
+
+fn finite_range(panel: &Panel) -> (f64, f64) {
+    let mut lo = f64::INFINITY;
+    let mut hi = f64::NEG_INFINITY;
+    for s in &panel.series {
+        for v in &s.values {
+            if v.is_finite() && (!panel.log_y || *v > 0.0) {
+                lo = lo.min(*v);
+                hi = hi.max(*v);
+            }
+        }
+    }
+    for (v, _) in &panel.hlines {
+        lo = lo.min(*v);
+        hi = hi.max(*v);
+    }
+    if !lo.is_finite() {
+        return if panel.log_y {
+            (1e-6, 1.0)
+        } else {
+            (-1.0, 1.0)
+        };
+    }
+    if panel.log_y {
+        return (lo / 2.0, hi * 2.0);
+    }
+    let pad = ((hi - lo) * 0.08).max(1e-9 + hi.abs().max(lo.abs()) * 1e-6);
+    (lo - pad, hi + pad)
+}
+
+fn draw_err<E: std::fmt::Debug>(path: &Path) -> impl Fn(E) -> ReportError + '_ {
+    move |e| ReportError::Draw {
+        path: path.display().to_string(),
+        message: format!("{e:?}"),
+    }
+}
+
+/// Draws a figure to a PNG file.
+pub fn draw_figure(fig: &Figure, path: &Path) -> Result<(), ReportError> {
+    register_font();
+    let err = draw_err(path);
+    let root = BitMapBackend::new(path, FIGURE_SIZE).into_drawing_area();
+    root.fill(&WHITE).map_err(&err)?;
+    let (top, body) = root.split_vertically(44);
+    top.draw(&Text::new(
+        fig.title.clone(),
+        (20, 10),
+        ("sans-serif", 26).into_font().color(&BLACK),
+    ))
+    .map_err(&err)?;
+    let n = fig.panels.len().max(1);
+    let areas = body.split_evenly((n, 1));
+    let (t0, t1) = fig
+        .panels
+        .iter()
+        .flat_map(|p| p.series.iter())
+        .flat_map(|s| [s.t_s.first().copied(), s.t_s.last().copied()])
+        .flatten()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), t| {
+            (a.min(t), b.max(t))
+        });
+    let (t0, t1) = if t0.is_finite() && t1 > t0 {
+        (t0, t1)
+    } else {
+        (0.0, 1.0)
+    };
+    let columns = (FIGURE_SIZE.0 as usize).saturating_sub(120);
+    for (area, panel) in areas.iter().zip(&fig.panels) {
+        let (y0, y1) = finite_range(panel);
+        let mut builder = ChartBuilder::on(area);
+        builder
+            .margin_left(12)
+            .margin_right(24)
+            .margin_top(6)
+            .caption(&panel.title, ("sans-serif", 20))
+            .x_label_area_size(38)
+            .y_label_area_size(78);
+        macro_rules! body {
+            ($chart:expr) => {{
+                let mut chart = $chart;
+                chart
+                    .configure_mesh()
+                    .x_desc("time [s]")
+                    .y_desc(panel.y_label.as_str())
+                    .label_style(("sans-serif", 15))
+                    .axis_desc_style(("sans-serif", 17))
+                    .light_line_style(RGBColor(235, 235, 235))
+                    .draw()
+                    .map_err(&err)?;
+                for (v, label) in &panel.hlines {
+                    chart
+                        .draw_series(DashedLineSeries::new(
+                            vec![(t0, *v), (t1, *v)],
+                            8,
+                            6,
+                            RGBColor(120, 120, 120).stroke_width(1),
+                        ))
+                        .map_err(&err)?
+                        .label(label.as_str())
+                        .legend(|(x, y)| {
+                            PathElement::new(vec![(x, y), (x + 24, y)], RGBColor(120, 120, 120))
+                        });
+                }
+                for s in &panel.series {
+                    let pts: Vec<(f64, f64)> = decimate(&s.t_s, &s.values, columns)
+                        .into_iter()
+                        .filter(|(_, v)| !panel.log_y || *v > 0.0)
+                        .collect();
+                    let color = s.color;
+                    let style = color.stroke_width(2);
+                    let anno = if s.dashed {
+                        chart
+                            .draw_series(DashedLineSeries::new(pts, 10, 6, style))
+                            .map_err(&err)?
+                    } else {
+                        chart
+                            .draw_series(LineSeries::new(pts, style))
+                            .map_err(&err)?
+                    };
+                    anno.label(s.label.as_str()).legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(2))
+                    });
+                }
+                chart
+                    .configure_series_labels()
+                    .position(SeriesLabelPosition::UpperRight)
+                    .label_font(("sans-serif", 15))
+                    .background_style(WHITE.mix(0.85))
+                    .border_style(RGBColor(180, 180, 180))
+                    .draw()
+                    .map_err(&err)?;
+            }};
+        }
+        if panel.log_y {
+            body!(
+                builder
+                    .build_cartesian_2d(t0..t1, (y0..y1).log_scale())
+                    .map_err(&err)?
+            );
+        } else {
+            body!(builder.build_cartesian_2d(t0..t1, y0..y1).map_err(&err)?);
+        }
+    }
+    root.present().map_err(&err)?;
+    Ok(())
+}
+
+fn scaled(v: &[f64], k: f64) -> Vec<f64> {
+    v.iter().map(|x| x * k).collect()
+}
+
+fn series(label: &str, t: &[f64], v: Vec<f64>, color: RGBColor, dashed: bool) -> Series {
+    Series {
+        label: label.to_string(),
+        t_s: t.to_vec(),
+        values: v,
+        color,
+        dashed,
+    }
+}
+
+/// The standard plots of one run into `dir`: `tracking.png`, `control.png` and, for laws with an
+/// estimator, `estimates.png`. Returns the files written.
+pub fn run_plots(
+    trace: &TraceReader,
+    dir: &Path,
+    title: &str,
+    rail_v: f64,
+) -> Result<Vec<PathBuf>, ReportError> {
+    let t = trace.require("t_s")?;
+    let mut written = Vec::new();
+    let mut panels = Vec::new();
+    for (i, mass) in [(1, "main mass M1"), (2, "secondary mass M2")] {
+        let y = trace.require(&format!("y{i}_m"))?;
+        let r = trace.require(&format!("r{i}_m"))?;
+        panels.push(Panel {
+            title: format!("{mass}: reference and measured output"),
+            y_label: "position [mm]".into(),
+            series: vec![
+                series("reference r", t, scaled(r, 1e3), PALETTE[1], true),
+                series("measured y", t, scaled(y, 1e3), PALETTE[0], false),
+            ],
+            hlines: vec![],
+            log_y: false,
+        });
+    }
+    let p = dir.join("tracking.png");
+    draw_figure(
+        &Figure {
+            title: format!("{title}: tracking"),
+            panels,
+        },
+        &p,
+    )?;
+    written.push(p);
+
+    let mut panels = Vec::new();
+    for (i, motor) in [(1, "motor 1 (M1)"), (2, "motor 2 (M2)")] {
+        let u = trace.require(&format!("u{i}_applied_v"))?;
+        panels.push(Panel {
+            title: format!("{motor}: applied voltage"),
+            y_label: "voltage [V]".into(),
+            series: vec![series("applied u", t, u.to_vec(), PALETTE[2], false)],
+            hlines: vec![
+                (rail_v, format!("+{rail_v} V rail")),
+                (-rail_v, format!("-{rail_v} V rail")),
+            ],
+            log_y: false,
+        });
+    }
+    let p = dir.join("control.png");
+    draw_figure(
+        &Figure {
+            title: format!("{title}: control input"),
+            panels,
+        },
+        &p,
+    )?;
+    written.push(p);
+
+    if let (Some(tp1), Some(tp2)) = (trace.column("trP1"), trace.column("trP2")) {
+        if tp1.iter().any(|v| v.is_finite()) {
+            let mut panels = Vec::new();
+            for (row, names) in [
+                ("output 1", ["a11", "a12", "b11", "b12", "b21", "b22"]),
+                ("output 2", ["a41", "a42", "b31", "b32", "b41", "b42"]),
+            ] {
+                let mut a_series = Vec::new();
+                let mut b_series = Vec::new();
+                for (k, n) in names.iter().enumerate() {
+                    if let Some(c) = trace.column(n) {
+                        let s = series(n, t, c.to_vec(), PALETTE[k % PALETTE.len()], false);
+                        if n.starts_with('a') {
+                            a_series.push(s);
+                        } else {
+                            b_series.push(s);
+                        }
+                    }
+                }
+                if !a_series.is_empty() {
+                    panels.push(Panel {
+                        title: format!("estimates, {row}: diagonal a's"),
+                        y_label: "a [-]".into(),
+                        series: a_series,
+                        hlines: vec![],
+                        log_y: false,
+                    });
+                }
+                if !b_series.is_empty() {
+                    panels.push(Panel {
+                        title: format!("estimates, {row}: b's"),
+                        y_label: "b [mm/V]".into(),
+                        series: b_series,
+                        hlines: vec![],
+                        log_y: false,
+                    });
+                }
+            }
+            panels.push(Panel {
+                title: "trace of P per estimator".into(),
+                y_label: "tr P [-]".into(),
+                series: vec![
+                    series("tr P1", t, tp1.to_vec(), PALETTE[0], false),
+                    series("tr P2", t, tp2.to_vec(), PALETTE[1], true),
+                ],
+                hlines: vec![],
+                log_y: true,
+            });
+            let p = dir.join("estimates.png");
+            draw_figure(
+                &Figure {
+                    title: format!("{title}: parameter estimates"),
+                    panels,
+                },
+                &p,
+            )?;
+            written.push(p);
+        }
+    }
+    Ok(written)
+}
+
+/// The paper's Fig. 9 kind: each mass's output without control (solid) and with control (dashed).
+pub fn comparison_plot(
+    uncontrolled: &TraceReader,
+    controlled: &TraceReader,
+    path: &Path,
+    title: &str,
+) -> Result<(), ReportError> {
+    let mut panels = Vec::new();
+    for (i, mass) in [(1, "main mass M1"), (2, "secondary mass M2")] {
+        let name = format!("y{i}_m");
+        panels.push(Panel {
+            title: format!("{mass}: vibration without and with control"),
+            y_label: "position [mm]".into(),
+            series: vec![
+                series(
+                    "without control",
+                    uncontrolled.require("t_s")?,
+                    scaled(uncontrolled.require(&name)?, 1e3),
+                    PALETTE[0],
+                    false,
+                ),
+                series(
+                    "with control",
+                    controlled.require("t_s")?,
+                    scaled(controlled.require(&name)?, 1e3),
+                    PALETTE[1],
+                    true,
+                ),
+            ],
+            hlines: vec![],
+            log_y: false,
+        });
+    }
+    draw_figure(
+        &Figure {
+            title: title.to_string(),
+            panels,
+        },
+        path,
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #[test]
+        fn decimation_keeps_each_column_extremes(v in prop::collection::vec(-1e3f64..1e3, 1..3000), cols in 1usize..200) {
+            let t: Vec<f64> = (0..v.len()).map(|i| i as f64).collect();
+            let d = decimate(&t, &v, cols);
+            prop_assert!(d.len() <= (2 * cols).max(v.len().min(2 * cols)));
+            let gmax = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            let gmin = v.iter().copied().fold(f64::INFINITY, f64::min);
+            prop_assert!(d.iter().any(|p| p.1 == gmax));
+            prop_assert!(d.iter().any(|p| p.1 == gmin));
+            prop_assert!(d.windows(2).all(|w| w[0].0 <= w[1].0));
+        }
+    }
+
+    #[test]
+    fn figure_writes_a_png() {
+        let dir = std::env::temp_dir().join(format!("rig-report-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let t: Vec<f64> = (0..4000).map(|k| k as f64 * 0.0025).collect();
+        let y: Vec<f64> = t
+            .iter()
+            .map(|t| 15.0 * (std::f64::consts::PI * t).sin())
+            .collect();
+        let fig = Figure {
+            title: "test".into(),
+            panels: vec![Panel {
+                title: "sine".into(),
+                y_label: "position [mm]".into(),
+                series: vec![series("y", &t, y, PALETTE[0], false)],
+                hlines: vec![(9.0, "rail".into())],
+                log_y: false,
+            }],
+        };
+        let p = dir.join("f.png");
+        draw_figure(&fig, &p).unwrap();
+        let bytes = std::fs::read(&p).unwrap();
+        assert_eq!(&bytes[1..4], b"PNG");
+        assert!(
+            bytes.len() > 10_000,
+            "a plot with text and a line is not tiny"
+        );
+    }
+}
