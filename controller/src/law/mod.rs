@@ -12,8 +12,8 @@ mod self_tuning;
 
 pub use open_loop::OpenLoop;
 pub use pid::{Pid, PidAxis, PidGains};
-pub use rst::{FixedRst, RstController, RstStep};
-pub use self_tuning::{SelfTuning, SelfTuningConfig};
+pub use rst::{DEFAULT_STATE_LIMIT, FixedRst, RstController, RstStep};
+pub use self_tuning::{SelfTuning, SelfTuningConfig, SelfTuningError};
 
 use crate::design::DesignError;
 use crate::estimator::EstimatorDiagnostics;
@@ -73,6 +73,25 @@ pub trait ControlLaw: Send {
     fn design_report(&self) -> Option<crate::design::DesignReport> {
         None
     }
+}
+
+/// No control: zero volts on every axis, always. The uncontrolled baseline of the paper's Fig. 9.
+#[derive(Clone, Debug, Default)]
+pub struct ZeroLaw {
+    diag: LawDiagnostics,
+}
+
+impl ControlLaw for ZeroLaw {
+    fn name(&self) -> &'static str {
+        "none"
+    }
+    fn step(&mut self, _sample: &Sample, _reference_m: &Axes) -> Command {
+        Command::ZERO
+    }
+    fn diagnostics(&self) -> &LawDiagnostics {
+        &self.diag
+    }
+    fn reset(&mut self) {}
 }
 
 /// Clamps each axis to ±`u_max_v`, reporting which saturated.

@@ -1,0 +1,389 @@
+//! The headless runner: a scenario in, a trace, metrics and (optionally) an identified model out.
+//!
+//! Deterministic: virtual time, seeded plants, no wall clock in the trace (`compute_us` is 0). The
+//! wall time of the run is reported beside the metrics, never inside them.
+
+use crate::identify::{Identified, identify};
+use crate::scenario::{LawSection, LoadedScenario};
+use crate::trace::{TraceLayout, TraceWriter};
+use controller::control_loop::{ControlLoop, NoClock, Recorder, References, TickRecord};
+use controller::io::{AXES, RigIo};
+use controller::metrics::{
+    Window, amplitude_m, peak_error_m, rail_flips_per_s, rms_error_m, saturation_fraction,
+    suppression_ratio,
+};
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Ticks between progress reports (one simulated second).
+pub const PROGRESS_EVERY_TICKS: u64 = 400;
+
+/// Metric name → value. Names are `m{i}.<metric>` per mass (units in the metric's name) and
+/// `y{i}.fit_percent` for identifications. Sorted, so outputs are deterministic.
+pub type Metrics = BTreeMap<String, f64>;
+
+/// Where and how to run.
+#[derive(Default)]
+pub struct RunOptions<'a> {
+    /// Output directory (created). `None`: nothing is written (sweeps, regressions).
+    pub out_dir: Option<PathBuf>,
+    /// Called every [`PROGRESS_EVERY_TICKS`] with (ticks done, ticks total).
+    pub progress: Option<&'a mut (dyn FnMut(u64, u64) + Send)>,
+}
+
+/// What a run produced.
+#[derive(Clone, Debug)]
+pub struct RunOutput {
+    /// The scenario's name.
+    pub name: String,
+    /// The metrics.
+    pub metrics: Metrics,
+    /// Ticks run.
+    pub ticks: u64,
+    /// Why the run stopped early, if it did.
+    pub stopped: Option<String>,
+    /// The trace file, when written.
+    pub trace: Option<PathBuf>,
+    /// The uncontrolled baseline's trace, when `metrics.suppression` and written.
+    pub baseline_trace: Option<PathBuf>,
+    /// The identified model, when the scenario has `[identify]`.
+    pub identified: Option<Identified>,
+    /// Wall time of the run [s] (not deterministic; never part of the metrics).
+    pub wall_s: f64,
+}
+
+/// Errors of a run (the scenario was already checked when loaded).
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// The scenario is invalid.
+    #[error(transparent)]
+    Scenario(#[from] crate::scenario::ScenarioError),
+    /// The plant could not be built.
+    #[error("plant: {0}")]
+    Plant(String),
+    /// Writing an output failed.
+    #[error("{path}: {message}")]
+    Output {
+        /// The file or directory.
+        path: String,
+        /// What failed.
+        message: String,
+    },
+    /// The identification failed.
+    #[error(transparent)]
+    Identify(#[from] crate::identify::IdentifyError),
+}
+
+fn out_err(p: &Path) -> impl Fn(std::io::Error) -> RunError + '_ {
+    move |e| RunError::Output {
+        path: p.display().to_string(),
+        message: e.to_string(),
+    }
+}
+
+/// The per-tick columns the metrics need, kept in memory.
+#[derive(Clone, Debug, Default)]
+pub struct Columns {
+    /// Sample times [s].
+    pub t_s: Vec<f64>,
+    /// Measured positions [m].
+    pub y_m: [Vec<f64>; AXES],
+    /// References [m].
+    pub r_m: [Vec<f64>; AXES],
+    /// Applied voltages (over the interval ending at each sample) [V].
+    pub u_applied_v: [Vec<f64>; AXES],
+}
+
+impl Recorder for Columns {
+    fn record(&mut self, rec: &TickRecord<'_>) -> Result<(), String> {
+        self.t_s.push(rec.sample.t_s);
+        for i in 0..AXES {
+            self.y_m[i].push(rec.sample.y_m[i]);
+            self.r_m[i].push(rec.reference_m[i]);
+            self.u_applied_v[i].push(rec.sample.applied_v[i]);
+        }
+        Ok(())
+    }
+}
+
+struct Tee<'a> {
+    columns: &'a mut Columns,
+    trace: Option<&'a mut TraceWriter>,
+}
+
+impl Recorder for Tee<'_> {
+    fn record(&mut self, rec: &TickRecord<'_>) -> Result<(), String> {
+        self.columns.record(rec)?;
+        if let Some(t) = self.trace.as_deref_mut() {
+            t.record(rec)?;
+        }
+        Ok(())
+    }
+}
+
+/// The per-mass metrics of DESIGN.md §6 over a window.
+pub fn axis_metrics(cols: &Columns, window: Window, rail_v: f64, dt_s: f64) -> Metrics {
+    let mut m = Metrics::new();
+    let r = window.range(&cols.t_s);
+    for i in 0..AXES {
+        let y = &cols.y_m[i][r.clone()];
+        let rr = &cols.r_m[i][r.clone()];
+        let u = &cols.u_applied_v[i][r.clone()];
+        let k = |name: &str| format!("m{}.{name}", i + 1);
+        let mut put = |name: &str, v: Option<f64>| {
+            if let Some(v) = v {
+                m.insert(k(name), v);
+            }
+        };
+        put("rms_error_m", rms_error_m(y, rr));
+        put("peak_error_m", peak_error_m(y, rr));
+        put("saturation_fraction", saturation_fraction(u, rail_v));
+        put("rail_flips_per_s", rail_flips_per_s(u, rail_v, dt_s));
+        put("amplitude_m", amplitude_m(y));
+    }
+    m
+}
+
+/// Runs one simulated loop of `loaded` with `law_override` (the uncontrolled baseline) or the
+/// scenario's own law, recording the metric columns and optionally a trace file.
+fn simulate(
+    loaded: &LoadedScenario,
+    uncontrolled: bool,
+    trace_path: Option<&Path>,
+    mut progress: Option<&mut (dyn FnMut(u64, u64) + Send)>,
+) -> Result<(Columns, u64, Option<String>), RunError> {
+    let sc = &loaded.scenario;
+    let mut plant = sc
+        .plant
+        .build_with_model(&loaded.params, loaded.plant_model.clone())
+        .map_err(|e| RunError::Plant(e.to_string()))?;
+    let dt = plant.dt_s();
+    let mut law = if uncontrolled {
+        let mut l = loaded.clone();
+        l.scenario.law = LawSection::None;
+        l.build_law(dt)?
+    } else {
+        loaded.build_law(dt)?
+    };
+    let mut refs = References::new(&[sc.reference.m1.clone(), sc.reference.m2.clone()], dt)
+        .map_err(|e| loaded.error_at(&["reference"], e.to_string()))?;
+    let total = (sc.duration_s / dt).round() as u64 + 1;
+    let mut cols = Columns::default();
+    let mut writer = match trace_path {
+        Some(p) => {
+            let layout = match &loaded.model {
+                Some(m) if !uncontrolled => TraceLayout::for_arx(m.outputs(), m.na(), m.nb(), dt),
+                _ => TraceLayout::without_model(dt),
+            };
+            Some(
+                TraceWriter::create(p, layout)
+                    .map_err(|e| RunError::Output {
+                        path: p.display().to_string(),
+                        message: e.to_string(),
+                    })?
+                    .with_pole_analysis(sc.outputs.pole_analysis),
+            )
+        }
+        None => None,
+    };
+    let mut lp = ControlLoop::new();
+    let mut stopped = None;
+    {
+        let mut tee = Tee {
+            columns: &mut cols,
+            trace: writer.as_mut(),
+        };
+        for k in 0..total {
+            if let Err(e) = lp.step(&mut *plant, &mut *law, &mut refs, &mut tee, &mut NoClock) {
+                stopped = Some(e.to_string());
+                break;
+            }
+            if let Some(p) = progress.as_deref_mut() {
+                if (k + 1) % PROGRESS_EVERY_TICKS == 0 || k + 1 == total {
+                    p(k + 1, total);
+                }
+            }
+        }
+    }
+    if let Some(w) = writer.as_mut() {
+        w.flush().map_err(|e| RunError::Output {
+            path: w.path().display().to_string(),
+            message: e.to_string(),
+        })?;
+    }
+    Ok((cols, lp.ticks(), stopped))
+}
+
+/// Runs a loaded scenario.
+pub fn run(loaded: &LoadedScenario, opts: RunOptions<'_>) -> Result<RunOutput, RunError> {
+    let start = Instant::now();
+    let sc = &loaded.scenario;
+    if sc.serial.is_some() {
+        return Err(RunError::Plant(
+            "this scenario drives a serial rig ([serial]); the headless simulator cannot run it"
+                .into(),
+        ));
+    }
+    let out = opts.out_dir.clone();
+    if let Some(d) = &out {
+        std::fs::create_dir_all(d).map_err(out_err(d))?;
+    }
+    let want_trace = sc.outputs.trace && out.is_some();
+    let trace_path = out.as_ref().filter(|_| want_trace).map(|d| d.join("trace.csv"));
+    let base_path = out
+        .as_ref()
+        .filter(|_| want_trace && sc.metrics.suppression)
+        .map(|d| d.join("uncontrolled.csv"));
+    // The baseline runs beside the controlled run, on the other core.
+    let (main, baseline) = std::thread::scope(|s| {
+        let base = sc.metrics.suppression.then(|| {
+            let bp = base_path.clone();
+            s.spawn(move || simulate(loaded, true, bp.as_deref(), None))
+        });
+        let main = simulate(loaded, false, trace_path.as_deref(), opts.progress);
+        let baseline = base.map(|h| {
+            h.join()
+                .unwrap_or_else(|_| Err(RunError::Plant("the baseline run panicked".into())))
+        });
+        (main, baseline)
+    });
+    let (cols, ticks, stopped) = main?;
+    let dt = 1.0 / 400.0;
+    let rail = sc.law.u_max_v();
+    let mut metrics = axis_metrics(&cols, sc.metrics.window, rail, dt);
+    if let Some(b) = baseline {
+        let (bcols, _, _) = b?;
+        let bm = axis_metrics(&bcols, sc.metrics.window, rail, dt);
+        for i in 1..=AXES {
+            let a = bm.get(&format!("m{i}.amplitude_m")).copied();
+            let c = metrics.get(&format!("m{i}.amplitude_m")).copied();
+            if let (Some(a), Some(c)) = (a, c) {
+                metrics.insert(format!("m{i}.uncontrolled_amplitude_m"), a);
+                if let Some(r) = suppression_ratio(a, c) {
+                    metrics.insert(format!("m{i}.suppression_ratio"), r);
+                }
+            }
+        }
+    }
+    let mut identified = None;
+    if let Some(id) = &sc.identify {
+        let skip = cols.t_s.partition_point(|t| *t < id.skip_s);
+        let res = identify(
+            [&cols.y_m[0], &cols.y_m[1]],
+            [&cols.u_applied_v[0], &cols.u_applied_v[1]],
+            id.na,
+            id.nb,
+            dt,
+            skip,
+        )?;
+        for i in 0..AXES {
+            metrics.insert(format!("y{}.fit_percent", i + 1), res.fit_percent[i]);
+            metrics.insert(
+                format!("y{}.pole_freq_hz", i + 1),
+                res.diagonal_poles[i].freq_hz,
+            );
+            metrics.insert(format!("y{}.pole_abs", i + 1), res.diagonal_poles[i].abs);
+        }
+        let model = res
+            .model
+            .clone()
+            .with_name(format!("{}-identified", sc.name))
+            .with_description(format!(
+                "Identified by `rig run` from scenario {} ({} samples, offline LS, ARX({}, {}))",
+                sc.name, res.samples, id.na, id.nb
+            ));
+        if let Some(d) = &out {
+            let p = d.join("identified.toml");
+            model.write_toml_file(&p).map_err(|e| RunError::Output {
+                path: p.display().to_string(),
+                message: e.to_string(),
+            })?;
+        }
+        if let Some(w) = &id.write {
+            let p = loaded.resolve(w);
+            model.write_toml_file(&p).map_err(|e| RunError::Output {
+                path: p.display().to_string(),
+                message: e.to_string(),
+            })?;
+        }
+        identified = Some(Identified { model, ..res });
+    }
+    let wall_s = start.elapsed().as_secs_f64();
+    let output = RunOutput {
+        name: sc.name.clone(),
+        metrics,
+        ticks,
+        stopped,
+        trace: trace_path,
+        baseline_trace: base_path,
+        identified,
+        wall_s,
+    };
+    if let Some(d) = &out {
+        write_outputs(loaded, &output, d)?;
+    }
+    Ok(output)
+}
+
+/// `metrics.json`: the document written beside each trace (schema `rig-metrics/1`).
+#[derive(Serialize)]
+struct MetricsDoc<'a> {
+    schema: &'static str,
+    scenario: &'a str,
+    description: &'a str,
+    duration_s: f64,
+    ticks: u64,
+    stopped: Option<&'a str>,
+    metrics: &'a Metrics,
+    wall_time_s: f64,
+}
+
+fn write_outputs(loaded: &LoadedScenario, o: &RunOutput, dir: &Path) -> Result<(), RunError> {
+    let sc = &loaded.scenario;
+    let doc = MetricsDoc {
+        schema: "rig-metrics/1",
+        scenario: &sc.name,
+        description: &sc.description,
+        duration_s: sc.duration_s,
+        ticks: o.ticks,
+        stopped: o.stopped.as_deref(),
+        metrics: &o.metrics,
+        wall_time_s: o.wall_s,
+    };
+    let p = dir.join("metrics.json");
+    let text = serde_json::to_string_pretty(&doc).map_err(|e| RunError::Output {
+        path: p.display().to_string(),
+        message: e.to_string(),
+    })?;
+    std::fs::write(&p, text + "\n").map_err(out_err(&p))?;
+    // The scenario as resolved: defaults written out, absolute paths, the rig in full.
+    let rig_path = dir.join("rig.resolved.toml");
+    std::fs::write(&rig_path, loaded.params.to_toml_string()).map_err(out_err(&rig_path))?;
+    let mut resolved = loaded.resolved();
+    resolved.rig.preset = std::fs::canonicalize(&rig_path)
+        .unwrap_or(rig_path.clone())
+        .display()
+        .to_string();
+    resolved.rig.overrides = toml::Table::new();
+    if resolved.identify.as_ref().is_some_and(|i| i.write.is_some()) {
+        // Repeating the run must not overwrite the shipped θ(0).
+        if let Some(i) = resolved.identify.as_mut() {
+            i.write = None;
+        }
+    }
+    let p = dir.join("scenario.resolved.toml");
+    let text = toml::to_string(&resolved).map_err(|e| RunError::Output {
+        path: p.display().to_string(),
+        message: e.to_string(),
+    })?;
+    let header = format!(
+        "# Resolved from {} by `rig run`: every default written out, paths absolute.\n\
+         # `rig run {}` repeats this run exactly.\n",
+        loaded.path.display(),
+        p.display()
+    );
+    std::fs::write(&p, header + &text).map_err(out_err(&p))?;
+    Ok(())
+}

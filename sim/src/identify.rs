@@ -1,0 +1,216 @@
+//! Offline identification from recorded data, the paper's Table 1 procedure: batch least squares
+//! for a 2×2 ARX(na, nb) in millimetres and volts, then the simulated fit and the poles.
+
+use crate::trace::{TraceError, TraceReader};
+use controller::arx::{ArxModel, OutputUnit, Regressor, pole_decay_per_s, pole_frequency_hz};
+use controller::estimator::{BatchLeastSquares, EstimatorError};
+use controller::io::AXES;
+use controller::metrics::fit_percent;
+use nalgebra::{Complex, DMatrix};
+use serde::Serialize;
+
+/// Table 1's diagonal poles (DESIGN.md §8): natural frequency [Hz] and |z|, for M1 and M2.
+pub const TABLE1_DIAGONAL_POLES: [(f64, f64); AXES] = [(4.35, 0.9842), (7.27, 0.9906)];
+
+/// A pole in readable form.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct PoleReading {
+    /// Natural frequency |ln z|/(2πT) [Hz].
+    pub freq_hz: f64,
+    /// |z|.
+    pub abs: f64,
+    /// Decay rate −ln|z|/T [1/s].
+    pub decay_per_s: f64,
+}
+
+impl PoleReading {
+    /// The reading of z at period `dt_s`.
+    pub fn of(z: Complex<f64>, dt_s: f64) -> Self {
+        PoleReading {
+            freq_hz: pole_frequency_hz(z, dt_s),
+            abs: z.norm(),
+            decay_per_s: pole_decay_per_s(z, dt_s),
+        }
+    }
+}
+
+/// The result of an identification.
+#[derive(Clone, Debug)]
+pub struct Identified {
+    /// The model (outputs in mm).
+    pub model: ArxModel,
+    /// Simulated fit per output [%] (MATLAB's `compare`), on the identification data.
+    pub fit_percent: [f64; AXES],
+    /// The dominant pole of each diagonal polynomial A(i,i) (upper half plane).
+    pub diagonal_poles: [PoleReading; AXES],
+    /// All poles of det A.
+    pub poles: Vec<PoleReading>,
+    /// Rows used.
+    pub samples: usize,
+}
+
+/// Errors of identification.
+#[derive(Debug, thiserror::Error)]
+pub enum IdentifyError {
+    /// The trace could not be read or lacks a column.
+    #[error(transparent)]
+    Trace(#[from] TraceError),
+    /// Least squares failed (too short, no excitation).
+    #[error("identification: {0}")]
+    Estimator(#[from] EstimatorError),
+    /// The data are unusable.
+    #[error("identification: {0}")]
+    Data(String),
+}
+
+/// Identifies a 2-output ARX(na, nb) from per-tick columns: `y_m[i][k]` the measured position
+/// [m] at tick k, `u_applied_v[i][k]` the voltage applied over the interval that ended at tick k
+/// (the trace's `u{i}_applied_v`, i.e. u(k−1)). Rows before `skip` are not used as equations.
+pub fn identify(
+    y_m: [&[f64]; AXES],
+    u_applied_v: [&[f64]; AXES],
+    na: usize,
+    nb: usize,
+    dt_s: f64,
+    skip: usize,
+) -> Result<Identified, IdentifyError> {
+    let n = y_m
+        .iter()
+        .chain(u_applied_v.iter())
+        .map(|c| c.len())
+        .min()
+        .unwrap_or(0);
+    for (name, c) in [("y", &y_m), ("u", &u_applied_v)] {
+        for (i, col) in c.iter().enumerate() {
+            if col[..n].iter().any(|v| !v.is_finite()) {
+                return Err(IdentifyError::Data(format!(
+                    "{name}{} has empty or non-numeric cells",
+                    i + 1
+                )));
+            }
+        }
+    }
+    let m = AXES;
+    let mut reg = Regressor::new(m, na, nb);
+    let mut batch: Vec<BatchLeastSquares> = (0..m)
+        .map(|_| BatchLeastSquares::new(m * (na + nb)))
+        .collect();
+    let start = skip.max(na.max(nb));
+    for k in 0..n {
+        reg.push_u(&[u_applied_v[0][k], u_applied_v[1][k]]);
+        let y = [y_m[0][k] * 1e3, y_m[1][k] * 1e3];
+        if k >= start {
+            for (i, b) in batch.iter_mut().enumerate() {
+                b.push(reg.psi(), y[i]);
+            }
+        }
+        reg.push_y(&y);
+    }
+    let mut theta = DMatrix::zeros(m, m * (na + nb));
+    for (i, b) in batch.iter_mut().enumerate() {
+        let row = b.solve()?;
+        for j in 0..row.len() {
+            theta[(i, j)] = row[j];
+        }
+    }
+    let model = ArxModel::new(m, na, nb, theta, OutputUnit::Mm, 1.0 / dt_s)
+        .map_err(|e| IdentifyError::Data(e.to_string()))?;
+    // Simulated fit from rest at `skip`, driven by the recorded inputs.
+    let u_seq: Vec<Vec<f64>> = (skip..n)
+        .map(|k| {
+            let next = (k + 1).min(n - 1);
+            vec![u_applied_v[0][next], u_applied_v[1][next]]
+        })
+        .collect();
+    let y_hat = model.simulate(&u_seq);
+    let mut fit = [0.0; AXES];
+    for i in 0..m {
+        let meas: Vec<f64> = (skip..n).map(|k| y_m[i][k] * 1e3 - y_m[i][skip] * 1e3).collect();
+        let sim: Vec<f64> = y_hat.iter().map(|y| y[i]).collect();
+        fit[i] = fit_percent(&meas, &sim).unwrap_or(f64::NAN);
+    }
+    let a = model.a_poly();
+    let mut diag = [PoleReading::of(Complex::new(0.0, 0.0), dt_s); AXES];
+    for (i, d) in diag.iter_mut().enumerate() {
+        let roots = a.entry(i, i).roots();
+        // The upper-half-plane root, or the largest real one.
+        if let Some(z) = roots
+            .iter()
+            .copied()
+            .filter(|z| z.im >= 0.0)
+            .max_by(|p, q| p.norm().total_cmp(&q.norm()))
+        {
+            *d = PoleReading::of(z, dt_s);
+        }
+    }
+    let poles = model
+        .poles()
+        .iter()
+        .map(|z| PoleReading::of(*z, dt_s))
+        .collect();
+    Ok(Identified {
+        model,
+        fit_percent: fit,
+        diagonal_poles: diag,
+        poles,
+        samples: n.saturating_sub(start),
+    })
+}
+
+/// Identifies from a trace file (simulated or from the real rig).
+pub fn identify_trace(
+    trace: &TraceReader,
+    na: usize,
+    nb: usize,
+    skip_s: f64,
+) -> Result<Identified, IdentifyError> {
+    let t = trace.require("t_s")?;
+    if t.len() < 3 {
+        return Err(IdentifyError::Data(format!(
+            "{} rows are too few to identify anything",
+            t.len()
+        )));
+    }
+    let dt = (t[t.len() - 1] - t[0]) / (t.len() - 1) as f64;
+    if !(dt > 0.0 && dt.is_finite()) {
+        return Err(IdentifyError::Data("t_s does not increase".into()));
+    }
+    let skip = t.partition_point(|v| *v < t[0] + skip_s);
+    identify(
+        [trace.require("y1_m")?, trace.require("y2_m")?],
+        [trace.require("u1_applied_v")?, trace.require("u2_applied_v")?],
+        na,
+        nb,
+        dt,
+        skip,
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use controller::signal::Prbs;
+
+    #[test]
+    fn identifies_table1_exactly_from_its_own_noise_free_data() {
+        let truth = ArxModel::from_toml_str(crate::scenario::TABLE1_TOML, "t").unwrap();
+        let mut p1 = Prbs::new(5.0, 10, 1);
+        let mut p2 = Prbs::new(5.0, 10, 2);
+        let n = 4000;
+        let u: Vec<Vec<f64>> = (0..n).map(|_| vec![p1.next_value(), p2.next_value()]).collect();
+        let y = truth.simulate(&u);
+        // Trace layout: row k holds y(k) [m] and the input applied over [k-1, k].
+        let y_m: Vec<Vec<f64>> = (0..2)
+            .map(|i| y.iter().map(|r| r[i] * 1e-3).collect())
+            .collect();
+        let ua: Vec<Vec<f64>> = (0..2)
+            .map(|i| (0..n).map(|k| if k == 0 { 0.0 } else { u[k - 1][i] }).collect())
+            .collect();
+        let id = identify([&y_m[0], &y_m[1]], [&ua[0], &ua[1]], 2, 2, 0.0025, 0).unwrap();
+        let err = (id.model.theta() - truth.theta()).amax();
+        assert!(err < 1e-8, "theta error {err}");
+        assert!(id.fit_percent.iter().all(|f| *f > 99.99), "{:?}", id.fit_percent);
+        assert!((id.diagonal_poles[0].freq_hz - 4.35).abs() < 0.01);
+        assert!((id.diagonal_poles[1].abs - 0.9906).abs() < 1e-4);
+    }
+}
