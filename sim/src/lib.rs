@@ -1,1 +1,3 @@
-//! The rig simulation (issue 3 fills it): rapier scene, reference plants, emulator.
+//! The rig simulation (issue 3): rig parameters, the rapier scene, the linear and ARX reference
+//! plants.
+pub mod params;
