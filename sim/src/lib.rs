@@ -1,3 +1,37 @@
-//! The rig simulation (issue 3): rig parameters, the rapier scene, the linear and ARX reference
-//! plants.
+//! # sim
+//!
+//! The two-mass rig of Huang & Shu in simulation (issue 3, DESIGN.md §5):
+//!
+//! * [`params`]: [`RigParams`], every physical constant with its unit and source, and the paper
+//!   preset `assets/rigs/paper.toml` calibrated to Table 1 (DESIGN.md §8).
+//! * [`rapier`]: [`RapierPlant`], the rig as a rapier3d scene — guided masses, springs and
+//!   dampers, DC motors through rack and pinion, eccentric wheels, end stops, switchable
+//!   nonlinearities.
+//! * [`linear`]: [`LinearPlant`], eq. (1) discretised exactly; the oracle.
+//! * [`arx_plant`]: [`ArxPlant`], an ARX model (Table 1) as a plant.
+//! * [`sensors`]: encoders, measurement noise, the DAC.
+//! * [`config`]: [`PlantConfig`], what a scenario says about the plant, and its builder.
+//! * [`plant`]: [`SimPlant`], the trait a viewer or scenario runner drives, and [`Pose`].
+//!
+//! All three plants implement [`controller::RigIo`] with the timing contract of
+//! [`controller::io`], so any law runs on any of them unchanged. Everything is deterministic:
+//! virtual time, seeded ChaCha streams, no wall clock.
+
+#![warn(missing_docs)]
+
+pub mod arx_plant;
+pub mod config;
+pub mod linear;
 pub mod params;
+pub mod plant;
+pub mod rapier;
+pub mod sensors;
+
+pub use arx_plant::ArxPlant;
+pub use config::{
+    ConfigError, Disturbance, Disturbances, Nonlinearities, PlantConfig, PlantKind, SensorConfig,
+};
+pub use linear::LinearPlant;
+pub use params::{ParamError, RigParams};
+pub use plant::{EndStopContact, InitialState, Pose, SimPlant, TICK_S};
+pub use rapier::RapierPlant;

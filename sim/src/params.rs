@@ -185,12 +185,18 @@ pub struct WheelParams {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct EncoderParams {
-    /// Pulses per revolution of the pinion shaft. Source: the paper ("400 pulses per
+    /// Pulses (lines) per revolution of the pinion shaft. Source: the paper ("400 pulses per
     /// revolution").
     pub pulses_per_rev: u32,
-    /// Counts per pulse: 1 counts one edge per pulse, 4 decodes quadrature (×4). The paper calls
-    /// 400 pulses per revolution the encoder's *resolution*, so the preset counts 1 per pulse,
-    /// 400 counts per revolution; ×4 is the usual decoder option. Allowed: 1, 2, 4.
+    /// Counts per pulse: 1 counts one edge per pulse, 4 decodes quadrature (×4). Allowed: 1, 2, 4.
+    ///
+    /// The paper gives "400 pulses per revolution", the line count of the encoder's A/B channels.
+    /// The preset decodes them ×4 (1600 counts per pinion turn, 39.3 µm per count), as the
+    /// quadrature decoder chips of encoder interface cards do. The choice is measured, not just
+    /// conventional: identified the paper's way, ×1 counting (157 µm per count) biases
+    /// equation-error least squares so much that M1's decay rate comes out at 11.3 s⁻¹ against
+    /// Table 1's 6.4 s⁻¹ (+77 %), so the paper's own rig cannot have been read at ×1 and still
+    /// produced Table 1; ×4 gives +5 % (`tests/calibration.rs`).
     pub counts_per_pulse: u32,
 }
 

@@ -1,0 +1,445 @@
+//! What every simulated plant offers beyond [`RigIo`]: the [`SimPlant`] trait a viewer or a
+//! scenario runner drives, the [`Pose`] it draws, and the shared machinery of the three plants
+//! (the timing contract, the disturbance streams, the kinematic wheel of the reference plants).
+
+use crate::config::{ConfigError, Disturbance, PlantConfig, PlantKind};
+use crate::params::RigParams;
+use crate::sensors::{Dac, Encoder, MeasurementNoise, sub_seed};
+use controller::io::RigStatus;
+use controller::signal::BandLimitedNoise;
+use controller::{AXES, Axes, Command, RigIo, RigIoError, Sample};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::f64::consts::PI;
+
+/// Tick period of the paper's rig [s] (400 Hz).
+pub const TICK_S: f64 = 0.0025;
+
+/// A state to start from, relative to the static equilibrium.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct InitialState {
+    /// Positions [m] relative to the static equilibrium, positive up.
+    pub x_m: Axes,
+    /// Velocities [m/s].
+    pub v_m_per_s: Axes,
+}
+
+impl InitialState {
+    /// At rest in the static equilibrium.
+    pub const REST: InitialState = InitialState {
+        x_m: [0.0; AXES],
+        v_m_per_s: [0.0; AXES],
+    };
+
+    /// Displaced by `x_m` [m], at rest.
+    pub fn displaced(x_m: Axes) -> Self {
+        InitialState {
+            x_m,
+            v_m_per_s: [0.0; AXES],
+        }
+    }
+}
+
+/// Which end stop a mass touches.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum EndStopContact {
+    /// Free travel.
+    #[default]
+    None,
+    /// On its lower stop.
+    Lower,
+    /// On its upper stop.
+    Upper,
+}
+
+/// Everything a viewer needs to draw the rig at one instant. A pure read: it advances nothing.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Pose {
+    /// Time [s].
+    pub t_s: f64,
+    /// Pillar heights [m] of the centres of M1 and M2 (ground = 0, up).
+    pub y_m: Axes,
+    /// Positions [m] relative to the static equilibrium.
+    pub x_m: Axes,
+    /// Spring lengths [m] of K1 (ground–M1) and K2 (M1–M2).
+    pub spring_length_m: Axes,
+    /// Pinion angles [rad] since boot, positive when the rack moves up.
+    pub pinion_angle_rad: Axes,
+    /// Eccentric-wheel angles [rad], unwrapped; 0 = eccentric hanging at the bottom, positive
+    /// counter-clockwise seen from +z.
+    pub wheel_angle_rad: Axes,
+    /// Wheel speeds [rad/s].
+    pub wheel_speed_rad_per_s: Axes,
+    /// End-stop contact per mass.
+    pub end_stop: [EndStopContact; AXES],
+}
+
+/// A simulated plant: a [`RigIo`] that can also be reset, disturbed and drawn. Implemented by
+/// [`crate::RapierPlant`], [`crate::LinearPlant`] and [`crate::ArxPlant`].
+pub trait SimPlant: RigIo + Send {
+    /// Which plant this is.
+    fn kind(&self) -> PlantKind;
+
+    /// The rig parameters it runs.
+    fn params(&self) -> &RigParams;
+
+    /// Ticks run since the last reset (the index of the last sample returned).
+    fn tick(&self) -> u64;
+
+    /// Back to tick 0 in `initial`: the next exchange returns sample 0 again, the random streams
+    /// restart from their seeds, the wheels stand still (their disturbance settings are kept and
+    /// they spin up again).
+    fn reset(&mut self, initial: &InitialState);
+
+    /// Back to rest in the static equilibrium ([`SimPlant::reset`] with [`InitialState::REST`]).
+    fn reset_to_rest(&mut self) {
+        self.reset(&InitialState::REST);
+    }
+
+    /// Changes the disturbance on one axis (0 = M1, 1 = M2) from the next tick on.
+    fn set_disturbance(&mut self, axis: usize, d: Disturbance) -> Result<(), ConfigError>;
+
+    /// The disturbance on one axis.
+    fn disturbance(&self, axis: usize) -> Disturbance;
+
+    /// Runs the wheel on `axis` at `speed_hz` [Hz] (0 brakes it but keeps it "on").
+    fn set_wheel_speed_hz(&mut self, axis: usize, speed_hz: f64) -> Result<(), ConfigError> {
+        self.set_disturbance(axis, Disturbance::Wheel { speed_hz })
+    }
+
+    /// Switches the wheel on `axis` on (at the preset's speed) or off (braked).
+    fn set_wheel_on(&mut self, axis: usize, on: bool) -> Result<(), ConfigError> {
+        let d = if on {
+            Disturbance::Wheel {
+                speed_hz: self.params().wheel(axis).speed_hz,
+            }
+        } else {
+            Disturbance::Off
+        };
+        self.set_disturbance(axis, d)
+    }
+
+    /// The pose for drawing.
+    fn pose(&self) -> Pose;
+}
+
+fn check_axis(axis: usize) -> Result<(), ConfigError> {
+    if axis < AXES {
+        Ok(())
+    } else {
+        Err(ConfigError::Invalid {
+            field: "axis".into(),
+            value: axis as f64,
+            rule: "must be 0 (M1) or 1 (M2)".into(),
+        })
+    }
+}
+
+/// The timing contract of [`controller::io`], the output stage and the sensors, shared by the
+/// three plants.
+#[derive(Clone, Debug)]
+pub(crate) struct Core {
+    pub dt_s: f64,
+    pub tick: u64,
+    started: bool,
+    /// The voltage handed over at the last call, after the DAC: it is applied over the next tick.
+    held_v: Axes,
+    pub dac: Dac,
+    pub encoders: [Encoder; AXES],
+    noise: MeasurementNoise,
+    /// The last sample, for the end-stop flags.
+    pub status: RigStatus,
+}
+
+/// What [`Core::begin`] asks the plant to do.
+pub(crate) enum Begin {
+    /// The first call: return this sample without stepping.
+    First,
+    /// Step one tick with these applied voltages [V].
+    Step(Axes),
+}
+
+impl Core {
+    pub fn new(params: &RigParams, cfg: &PlantConfig) -> Self {
+        Core {
+            dt_s: TICK_S,
+            tick: 0,
+            started: false,
+            held_v: [0.0; AXES],
+            dac: Dac::new(params, cfg.sensors.dac),
+            encoders: [
+                Encoder::new(params, 0, cfg.sensors.encoder),
+                Encoder::new(params, 1, cfg.sensors.encoder),
+            ],
+            noise: MeasurementNoise::new(cfg.sensors.noise_std_m, sub_seed(cfg.seed, 1)),
+            status: RigStatus {
+                armed: true,
+                ..RigStatus::default()
+            },
+        }
+    }
+
+    pub fn reset(&mut self) {
+        self.tick = 0;
+        self.started = false;
+        self.held_v = [0.0; AXES];
+        self.noise.reset();
+        self.status = RigStatus {
+            armed: true,
+            ..RigStatus::default()
+        };
+    }
+
+    /// Takes the command of this call. Call k applies, over the tick it now runs, the command
+    /// handed over at call k − 1.
+    pub fn begin(&mut self, command: &Command) -> Begin {
+        let next = self.dac.apply_axes(&command.volts);
+        if !self.started {
+            self.started = true;
+            self.held_v = next;
+            return Begin::First;
+        }
+        let apply = self.held_v;
+        self.held_v = next;
+        Begin::Step(apply)
+    }
+
+    /// The sample after a tick (or at t = 0): `encoder_x_m` is the pinion travel since boot [m].
+    pub fn sample(
+        &mut self,
+        encoder_x_m: Axes,
+        applied_v: Axes,
+        end_stop: [bool; AXES],
+    ) -> Result<Sample, RigIoError> {
+        if let Some(bad) = encoder_x_m.iter().find(|v| !v.is_finite()) {
+            return Err(RigIoError::InvalidState(format!(
+                "position became {bad} at tick {}",
+                self.tick
+            )));
+        }
+        let n = self.noise.draw();
+        let y_m = [
+            self.encoders[0].read(encoder_x_m[0] + n[0]),
+            self.encoders[1].read(encoder_x_m[1] + n[1]),
+        ];
+        self.status.end_stop = end_stop;
+        Ok(Sample {
+            tick: self.tick,
+            t_s: self.tick as f64 * self.dt_s,
+            y_m,
+            applied_v,
+            status: self.status,
+        })
+    }
+}
+
+/// The runtime side of one axis's [`Disturbance`]: its random streams and the wheel's target
+/// speed.
+#[derive(Clone, Debug)]
+pub(crate) struct DisturbanceSource {
+    spec: Disturbance,
+    seed: u64,
+    rng: ChaCha8Rng,
+    noise: Option<BandLimitedNoise>,
+    hold_left_s: f64,
+    target_rad_s: f64,
+}
+
+impl DisturbanceSource {
+    pub fn new(spec: Disturbance, seed: u64) -> Self {
+        let mut s = DisturbanceSource {
+            spec,
+            seed,
+            rng: ChaCha8Rng::seed_from_u64(seed),
+            noise: None,
+            hold_left_s: 0.0,
+            target_rad_s: 0.0,
+        };
+        s.restart();
+        s
+    }
+
+    /// Restarts the random streams from the seed.
+    pub fn restart(&mut self) {
+        self.rng = ChaCha8Rng::seed_from_u64(self.seed);
+        self.hold_left_s = 0.0;
+        self.noise = match self.spec {
+            Disturbance::RandomForce {
+                std_dev_n,
+                cutoff_hz,
+            } => Some(BandLimitedNoise::new(
+                std_dev_n,
+                cutoff_hz,
+                TICK_S,
+                sub_seed(self.seed, 2),
+            )),
+            _ => None,
+        };
+        self.target_rad_s = match self.spec {
+            Disturbance::Wheel { speed_hz } => 2.0 * PI * speed_hz,
+            _ => 0.0,
+        };
+    }
+
+    /// Replaces the spec, keeping the stream position of an unchanged random spec.
+    pub fn set(&mut self, spec: Disturbance) {
+        if spec != self.spec {
+            self.spec = spec;
+            self.restart();
+        }
+    }
+
+    pub fn spec(&self) -> Disturbance {
+        self.spec
+    }
+
+    /// Advances one tick of `dt_s`: returns the wheel's target speed [rad/s] and the random force
+    /// [N] for this tick.
+    pub fn next_tick(&mut self, dt_s: f64) -> (f64, f64) {
+        match self.spec {
+            Disturbance::Off => (0.0, 0.0),
+            Disturbance::Wheel { speed_hz } => (2.0 * PI * speed_hz, 0.0),
+            Disturbance::RandomWheel {
+                mean_hz,
+                spread_hz,
+                hold_s,
+            } => {
+                if self.hold_left_s <= 1e-12 {
+                    let u: f64 = self.rng.random_range(-1.0..=1.0);
+                    self.target_rad_s = 2.0 * PI * (mean_hz + spread_hz * u).max(0.0);
+                    self.hold_left_s += hold_s;
+                }
+                self.hold_left_s -= dt_s;
+                (self.target_rad_s, 0.0)
+            }
+            Disturbance::RandomForce { .. } => {
+                let f = self.noise.as_mut().map_or(0.0, BandLimitedNoise::next_value);
+                (0.0, f)
+            }
+        }
+    }
+}
+
+/// The disturbance streams of both axes.
+#[derive(Clone, Debug)]
+pub(crate) struct Disturbers {
+    pub axes: [DisturbanceSource; AXES],
+}
+
+impl Disturbers {
+    pub fn new(cfg: &PlantConfig) -> Self {
+        Disturbers {
+            axes: [
+                DisturbanceSource::new(cfg.disturbance.m1, sub_seed(cfg.seed, 10)),
+                DisturbanceSource::new(cfg.disturbance.m2, sub_seed(cfg.seed, 11)),
+            ],
+        }
+    }
+
+    pub fn restart(&mut self) {
+        for a in &mut self.axes {
+            a.restart();
+        }
+    }
+
+    pub fn set(&mut self, axis: usize, d: Disturbance) -> Result<(), ConfigError> {
+        check_axis(axis)?;
+        d.validate(if axis == 0 {
+            "disturbance.m1"
+        } else {
+            "disturbance.m2"
+        })?;
+        self.axes[axis].set(d);
+        Ok(())
+    }
+
+    pub fn get(&self, axis: usize) -> Disturbance {
+        self.axes.get(axis).map_or(Disturbance::Off, |a| a.spec())
+    }
+}
+
+/// The eccentric wheel of the reference plants: a kinematic wheel whose speed follows its target
+/// at the drive's acceleration limit τ_max / (I_disc + m·e²), ignoring the gravity torque on the
+/// eccentric (which the rapier scene does model). Its reaction on the mass is
+/// `F_y = −m·e·(ω² cos θ + α sin θ)`, with θ = 0 with the eccentric at the bottom.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub(crate) struct KinematicWheel {
+    pub angle_rad: f64,
+    pub speed_rad_s: f64,
+    me: f64,
+    max_accel: f64,
+}
+
+impl KinematicWheel {
+    pub fn new(params: &RigParams, axis: usize) -> Self {
+        let w = params.wheel(axis);
+        let me = w.eccentric_mass_kg * w.eccentric_radius_m;
+        let inertia = w.disc_inertia_kg_m2 + me * w.eccentric_radius_m;
+        KinematicWheel {
+            angle_rad: 0.0,
+            speed_rad_s: 0.0,
+            me,
+            max_accel: w.motor_max_torque_n_m / inertia,
+        }
+    }
+
+    pub fn reset(&mut self) {
+        self.angle_rad = 0.0;
+        self.speed_rad_s = 0.0;
+    }
+
+    /// Advances by `dt_s` towards `target_rad_s`; returns the mean vertical reaction force [N] on
+    /// the mass over the interval (evaluated at its midpoint; for a constant speed the error of
+    /// that is the factor sinc(ωΔt/2) ≈ 1 − (ωΔt)²/24, 3·10⁻⁴ at 5 Hz).
+    pub fn advance(&mut self, target_rad_s: f64, dt_s: f64) -> f64 {
+        let dv = (target_rad_s - self.speed_rad_s).clamp(-self.max_accel * dt_s, self.max_accel * dt_s);
+        let alpha = dv / dt_s;
+        let mid_speed = self.speed_rad_s + 0.5 * dv;
+        let mid_angle = self.angle_rad + 0.5 * dt_s * (self.speed_rad_s + 0.25 * dv);
+        self.angle_rad += dt_s * mid_speed;
+        self.speed_rad_s += dv;
+        -self.me * (mid_speed * mid_speed * mid_angle.cos() + alpha * mid_angle.sin())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn random_wheel_holds_and_is_seeded() {
+        let spec = Disturbance::RandomWheel {
+            mean_hz: 3.0,
+            spread_hz: 1.0,
+            hold_s: 0.5,
+        };
+        let mut a = DisturbanceSource::new(spec, 5);
+        let va: Vec<f64> = (0..2000).map(|_| a.next_tick(TICK_S).0).collect();
+        // Constant over each 200-tick hold, in range, and changing between holds.
+        for chunk in va.chunks(200) {
+            assert!(chunk.iter().all(|v| *v == chunk[0]));
+            assert!(chunk[0] >= 2.0 * PI * 2.0 && chunk[0] <= 2.0 * PI * 4.0);
+        }
+        assert_ne!(va[0], va[200]);
+        a.restart();
+        let again: Vec<f64> = (0..2000).map(|_| a.next_tick(TICK_S).0).collect();
+        assert_eq!(va, again);
+    }
+
+    #[test]
+    fn kinematic_wheel_spins_up_and_shakes_with_m_e_omega_squared() {
+        let p = RigParams::paper().unwrap();
+        let mut w = KinematicWheel::new(&p, 0);
+        let omega = 2.0 * PI * 3.0;
+        let mut peak: f64 = 0.0;
+        for k in 0..4000 {
+            let f = w.advance(omega, TICK_S);
+            if k > 2000 {
+                peak = peak.max(f.abs());
+            }
+        }
+        assert_eq!(w.speed_rad_s, omega);
+        let want = p.wheel1.eccentric_mass_kg * p.wheel1.eccentric_radius_m * omega * omega;
+        assert!((peak - want).abs() / want < 1e-3, "{peak} vs {want}");
+    }
+}

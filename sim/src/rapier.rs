@@ -1,0 +1,813 @@
+//! [`RapierPlant`]: the rig as a rapier3d 0.36 scene.
+//!
+//! # The scene
+//!
+//! * **Masses.** Each stage is a dynamic carriage on a [`PrismaticJointBuilder`] joint along Y to
+//!   the ground, with gravity on. The carriage's rapier origin is its static equilibrium (the
+//!   joint coordinate is the deviation from it), which keeps rapier's f32 positions small and
+//!   precise; pillar heights are `equilibrium + joint coordinate` in f64.
+//! * **End stops.** The prismatic joint's limits, at the stops of [`crate::params::MassParams`]:
+//!   hard, inelastic travel limits. A runaway command parks the mass on its stop.
+//! * **Springs and dampers: explicit user forces at a small step.** Before every physics step the
+//!   plant computes K₁, K₂ (with their optional hardening and buckling), B₁, B₂ and the motor
+//!   forces from the current state, and sets them with `reset_forces` + `add_force` (rapier keeps
+//!   user forces until they are reset). Rapier integrates them with symplectic Euler, one solver
+//!   iteration per step. We chose this over implicit joint springs (a `ForceBased` position motor
+//!   or `SpringJointBuilder`), which are stable at any step but damp numerically, ζ ≈ ωh/2 (0.06 on
+//!   the 8 Hz mode at one step per tick: more than M2's physical damping ratio); user forces at
+//!   h = 250 µs are symplectic — no numerical damping, energy bounded — and frequency-accurate to
+//!   (ωh)²/24 ≈ 7·10⁻⁶. Measured figures: the crate README and `examples/spring_mechanisms.rs`.
+//!   Rapier's own substeps (`num_solver_iterations` > 1) are not used: with explicit forces held
+//!   over the outer step they pump energy (DESIGN.md §5).
+//! * **Rack and pinion.** Rapier's impulse joints have no gear constraint (rapier issue #922), so
+//!   each motor is an electrical–mechanical element outside the solver: the winding current
+//!   `L di/dt = V − R i − Ke·N·ẋ/r` (or `i = (V − Ke·N·ẋ/r)/R` without inductance, integrated
+//!   exactly over the step for a constant ẋ), the torque `τ = Kt·i`, and the rack force `N·τ/r`.
+//!   The rotor's inertia is reflected onto the rack as J·N²/r² and is part of the carriage's rapier
+//!   mass; gravity acts on the true mass only, through the carriage's gravity scale
+//!   `(M − J·N²/r² − m_wheel)/(M − m_wheel)`.
+//! * **Backlash (nonlinearity).** With backlash on, the reflected inertia leaves the carriage and
+//!   becomes a 1-DoF pinion state of its own (rack-equivalent metres), integrated by the plant. The
+//!   motor drives the pinion; the pinion pushes the rack only when the dead band `backlash_m` is
+//!   taken up, through the mesh's contact stiffness and damping (never pulling). The encoder sits
+//!   on the pinion, so it reads the pinion.
+//! * **Coulomb friction (nonlinearity).** A `ForceBased` velocity motor with target 0 on each
+//!   prismatic joint, its force capped at `coulomb_friction_n`: the solver's clamped impulse is
+//!   exact stick–slip friction.
+//! * **Eccentric wheels.** Each wheel is a dynamic body on a [`RevoluteJointBuilder`] joint (axis
+//!   Z) to its carriage, its centre of mass offset by e from the axle, with
+//!   `allow_fast_rotation(true)` and a `ForceBased` velocity motor limited to the drive's torque.
+//!   The reaction really goes through the joint to the carriage; the plant never adds it. Off, the
+//!   motor brakes the wheel and the eccentric hangs at the bottom, where it exerts no torque and
+//!   moves rigidly with the carriage.
+//! * **Stepping.** `substeps` physics steps of h = T/substeps per tick T = 2.5 ms, the voltage held
+//!   over the whole tick (zero-order hold), per the timing contract of [`controller::io`].
+//!
+//! # Accuracy and cost of the default (10 substeps, h = 250 µs)
+//!
+//! Against [`crate::LinearPlant`] with the nonlinearities off and the wheels stopped, see the
+//! crate-level docs and `tests/rapier_vs_linear.rs` for the measured figures.
+
+use crate::config::{ConfigError, Disturbance, PlantConfig, PlantKind};
+use crate::params::{RigParams, SpringParams};
+use crate::plant::{Begin, Core, Disturbers, EndStopContact, InitialState, KinematicWheel, Pose, SimPlant};
+use controller::io::TrueState;
+use controller::{AXES, Axes, Command, RigIo, RigIoError, Sample};
+use rapier3d::prelude::*;
+use std::f64::consts::PI;
+
+/// Horizontal offset of each wheel's axle from its carriage's centre [m] (drawing only: the
+/// prismatic joint carries the horizontal reaction).
+const WHEEL_AXLE_OFFSET_M: f64 = 0.1;
+/// Damping factor of the wheel drives' velocity loop [N·m·s/rad] (stiff: the drive holds its speed
+/// against the eccentric's gravity torque to a few 10⁻⁴).
+const WHEEL_DRIVE_DAMPING: f64 = 100.0;
+/// Damping factor of the friction motor [N·s/m]: large, so that sticking is rigid up to the cap.
+const FRICTION_MOTOR_DAMPING: f64 = 1.0e6;
+/// A mass within this distance [m] of a stop counts as touching it.
+const END_STOP_TOLERANCE_M: f64 = 1.0e-5;
+
+/// Per-axis constants, precomputed.
+#[derive(Clone, Copy, Debug)]
+struct AxisConsts {
+    /// Force constant g [N/V].
+    g: f64,
+    /// Back-EMF damping c [N·s/m].
+    c: f64,
+    /// Rack force per amp Kt·N/r [N/A] (= back-EMF volts per m/s).
+    kf: f64,
+    resistance: f64,
+    inductance: f64,
+    reflected_kg: f64,
+    half_backlash_m: f64,
+    mesh_k: f64,
+    mesh_c: f64,
+    /// Stops in joint coordinates [m].
+    lower: f64,
+    upper: f64,
+    pinion_radius_m: f64,
+    /// m·e of the wheel [kg·m].
+    me: f64,
+}
+
+/// The rapier scene's handles.
+struct Scene {
+    world: PhysicsWorld,
+    carriages: [RigidBodyHandle; AXES],
+    wheels: [Option<RigidBodyHandle>; AXES],
+    wheel_joints: [Option<ImpulseJointHandle>; AXES],
+}
+
+/// The pinion of a stage with backlash: rack-equivalent position [m] (joint coordinates) and
+/// velocity [m/s].
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct Pinion {
+    x: f64,
+    v: f64,
+}
+
+/// The winding of a motor with inductance: the current at t_n [A] and its mean over the half
+/// step before t_n [A].
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct Winding {
+    current_a: f64,
+    lead_mean_a: f64,
+}
+
+/// First-order response over `dt`: from `i0` towards `i_ss` with time constant `tau`. Returns
+/// the end value and the mean over the interval.
+fn exp_interval(i0: f64, i_ss: f64, tau: f64, dt: f64) -> (f64, f64) {
+    let decay = (-dt / tau).exp();
+    let d0 = i0 - i_ss;
+    (i_ss + d0 * decay, i_ss + d0 * (1.0 - decay) * tau / dt)
+}
+
+/// The rig as a rapier3d scene (module docs). Implements [`RigIo`] and [`SimPlant`].
+pub struct RapierPlant {
+    params: RigParams,
+    cfg: PlantConfig,
+    core: Core,
+    dist: Disturbers,
+    scene: Scene,
+    axes: [AxisConsts; AXES],
+    h_s: f64,
+    /// Pillar height of each joint's origin [m]: the linear static equilibrium.
+    origin_m: Axes,
+    /// Joint coordinate of the boot equilibrium (nonzero with nonlinear springs) [m].
+    boot_m: Axes,
+    pinions: [Pinion; AXES],
+    windings: [Winding; AXES],
+    /// Voltage [V] and random force [N] of the previous tick.
+    prev_tick_v: Axes,
+    prev_tick_f: Axes,
+    /// Carriage velocities of the previous step [m/s], for the synchronised velocity.
+    prev_v: Axes,
+    wheel_angle_rad: Axes,
+    wheel_raw_rad: Axes,
+    wheel_speed_prev: Axes,
+    wheel_target_rad_s: Axes,
+    /// Wheels without an eccentric mass have no body; their angle is kinematic (drawing only).
+    kin_wheels: [KinematicWheel; AXES],
+    last_force_n: Axes,
+}
+
+impl std::fmt::Debug for RapierPlant {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RapierPlant")
+            .field("params", &self.params.name)
+            .field("cfg", &self.cfg)
+            .field("tick", &self.core.tick)
+            .finish_non_exhaustive()
+    }
+}
+
+/// Tension [N] of a spring of length `len` (positive when extended), with the nonlinearity when
+/// `nonlinear`: cubic hardening K₃δ³, and beyond the buckling compression the rate drops to ρK.
+pub fn spring_tension_n(sp: &SpringParams, len_m: f64, nonlinear: bool) -> f64 {
+    let d = len_m - sp.rest_length_m;
+    let k = sp.stiffness_n_per_m;
+    if !nonlinear {
+        return k * d;
+    }
+    let cb = sp.buckling_compression_m;
+    let linear = if cb > 0.0 && -d > cb {
+        -(k * cb + sp.buckled_stiffness_ratio * k * (-d - cb))
+    } else {
+        k * d
+    };
+    linear + sp.hardening_n_per_m3 * d * d * d
+}
+
+/// The spring length [m] at which a spring carries the compressive load `load_n` (bisection; the
+/// tension is monotonic in the length).
+fn length_for_load(sp: &SpringParams, load_n: f64, nonlinear: bool) -> f64 {
+    let mut lo = sp.rest_length_m - 10.0 * sp.rest_length_m.max(1.0);
+    let mut hi = sp.rest_length_m;
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if -spring_tension_n(sp, mid, nonlinear) > load_n {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+fn f32v(x: f64, y: f64, z: f64) -> Vector {
+    Vector::new(x as f32, y as f32, z as f32)
+}
+
+impl RapierPlant {
+    /// The scene at rest in its static equilibrium.
+    pub fn new(params: &RigParams, cfg: &PlantConfig) -> Result<Self, ConfigError> {
+        params.validate()?;
+        let mut cfg = cfg.clone();
+        cfg.kind = PlantKind::Rapier;
+        cfg.validate()?;
+        if cfg.nonlinearities.backlash {
+            for axis in 0..AXES {
+                if params.reflected_mass_kg(axis) <= 0.0 {
+                    return Err(ConfigError::Inconsistent(format!(
+                        "the backlash model needs motor{}.rotor_inertia_kg_m2 > 0 (the pinion \
+                         side's inertia)",
+                        axis + 1
+                    )));
+                }
+            }
+        }
+        let origin_m = params.equilibrium_m();
+        let axes = [0, 1].map(|axis| {
+            let mot = params.motor(axis);
+            let mp = params.mass(axis);
+            let w = params.wheel(axis);
+            AxisConsts {
+                g: params.force_constant_n_per_v(axis),
+                c: params.back_emf_damping_n_s_per_m(axis),
+                kf: params.rack_force_per_amp_n_per_a(axis),
+                resistance: mot.resistance_ohm,
+                inductance: mot.inductance_h,
+                reflected_kg: params.reflected_mass_kg(axis),
+                half_backlash_m: 0.5 * mot.backlash_m,
+                mesh_k: mot.mesh_stiffness_n_per_m,
+                mesh_c: mot.mesh_damping_n_s_per_m,
+                lower: mp.end_stop_lower_m - origin_m[axis],
+                upper: mp.end_stop_upper_m - origin_m[axis],
+                pinion_radius_m: mot.pinion_radius_m,
+                me: w.eccentric_mass_kg * w.eccentric_radius_m,
+            }
+        });
+        // The boot equilibrium: the springs carry the true weights (nonlinear springs move it).
+        let nl = cfg.nonlinearities.spring;
+        let g = params.gravity_m_per_s2;
+        let (m1, m2) = (params.true_mass_kg(0), params.true_mass_kg(1));
+        let l1 = length_for_load(&params.k1, (m1 + m2) * g, nl);
+        let l2 = length_for_load(&params.k2, m2 * g, nl);
+        let y1 = l1 + 0.5 * params.m1.height_m;
+        let y2 = y1 + 0.5 * params.m1.height_m + l2 + 0.5 * params.m2.height_m;
+        let boot_m = [y1 - origin_m[0], y2 - origin_m[1]];
+        let h_s = crate::plant::TICK_S / f64::from(cfg.substeps);
+        let scene = Self::build_scene(params, &cfg, &axes, h_s, &boot_m, &InitialState::REST);
+        let mut plant = RapierPlant {
+            core: Core::new(params, &cfg),
+            dist: Disturbers::new(&cfg),
+            scene,
+            axes,
+            h_s,
+            origin_m,
+            boot_m,
+            pinions: [Pinion::default(); AXES],
+            windings: [Winding::default(); AXES],
+            prev_tick_v: [0.0; AXES],
+            prev_tick_f: [0.0; AXES],
+            prev_v: [0.0; AXES],
+            wheel_angle_rad: [0.0; AXES],
+            wheel_raw_rad: [0.0; AXES],
+            wheel_speed_prev: [0.0; AXES],
+            wheel_target_rad_s: [0.0; AXES],
+            kin_wheels: [KinematicWheel::new(params, 0), KinematicWheel::new(params, 1)],
+            last_force_n: [0.0; AXES],
+            params: params.clone(),
+            cfg,
+        };
+        plant.reset(&InitialState::REST);
+        Ok(plant)
+    }
+
+    /// The configuration it runs.
+    pub fn config(&self) -> &PlantConfig {
+        &self.cfg
+    }
+
+    /// Physics step [s]: tick / substeps.
+    pub fn physics_step_s(&self) -> f64 {
+        self.h_s
+    }
+
+    fn build_scene(
+        params: &RigParams,
+        cfg: &PlantConfig,
+        axes: &[AxisConsts; AXES],
+        h_s: f64,
+        boot_m: &Axes,
+        initial: &InitialState,
+    ) -> Scene {
+        let mut world = PhysicsWorld::new();
+        world.gravity = f32v(0.0, -params.gravity_m_per_s2, 0.0);
+        let ip = &mut world.integration_parameters;
+        ip.dt = h_s as f32;
+        ip.num_solver_iterations = 1;
+        ip.max_ccd_substeps = 0;
+        let ground = world.insert_body(RigidBodyBuilder::fixed());
+        let mut carriages = [ground; AXES];
+        let mut wheels = [None; AXES];
+        let mut wheel_joints = [None; AXES];
+        for axis in 0..AXES {
+            let mp = params.mass(axis);
+            let w = params.wheel(axis);
+            let ax = &axes[axis];
+            let x_col = axis as f64; // the two stages side by side in rapier (no colliders)
+            let reflected_in_body = if cfg.nonlinearities.backlash {
+                0.0
+            } else {
+                ax.reflected_kg
+            };
+            let body_kg = mp.mass_kg - w.eccentric_mass_kg - (ax.reflected_kg - reflected_in_body);
+            let true_kg = mp.mass_kg - w.eccentric_mass_kg - ax.reflected_kg;
+            let y0 = boot_m[axis] + initial.x_m[axis];
+            let v0 = initial.v_m_per_s[axis];
+            // Rotations are locked by the joint; the inertia only has to be sane.
+            let inertia = body_kg * 0.05 * 0.05;
+            let carriage = world.insert_body(
+                RigidBodyBuilder::dynamic()
+                    .translation(f32v(x_col, y0, 0.0))
+                    .linvel(f32v(0.0, v0, 0.0))
+                    .additional_mass_properties(MassProperties::new(
+                        Vector::ZERO,
+                        body_kg as f32,
+                        Vector::splat(inertia as f32),
+                    ))
+                    .gravity_scale((true_kg / body_kg) as f32)
+                    .linear_damping(0.0)
+                    .angular_damping(0.0)
+                    .can_sleep(false),
+            );
+            carriages[axis] = carriage;
+            let mut rail = PrismaticJointBuilder::new(Vector::Y)
+                .local_anchor1(f32v(x_col, 0.0, 0.0))
+                .local_anchor2(Vector::ZERO)
+                .limits([ax.lower as f32, ax.upper as f32]);
+            if cfg.nonlinearities.friction && mp.coulomb_friction_n > 0.0 {
+                rail = rail
+                    .motor_model(MotorModel::ForceBased)
+                    .motor_velocity(0.0, FRICTION_MOTOR_DAMPING as f32)
+                    .motor_max_force(mp.coulomb_friction_n as f32);
+            }
+            world.insert_impulse_joint(ground, carriage, rail);
+            if w.eccentric_mass_kg > 0.0 {
+                let e = w.eccentric_radius_m;
+                let wheel = world.insert_body(
+                    RigidBodyBuilder::dynamic()
+                        .translation(f32v(x_col + WHEEL_AXLE_OFFSET_M, y0, 0.0))
+                        .linvel(f32v(0.0, v0, 0.0))
+                        .additional_mass_properties(MassProperties::new(
+                            f32v(0.0, -e, 0.0),
+                            w.eccentric_mass_kg as f32,
+                            Vector::splat(w.disc_inertia_kg_m2 as f32),
+                        ))
+                        .allow_fast_rotation(true)
+                        .linear_damping(0.0)
+                        .angular_damping(0.0)
+                        .can_sleep(false),
+                );
+                let joint = world.insert_impulse_joint(
+                    carriage,
+                    wheel,
+                    RevoluteJointBuilder::new(Vector::Z)
+                        .local_anchor1(f32v(WHEEL_AXLE_OFFSET_M, 0.0, 0.0))
+                        .local_anchor2(Vector::ZERO)
+                        .motor_model(MotorModel::ForceBased)
+                        .motor_velocity(0.0, WHEEL_DRIVE_DAMPING as f32)
+                        .motor_max_force(w.motor_max_torque_n_m as f32),
+                );
+                wheels[axis] = Some(wheel);
+                wheel_joints[axis] = Some(joint);
+            }
+        }
+        Scene {
+            world,
+            carriages,
+            wheels,
+            wheel_joints,
+        }
+    }
+
+    /// Joint coordinates [m] and velocities [m/s] of the carriages, as rapier has them.
+    fn carriage_state(&self) -> (Axes, Axes) {
+        let mut x = [0.0; AXES];
+        let mut v = [0.0; AXES];
+        for axis in 0..AXES {
+            let b = &self.scene.world.bodies[self.scene.carriages[axis]];
+            x[axis] = f64::from(b.translation().y);
+            v[axis] = f64::from(b.linvel().y);
+        }
+        (x, v)
+    }
+
+    /// The motor's rack force [N] for the physics step at t_n: the mean over
+    /// [t_n − h/2, t_n + h/2], which is what symplectic Euler's kick at t_n stands for.
+    /// `v_before` [V] is applied over [t_n − h/2, t_n] and `v_after` over [t_n, t_n + h/2]; they
+    /// differ at a tick boundary, where the ZOH voltage steps. `speed` is the rack-equivalent
+    /// speed [m/s] at t_n. With an inductance the winding current is integrated exactly over the
+    /// step (for a constant speed) and `w` advances to t_{n+1}.
+    fn motor_kick(ax: &AxisConsts, w: &mut Winding, v_before: f64, v_after: f64, speed: f64, h: f64) -> f64 {
+        if ax.inductance <= 0.0 {
+            return ax.g * 0.5 * (v_before + v_after) - ax.c * speed;
+        }
+        let i_ss = (v_after - ax.kf * speed) / ax.resistance;
+        let tau = ax.inductance / ax.resistance;
+        let (i_mid, first) = exp_interval(w.current_a, i_ss, tau, 0.5 * h);
+        let (i_end, second) = exp_interval(i_mid, i_ss, tau, 0.5 * h);
+        let f = ax.kf * 0.5 * (w.lead_mean_a + first);
+        w.current_a = i_end;
+        w.lead_mean_a = second;
+        f
+    }
+
+    /// The pinion of a stage with backlash over one step: returns the mean mesh force on the rack.
+    fn advance_pinion(
+        ax: &AxisConsts,
+        pinion: &mut Pinion,
+        winding: &mut Winding,
+        v_volts: f64,
+        rack_x: f64,
+        rack_v: f64,
+        h: f64,
+    ) -> f64 {
+        // Sub-steps keep the mesh contact (ω = √(k/m)) below ωh' = 0.2.
+        let omega = (ax.mesh_k / ax.reflected_kg).sqrt();
+        let n = ((omega * h / 0.2).ceil() as usize).clamp(1, 1000);
+        let hs = h / n as f64;
+        let mut total = 0.0;
+        for j in 0..n {
+            let xr = rack_x + rack_v * hs * j as f64;
+            let gap = pinion.x - xr;
+            let rel_v = pinion.v - rack_v;
+            let mesh = if gap > ax.half_backlash_m {
+                (ax.mesh_k * (gap - ax.half_backlash_m) + ax.mesh_c * rel_v).max(0.0)
+            } else if gap < -ax.half_backlash_m {
+                (ax.mesh_k * (gap + ax.half_backlash_m) + ax.mesh_c * rel_v).min(0.0)
+            } else {
+                0.0
+            };
+            let drive = Self::motor_kick(ax, winding, v_volts, v_volts, pinion.v, hs);
+            pinion.v += hs * (drive - mesh) / ax.reflected_kg;
+            pinion.x += hs * pinion.v;
+            total += mesh;
+        }
+        total / n as f64
+    }
+
+    /// The carriages' velocities at the instant of their positions. Rapier's symplectic Euler
+    /// keeps a velocity half a step behind the position; `v + (h/2)·a`, with a the last step's
+    /// acceleration, is `(3 v_n − v_{n−1})/2`. Dampers and back-EMF use it: with the raw velocity
+    /// they would lag by h/2, a first-order error (0.4 % NRMSE on the free response at h = 250 µs).
+    fn synchronised_velocity(&self, v: &Axes) -> Axes {
+        [
+            1.5 * v[0] - 0.5 * self.prev_v[0],
+            1.5 * v[1] - 0.5 * self.prev_v[1],
+        ]
+    }
+
+    /// The user forces on the carriages [N] at joint coordinates `x` and velocities `v`: springs,
+    /// dampers, motors (or the backlash mesh) and the random disturbance `f_rand`. The voltage is
+    /// `v_before` before t_n and `v_after` after it (see [`Self::motor_kick`]). `advance`
+    /// integrates the windings and the pinions over the step h; without it they are untouched.
+    #[allow(clippy::too_many_arguments)]
+    fn user_forces(
+        &mut self,
+        x: &Axes,
+        v: &Axes,
+        v_before: &Axes,
+        v_after: &Axes,
+        f_rand: &Axes,
+        h: f64,
+        advance: bool,
+    ) -> Axes {
+        let nl_spring = self.cfg.nonlinearities.spring;
+        let y = [self.origin_m[0] + x[0], self.origin_m[1] + x[1]];
+        let len = self.params.spring_lengths_m(y);
+        let t1 = spring_tension_n(&self.params.k1, len[0], nl_spring);
+        let t2 = spring_tension_n(&self.params.k2, len[1], nl_spring);
+        let (b1, b2) = (self.params.b1_n_s_per_m, self.params.b2_n_s_per_m);
+        let mut f = [
+            -t1 + t2 - b1 * v[0] - b2 * (v[0] - v[1]),
+            -t2 - b2 * (v[1] - v[0]),
+        ];
+        for axis in 0..AXES {
+            let ax = self.axes[axis];
+            f[axis] += f_rand[axis];
+            let mut winding = self.windings[axis];
+            let mut pinion = self.pinions[axis];
+            f[axis] += if self.cfg.nonlinearities.backlash {
+                Self::advance_pinion(
+                    &ax,
+                    &mut pinion,
+                    &mut winding,
+                    v_after[axis],
+                    x[axis],
+                    v[axis],
+                    h,
+                )
+            } else {
+                Self::motor_kick(&ax, &mut winding, v_before[axis], v_after[axis], v[axis], h)
+            };
+            if advance {
+                self.windings[axis] = winding;
+                self.pinions[axis] = pinion;
+            }
+        }
+        f
+    }
+
+    /// Symplectic Euler wants the velocity half a step before the position: v(−h/2) =
+    /// v₀ − (h/2)·a₀, with a₀ the initial acceleration of each stage (its user forces and weight
+    /// over its moving mass). Without this a free response starts with an O(h) phase error.
+    fn stagger_initial_velocity(&mut self, initial: &InitialState) {
+        let h = self.h_s;
+        let x0 = [
+            self.boot_m[0] + initial.x_m[0],
+            self.boot_m[1] + initial.x_m[1],
+        ];
+        let v0 = initial.v_m_per_s;
+        let zero = [0.0; AXES];
+        let f = self.user_forces(&x0, &v0, &zero, &zero, &zero, h, false);
+        let g = self.params.gravity_m_per_s2;
+        for axis in 0..AXES {
+            let m = self.params.mass(axis).mass_kg;
+            let moving = if self.cfg.nonlinearities.backlash {
+                m - self.axes[axis].reflected_kg
+            } else {
+                m
+            };
+            let a0 = (f[axis] - self.params.true_mass_kg(axis) * g) / moving;
+            let vs = v0[axis] - 0.5 * h * a0;
+            for body in [Some(self.scene.carriages[axis]), self.scene.wheels[axis]]
+                .into_iter()
+                .flatten()
+            {
+                self.scene.world.bodies[body].set_linvel(f32v(0.0, vs, 0.0), false);
+            }
+            self.prev_v[axis] = vs - h * a0;
+        }
+    }
+
+    /// One tick at the applied voltages.
+    fn step(&mut self, applied_v: Axes) -> Result<(), RigIoError> {
+        let h = self.h_s;
+        let substeps = self.cfg.substeps;
+        let mut f_rand = [0.0; AXES];
+        for axis in 0..AXES {
+            let (target, f) = self.dist.axes[axis].next_tick(self.core.dt_s);
+            f_rand[axis] = f;
+            if target != self.wheel_target_rad_s[axis] {
+                self.wheel_target_rad_s[axis] = target;
+                if let Some(jh) = self.scene.wheel_joints[axis]
+                    && let Some(j) = self.scene.world.impulse_joints.get_mut(jh, true)
+                {
+                    j.data
+                        .set_motor_velocity(JointAxis::AngX, target as f32, WHEEL_DRIVE_DAMPING as f32);
+                }
+            }
+            if self.scene.wheels[axis].is_none() {
+                self.kin_wheels[axis].advance(target, self.core.dt_s);
+            }
+        }
+        let mut force_sum = [0.0; AXES];
+        for j in 0..substeps {
+            let (x, v) = self.carriage_state();
+            let vs = self.synchronised_velocity(&v);
+            // The first kick of a tick straddles the tick boundary: half the previous tick's
+            // voltage and random force, half this tick's (second-order timing of the ZOH).
+            let (v_before, fr) = if j == 0 {
+                let p = self.prev_tick_v;
+                let q = self.prev_tick_f;
+                (p, [0.5 * (q[0] + f_rand[0]), 0.5 * (q[1] + f_rand[1])])
+            } else {
+                (applied_v, f_rand)
+            };
+            let f = self.user_forces(&x, &vs, &v_before, &applied_v, &fr, h, true);
+            for axis in 0..AXES {
+                let b = &mut self.scene.world.bodies[self.scene.carriages[axis]];
+                b.reset_forces(false);
+                b.add_force(f32v(0.0, f[axis], 0.0), false);
+            }
+            self.prev_v = v;
+            self.scene.world.step();
+            for axis in 0..AXES {
+                force_sum[axis] += self.wheel_reaction(axis, h) + f_rand[axis];
+            }
+        }
+        for axis in 0..AXES {
+            self.last_force_n[axis] = force_sum[axis] / f64::from(substeps);
+        }
+        self.prev_tick_v = applied_v;
+        self.prev_tick_f = f_rand;
+        let (x, v) = self.carriage_state();
+        if x.iter().chain(v.iter()).any(|q| !q.is_finite()) {
+            return Err(RigIoError::InvalidState(format!(
+                "rapier state became non-finite at tick {} (x {x:?}, v {v:?})",
+                self.core.tick + 1
+            )));
+        }
+        Ok(())
+    }
+
+    /// Tracks the wheel angle (unwrapped) after a step and returns the eccentric's vertical
+    /// reaction on the carriage, `−m·e·(ω² cos θ + α sin θ)` [N].
+    fn wheel_reaction(&mut self, axis: usize, h: f64) -> f64 {
+        let Some(wh) = self.scene.wheels[axis] else {
+            return 0.0;
+        };
+        let b = &self.scene.world.bodies[wh];
+        let q = b.rotation();
+        let raw = 2.0 * f64::from(q.z).atan2(f64::from(q.w));
+        let mut d = raw - self.wheel_raw_rad[axis];
+        d = (d + PI).rem_euclid(2.0 * PI) - PI;
+        self.wheel_raw_rad[axis] = raw;
+        self.wheel_angle_rad[axis] += d;
+        let omega = f64::from(b.angvel().z);
+        let alpha = (omega - self.wheel_speed_prev[axis]) / h;
+        self.wheel_speed_prev[axis] = omega;
+        let th = self.wheel_angle_rad[axis];
+        -self.axes[axis].me * (omega * omega * th.cos() + alpha * th.sin())
+    }
+
+    /// Positions [m] relative to the boot equilibrium (what the encoders zero on).
+    fn x_rel(&self) -> Axes {
+        let (x, _) = self.carriage_state();
+        [x[0] - self.boot_m[0], x[1] - self.boot_m[1]]
+    }
+
+    /// Pinion travel since boot [m], rack-equivalent: the rack itself without backlash.
+    fn pinion_travel(&self) -> Axes {
+        if self.cfg.nonlinearities.backlash {
+            [
+                self.pinions[0].x - self.boot_m[0],
+                self.pinions[1].x - self.boot_m[1],
+            ]
+        } else {
+            self.x_rel()
+        }
+    }
+
+    fn end_stops(&self) -> [EndStopContact; AXES] {
+        let (x, _) = self.carriage_state();
+        [0, 1].map(|axis| {
+            let ax = &self.axes[axis];
+            if x[axis] <= ax.lower + END_STOP_TOLERANCE_M {
+                EndStopContact::Lower
+            } else if x[axis] >= ax.upper - END_STOP_TOLERANCE_M {
+                EndStopContact::Upper
+            } else {
+                EndStopContact::None
+            }
+        })
+    }
+
+    fn wheel_angles(&self) -> (Axes, Axes) {
+        let mut ang = [0.0; AXES];
+        let mut spd = [0.0; AXES];
+        for axis in 0..AXES {
+            match self.scene.wheels[axis] {
+                Some(wh) => {
+                    ang[axis] = self.wheel_angle_rad[axis];
+                    spd[axis] = f64::from(self.scene.world.bodies[wh].angvel().z);
+                }
+                None => {
+                    ang[axis] = self.kin_wheels[axis].angle_rad;
+                    spd[axis] = self.kin_wheels[axis].speed_rad_s;
+                }
+            }
+        }
+        (ang, spd)
+    }
+}
+
+impl RigIo for RapierPlant {
+    fn dt_s(&self) -> f64 {
+        self.core.dt_s
+    }
+
+    fn exchange(&mut self, command: &Command) -> Result<Sample, RigIoError> {
+        let applied = match self.core.begin(command) {
+            Begin::First => [0.0; AXES],
+            Begin::Step(v) => {
+                self.step(v)?;
+                self.core.tick += 1;
+                v
+            }
+        };
+        let stops = self.end_stops().map(|c| c != EndStopContact::None);
+        let enc = self.pinion_travel();
+        self.core.sample(enc, applied, stops)
+    }
+
+    /// Positions relative to the boot equilibrium; velocities synchronised to the sample instant.
+    /// Symplectic Euler's velocity lags the position by half a step, so the truth reports
+    /// `v + (h/2)·a` with a the last step's acceleration, i.e. `(3 v_n − v_{n−1})/2`, second-order
+    /// accurate; energies computed from it carry no O(ωh) oscillation.
+    fn true_state(&self) -> Option<TrueState> {
+        let (_, v) = self.carriage_state();
+        let (ang, _) = self.wheel_angles();
+        let v_sync = self.synchronised_velocity(&v);
+        Some(TrueState {
+            x_m: self.x_rel(),
+            v_m_per_s: v_sync,
+            wheel_angle_rad: ang,
+            disturbance_n: self.last_force_n,
+        })
+    }
+}
+
+impl SimPlant for RapierPlant {
+    fn kind(&self) -> PlantKind {
+        PlantKind::Rapier
+    }
+
+    fn params(&self) -> &RigParams {
+        &self.params
+    }
+
+    fn tick(&self) -> u64 {
+        self.core.tick
+    }
+
+    /// Rebuilds the scene, so that a reset run repeats a fresh run bit for bit.
+    fn reset(&mut self, initial: &InitialState) {
+        self.scene = Self::build_scene(
+            &self.params,
+            &self.cfg,
+            &self.axes,
+            self.h_s,
+            &self.boot_m,
+            initial,
+        );
+        self.core.reset();
+        self.dist.restart();
+        for axis in 0..AXES {
+            self.pinions[axis] = Pinion {
+                x: self.boot_m[axis] + initial.x_m[axis],
+                v: initial.v_m_per_s[axis],
+            };
+            self.kin_wheels[axis].reset();
+        }
+        self.windings = [Winding::default(); AXES];
+        self.prev_tick_v = [0.0; AXES];
+        self.prev_tick_f = [0.0; AXES];
+        self.prev_v = initial.v_m_per_s;
+        self.stagger_initial_velocity(initial);
+        self.wheel_angle_rad = [0.0; AXES];
+        self.wheel_raw_rad = [0.0; AXES];
+        self.wheel_speed_prev = [0.0; AXES];
+        self.wheel_target_rad_s = [0.0; AXES];
+        self.last_force_n = [0.0; AXES];
+    }
+
+    fn set_disturbance(&mut self, axis: usize, d: Disturbance) -> Result<(), ConfigError> {
+        self.dist.set(axis, d)
+    }
+
+    fn disturbance(&self, axis: usize) -> Disturbance {
+        self.dist.get(axis)
+    }
+
+    fn pose(&self) -> Pose {
+        let (xj, _) = self.carriage_state();
+        let y = [self.origin_m[0] + xj[0], self.origin_m[1] + xj[1]];
+        let p = self.pinion_travel();
+        let (ang, spd) = self.wheel_angles();
+        Pose {
+            t_s: self.core.tick as f64 * self.core.dt_s,
+            y_m: y,
+            x_m: self.x_rel(),
+            spring_length_m: self.params.spring_lengths_m(y),
+            pinion_angle_rad: [
+                p[0] / self.axes[0].pinion_radius_m,
+                p[1] / self.axes[1].pinion_radius_m,
+            ],
+            wheel_angle_rad: ang,
+            wheel_speed_rad_per_s: spd,
+            end_stop: self.end_stops(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn plant_is_send() {
+        fn is_send<T: Send>() {}
+        is_send::<RapierPlant>();
+    }
+
+    #[test]
+    fn spring_nonlinearity() {
+        let p = RigParams::paper().unwrap();
+        let k2 = &p.k2;
+        let rest = k2.rest_length_m;
+        // Linear: K δ.
+        assert!((spring_tension_n(k2, rest + 0.001, false) - 2.09).abs() < 1e-9);
+        // Buckled beyond 25 mm of compression: the rate halves.
+        let f30 = spring_tension_n(k2, rest - 0.030, true);
+        assert!((f30 + (2090.0 * 0.025 + 0.5 * 2090.0 * 0.005)).abs() < 1e-9, "{f30}");
+        // K1 hardens: +25 % force at the lower stop (108.5 mm of compression).
+        let d = 0.1085;
+        let f = spring_tension_n(&p.k1, p.k1.rest_length_m - d, true);
+        assert!((f / (-1640.0 * d) - 1.25).abs() < 0.01, "{f}");
+        let l = length_for_load(k2, 10.0, true);
+        assert!((spring_tension_n(k2, l, true) + 10.0).abs() < 1e-9);
+    }
+}
