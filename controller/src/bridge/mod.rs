@@ -5,3 +5,4 @@
 //!   latch), written once for the firmware and the emulator. Pure: fed bytes and ticks.
 
 pub mod codec;
+pub mod rig_side;
