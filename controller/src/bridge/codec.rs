@@ -64,6 +64,9 @@ pub mod msg_type {
     pub const SAMPLE: u8 = 0x90;
 }
 
+/// `SampleMsg::cmd_latency_us` when no command started at the tick.
+pub const NO_LATENCY: u16 = u16::MAX;
+
 /// Header bytes before the payload: type, flags, seq.
 pub const HEADER_LEN: usize = 4;
 /// CRC bytes after the payload.
@@ -292,8 +295,9 @@ pub struct SampleMsg {
     pub applied_mv: [i16; 2],
     /// Commands the rig expected but did not receive in time, cumulative, saturating.
     pub missed_commands: u16,
-    /// Rig-measured latency of the last received CMD: its arrival minus its SAMPLE's tick [µs],
-    /// saturating at 65535.
+    /// Rig-measured latency of the CMD that starts being applied at this tick: its arrival minus
+    /// the tick of the SAMPLE it answers [µs]. [`NO_LATENCY`] (65535) when no command starts at
+    /// this tick (not armed, missed, first tick after ARM).
     pub cmd_latency_us: u16,
     /// Latched fault code (0 = none).
     pub fault: u8,

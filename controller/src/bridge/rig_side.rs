@@ -18,7 +18,7 @@
 
 use super::codec::{
     Ack, AckResult, Cmd, Decoder, DecodeStats, Frame, Hello, HelloAck, HelloResult, Message,
-    PROTOCOL_VERSION, SCHEMA_HASH, SampleMsg, Status, encode_frame_vec, msg_type,
+    NO_LATENCY, PROTOCOL_VERSION, SCHEMA_HASH, SampleMsg, Status, encode_frame_vec, msg_type,
 };
 
 /// Fault codes carried by SAMPLE and ACK. Codes from 0x80 up are firmware-specific.
@@ -227,9 +227,8 @@ pub struct RigSide {
     last_sample_t_us: u64,
     expect_answer: bool,
     /// The CMD answering the last sample, if it has arrived.
-    pending: Option<Cmd>,
+    pending: Option<(Cmd, u16)>,
     consecutive_missed: u32,
-    last_latency_us: u16,
     last_counts: [i32; 2],
     stats: RigSideStats,
     outbox: Vec<Vec<u8>>,
@@ -255,7 +254,6 @@ impl RigSide {
             expect_answer: false,
             pending: None,
             consecutive_missed: 0,
-            last_latency_us: 0,
             last_counts: [0; 2],
             stats: RigSideStats::default(),
             outbox: Vec::new(),
@@ -439,8 +437,8 @@ impl RigSide {
             return;
         }
         let latency = now_us.saturating_sub(self.last_sample_t_us);
-        self.last_latency_us = u16::try_from(latency).unwrap_or(u16::MAX);
-        self.pending = Some(c);
+        let latency = u16::try_from(latency).unwrap_or(NO_LATENCY - 1);
+        self.pending = Some((c, latency));
     }
 
     fn ack(&mut self, seq: u16, acked_type: u8, result: AckResult) {
@@ -463,8 +461,10 @@ impl RigSide {
         let applied_mv = self.output_mv;
         let applied_seq = self.output_seq;
         let mut cmd_missed = false;
+        let mut latency_us = NO_LATENCY;
         if self.state == ArmState::Armed {
-            if let Some(cmd) = self.pending.take() {
+            if let Some((cmd, latency)) = self.pending.take() {
+                latency_us = latency;
                 let (a, ca) = self.cfg.apply_dac(cmd.volts_mv[0]);
                 let (b, cb) = self.cfg.apply_dac(cmd.volts_mv[1]);
                 self.output_mv = [a, b];
@@ -504,7 +504,7 @@ impl RigSide {
             applied_seq,
             applied_mv,
             missed_commands: u16::try_from(self.stats.missed_commands).unwrap_or(u16::MAX),
-            cmd_latency_us: self.last_latency_us,
+            cmd_latency_us: latency_us,
             fault: self.fault,
             status,
         };
