@@ -448,7 +448,8 @@ pub struct DecodeStats {
     pub field_errors: u64,
     /// Runs of bytes longer than [`DECODER_CAPACITY`] without a delimiter.
     pub oversize: u64,
-    /// Bytes dropped while waiting for the first delimiter after a (re)synchronisation.
+    /// Bytes dropped (not counted as errors) before the first delimiter after a
+    /// (re)synchronisation.
     pub unsynced_bytes: u64,
 }
 
@@ -796,15 +797,16 @@ impl Decoder {
         }
     }
 
-    /// A decoder that drops everything up to the first 0x00 without counting it as an error: for a
-    /// host that opens a port in the middle of the rig's stream.
+    /// A decoder for a host that opens a port in the middle of the rig's stream: the bytes up to
+    /// the first 0x00 are accepted if they are a whole valid frame, and otherwise dropped without
+    /// counting an error (they are the tail of a frame sent before we listened).
     pub fn new_unsynced() -> Self {
         let mut d = Self::new();
         d.unsynced = true;
         d
     }
 
-    /// Drops the partial frame and waits for the next delimiter (not counted as an error).
+    /// Drops the partial frame; the next segment is treated as by [`Decoder::new_unsynced`].
     pub fn resync(&mut self) {
         self.len = 0;
         self.overflow = false;
@@ -820,9 +822,7 @@ impl Decoder {
     /// non-empty frame.
     pub fn feed(&mut self, byte: u8) -> Option<Result<Frame, FrameError>> {
         if byte != 0 {
-            if self.unsynced {
-                self.stats.unsynced_bytes += 1;
-            } else if self.len < DECODER_CAPACITY {
+            if self.len < DECODER_CAPACITY {
                 self.buf[self.len] = byte;
                 self.len += 1;
             } else {
@@ -831,8 +831,22 @@ impl Decoder {
             return None;
         }
         if self.unsynced {
+            // The first segment may be the tail of a frame: accept it only if it is a whole valid
+            // frame, and drop it silently otherwise.
             self.unsynced = false;
-            return None;
+            let r = if self.overflow || self.len == 0 {
+                None
+            } else {
+                decode_frame(&self.buf[..self.len]).ok()
+            };
+            if r.is_none() {
+                self.stats.unsynced_bytes += self.len as u64;
+            } else {
+                self.stats.frames += 1;
+            }
+            self.len = 0;
+            self.overflow = false;
+            return r.map(Ok);
         }
         let result = if self.overflow {
             Err(FrameError::Oversize)
@@ -848,7 +862,11 @@ impl Decoder {
     }
 
     /// Feeds a chunk; calls `on_result` for each frame or reject it completes.
-    pub fn push_results(&mut self, bytes: &[u8], mut on_result: impl FnMut(Result<Frame, FrameError>)) {
+    pub fn push_results(
+        &mut self,
+        bytes: &[u8],
+        mut on_result: impl FnMut(Result<Frame, FrameError>),
+    ) {
         for &b in bytes {
             if let Some(r) = self.feed(b) {
                 on_result(r);
@@ -949,7 +967,10 @@ mod tests {
             assert!(wire.len() <= MAX_WIRE_FRAME);
             let mut raw = [0; MAX_RAW_FRAME];
             let n = raw_frame(&f, &mut raw);
-            assert_eq!(n, HEADER_LEN + payload_len(f.msg.msg_type()).unwrap() + CRC_LEN);
+            assert_eq!(
+                n,
+                HEADER_LEN + payload_len(f.msg.msg_type()).unwrap() + CRC_LEN
+            );
             assert_eq!(decode_frame(&wire[..wire.len() - 1]), Ok(f));
         }
     }
@@ -985,6 +1006,11 @@ mod tests {
         assert_eq!(got, vec![f]);
         assert_eq!(d.stats().errors(), 0);
         assert_eq!(d.stats().unsynced_bytes, wire.len() as u64 - 3);
+        // A whole frame first is not lost.
+        let mut d = Decoder::new_unsynced();
+        let mut got = Vec::new();
+        d.push(&wire, |f| got.push(f));
+        assert_eq!(got, vec![f]);
     }
 
     #[test]
@@ -1001,7 +1027,10 @@ mod tests {
         raw[2] ^= 0x01;
         d.push(&cobs_wire(&raw[..n]), |_| {});
         // Length: a CMD with 3 payload bytes and a valid CRC.
-        d.push(&cobs_wire(&with_crc(&[msg_type::CMD, 0, 0, 0, 1, 2, 3])), |_| {});
+        d.push(
+            &cobs_wire(&with_crc(&[msg_type::CMD, 0, 0, 0, 1, 2, 3])),
+            |_| {},
+        );
         // Unknown type with a valid CRC.
         d.push(&cobs_wire(&with_crc(&[0x7E, 0, 0, 0])), |_| {});
         // Flags set.
@@ -1010,7 +1039,14 @@ mod tests {
         d.push(&cobs_wire(&[1, 2, 3]), |_| {});
         let s = *d.stats();
         assert_eq!(
-            (s.oversize, s.cobs_errors, s.crc_errors, s.length_errors, s.unknown_type, s.field_errors),
+            (
+                s.oversize,
+                s.cobs_errors,
+                s.crc_errors,
+                s.length_errors,
+                s.unknown_type,
+                s.field_errors
+            ),
             (1, 1, 1, 2, 1, 1)
         );
         assert_eq!(s.frames, 0);
@@ -1096,19 +1132,27 @@ mod tests {
                 any::<(u16, u16, u8)>(),
                 arb_status()
             )
-                .prop_map(|(t_us, counts, applied_seq, applied_mv, (m, l, fault), status)| {
-                    Message::Sample(SampleMsg {
-                        t_us,
-                        counts,
-                        applied_seq,
-                        applied_mv,
-                        missed_commands: m,
-                        cmd_latency_us: l,
-                        fault,
-                        status,
-                    })
-                }),
-            (any::<[u32; 4]>(), any::<[i32; 4]>(), any::<[u16; 4]>(), any::<[u8; 4]>(), 0u8..3)
+                .prop_map(
+                    |(t_us, counts, applied_seq, applied_mv, (m, l, fault), status)| {
+                        Message::Sample(SampleMsg {
+                            t_us,
+                            counts,
+                            applied_seq,
+                            applied_mv,
+                            missed_commands: m,
+                            cmd_latency_us: l,
+                            fault,
+                            status,
+                        })
+                    }
+                ),
+            (
+                any::<[u32; 4]>(),
+                any::<[i32; 4]>(),
+                any::<[u16; 4]>(),
+                any::<[u8; 4]>(),
+                0u8..3
+            )
                 .prop_map(|(w, l, h, b, r)| {
                     Message::HelloAck(HelloAck {
                         protocol_version: h[0],

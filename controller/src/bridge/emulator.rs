@@ -95,6 +95,8 @@ pub struct EmulatorStatus {
     pub write_timeouts: u64,
     /// Worst lateness of a tick against its schedule [µs].
     pub max_tick_late_us: u64,
+    /// Ticks so late that the schedule was re-anchored (the emulator thread was descheduled).
+    pub overruns: u64,
     /// Rig time of the last tick that applied a fresh command [µs].
     pub last_cmd_applied_us: Option<u64>,
     /// Rig time at which the current fault latched [µs].
@@ -272,7 +274,7 @@ fn run<P: EmulatedPlant>(
     let start = Instant::now();
     let us = |t: Instant| t.saturating_duration_since(start).as_micros() as u64;
     let mut buf = [0u8; 512];
-    let mut n: u64 = 0;
+    let mut next = start;
     loop {
         // Control messages.
         while let Ok(c) = rx.try_recv() {
@@ -314,7 +316,6 @@ fn run<P: EmulatedPlant>(
                 back_at = Some(Instant::now() + Duration::from_millis(50));
             }
         }
-        let next = start + dt * n as u32;
         // Read until the tick.
         loop {
             let now = Instant::now();
@@ -388,11 +389,13 @@ fn run<P: EmulatedPlant>(
         if let Ok(mut s) = status.lock() {
             *s = st.clone();
         }
-        n += 1;
-        // Never try to catch up more than a few ticks after a long stop (a descheduled thread).
-        let behind = Instant::now().saturating_duration_since(start + dt * n as u32);
-        if behind > dt * 4 {
-            n += (behind.as_secs_f64() / dt_s) as u64;
+        // The next tick. A late tick (a descheduled thread) never runs its successor back to back:
+        // the host must get at least half a period to answer, as from a real rig's timer.
+        next += dt;
+        let now = Instant::now();
+        if next < now + dt / 2 {
+            st.overruns += 1;
+            next = now + dt;
         }
     }
 }

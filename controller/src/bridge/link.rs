@@ -422,11 +422,8 @@ mod tests {
             v_clamp_mv: 5000,
             ..Default::default()
         };
-        let info = RigInfo::from_hello_ack(&cfg.hello_ack(
-            1,
-            0,
-            crate::bridge::codec::HelloResult::Ok,
-        ));
+        let info =
+            RigInfo::from_hello_ack(&cfg.hello_ack(1, 0, crate::bridge::codec::HelloResult::Ok));
         assert_eq!(info.command_mv(&[7.0, -1.2345]), [5000, -1235]);
         assert_eq!(info.command_mv(&[f64::NAN, f64::NEG_INFINITY]), [0, 0]);
         assert!((info.dt_s - 0.0025).abs() < 1e-12);

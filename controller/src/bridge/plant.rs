@@ -79,7 +79,7 @@ impl EmulatedPlant for IntegratorPlant {
 }
 
 fn to_counts(y_m: f64, m_per_count: f64) -> i32 {
-    if !(m_per_count > 0.0) || !y_m.is_finite() {
+    if m_per_count.is_nan() || m_per_count <= 0.0 || !y_m.is_finite() {
         return 0;
     }
     (y_m / m_per_count)

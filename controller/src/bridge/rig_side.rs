@@ -17,7 +17,7 @@
 //! * ESTOP latches a fault; FAULT_CLEAR clears it and leaves the rig disarmed; ARM re-arms.
 
 use super::codec::{
-    Ack, AckResult, Cmd, Decoder, DecodeStats, Frame, Hello, HelloAck, HelloResult, Message,
+    Ack, AckResult, Cmd, DecodeStats, Decoder, Frame, Hello, HelloAck, HelloResult, Message,
     NO_LATENCY, PROTOCOL_VERSION, SCHEMA_HASH, SampleMsg, Status, encode_frame_vec, msg_type,
 };
 
@@ -134,7 +134,12 @@ impl RigConfig {
     }
 
     /// The HELLO_ACK payload for a given verdict.
-    pub fn hello_ack(&self, protocol_version: u16, schema_hash: u32, result: HelloResult) -> HelloAck {
+    pub fn hello_ack(
+        &self,
+        protocol_version: u16,
+        schema_hash: u32,
+        result: HelloResult,
+    ) -> HelloAck {
         HelloAck {
             protocol_version,
             schema_hash,
@@ -590,7 +595,14 @@ mod tests {
         to_rig(&mut rig, 10, 5, Message::Arm);
         let f = from_rig(&mut rig);
         assert_eq!(ack_of(&f, msg_type::ARM).result, AckResult::NotNegotiated);
-        to_rig(&mut rig, 20, 0, Message::Cmd(Cmd { volts_mv: [5000, 5000] }));
+        to_rig(
+            &mut rig,
+            20,
+            0,
+            Message::Cmd(Cmd {
+                volts_mv: [5000, 5000],
+            }),
+        );
         let out = rig.on_tick(DT_US, [0, 0]);
         assert_eq!(out.mv, [0, 0]);
         assert_eq!(rig.stats().ignored_commands, 1);
@@ -636,16 +648,32 @@ mod tests {
         let (mut rig, mut t) = armed_rig();
         let f = from_rig(&mut rig);
         let (k, _) = last_sample(&f);
-        to_rig(&mut rig, t + 300, k, Message::Cmd(Cmd { volts_mv: [1000, -2000] }));
+        to_rig(
+            &mut rig,
+            t + 300,
+            k,
+            Message::Cmd(Cmd {
+                volts_mv: [1000, -2000],
+            }),
+        );
         t += DT_US;
         let out = rig.on_tick(t, [0, 0]);
         let cfg = *rig.config();
         assert_eq!(out.mv, [cfg.apply_dac(1000).0, cfg.apply_dac(-2000).0]);
         let (k1, s1) = last_sample(&from_rig(&mut rig));
         assert_eq!(k1, k.wrapping_add(1));
-        assert_eq!(s1.applied_mv, [0, 0], "sample k+1 reports the interval before the command");
+        assert_eq!(
+            s1.applied_mv,
+            [0, 0],
+            "sample k+1 reports the interval before the command"
+        );
         assert_eq!(s1.cmd_latency_us, 300);
-        to_rig(&mut rig, t + 100, k1, Message::Cmd(Cmd { volts_mv: [0, 0] }));
+        to_rig(
+            &mut rig,
+            t + 100,
+            k1,
+            Message::Cmd(Cmd { volts_mv: [0, 0] }),
+        );
         t += DT_US;
         rig.on_tick(t, [0, 0]);
         let (_, s2) = last_sample(&from_rig(&mut rig));
@@ -657,7 +685,14 @@ mod tests {
     fn four_missed_commands_trip_the_watchdog_within_10_ms() {
         let (mut rig, mut t) = armed_rig();
         let (k, _) = last_sample(&from_rig(&mut rig));
-        to_rig(&mut rig, t + 10, k, Message::Cmd(Cmd { volts_mv: [3000, 3000] }));
+        to_rig(
+            &mut rig,
+            t + 10,
+            k,
+            Message::Cmd(Cmd {
+                volts_mv: [3000, 3000],
+            }),
+        );
         t += DT_US;
         let applied = rig.on_tick(t, [0, 0]).mv;
         assert_ne!(applied, [0, 0]);
@@ -682,7 +717,10 @@ mod tests {
         assert_eq!(s.fault, fault::WATCHDOG);
         assert_eq!(s.missed_commands, 4);
         to_rig(&mut rig, t + 5, 40, Message::Arm);
-        assert_eq!(ack_of(&from_rig(&mut rig), msg_type::ARM).result, AckResult::FaultLatched);
+        assert_eq!(
+            ack_of(&from_rig(&mut rig), msg_type::ARM).result,
+            AckResult::FaultLatched
+        );
         to_rig(&mut rig, t + 6, k, Message::Cmd(Cmd { volts_mv: [1, 1] }));
         t += DT_US;
         assert_eq!(rig.on_tick(t, [0, 0]).mv, [0, 0]);
@@ -701,7 +739,14 @@ mod tests {
         t += DT_US;
         let out = rig.on_tick(t, [0, 0]);
         assert!(out.cmd_missed);
-        to_rig(&mut rig, t + 10, k, Message::Cmd(Cmd { volts_mv: [3000, 3000] }));
+        to_rig(
+            &mut rig,
+            t + 10,
+            k,
+            Message::Cmd(Cmd {
+                volts_mv: [3000, 3000],
+            }),
+        );
         assert_eq!(rig.stats().stale_commands, 1);
         t += DT_US;
         assert_eq!(rig.on_tick(t, [0, 0]).mv, [0, 0]);
@@ -723,21 +768,34 @@ mod tests {
         t += DT_US;
         rig.on_tick(t, [0, 0]);
         to_rig(&mut rig, t + 2, 52, Message::Arm);
-        assert_eq!(ack_of(&from_rig(&mut rig), msg_type::ARM).result, AckResult::Ok);
+        assert_eq!(
+            ack_of(&from_rig(&mut rig), msg_type::ARM).result,
+            AckResult::Ok
+        );
     }
 
     #[test]
     fn estop_latches_and_zeroes_at_once() {
         let (mut rig, mut t) = armed_rig();
         let (k, _) = last_sample(&from_rig(&mut rig));
-        to_rig(&mut rig, t + 10, k, Message::Cmd(Cmd { volts_mv: [3000, 3000] }));
+        to_rig(
+            &mut rig,
+            t + 10,
+            k,
+            Message::Cmd(Cmd {
+                volts_mv: [3000, 3000],
+            }),
+        );
         t += DT_US;
         rig.on_tick(t, [0, 0]);
         to_rig(&mut rig, t + 20, 60, Message::Estop);
         assert_eq!(rig.output_mv(), [0, 0]);
         assert_eq!(rig.fault(), fault::ESTOP);
         let a = ack_of(&from_rig(&mut rig), msg_type::ESTOP);
-        assert_eq!((a.fault, a.status.has(Status::ARMED)), (fault::ESTOP, false));
+        assert_eq!(
+            (a.fault, a.status.has(Status::ARMED)),
+            (fault::ESTOP, false)
+        );
     }
 
     #[test]

@@ -33,8 +33,8 @@
 //! drop the last bytes before it; nothing here depends on them.
 
 use super::codec::{
-    Ack, AckResult, DecodeStats, Decoder, Frame, Hello, HelloAck, HelloResult, Message,
-    NO_LATENCY, PROTOCOL_VERSION, SCHEMA_HASH, SampleMsg, Status, encode_frame,
+    Ack, AckResult, DecodeStats, Decoder, Frame, Hello, HelloAck, HelloResult, Message, NO_LATENCY,
+    PROTOCOL_VERSION, SCHEMA_HASH, SampleMsg, Status, encode_frame,
 };
 use super::link::{LinkState, LinkStats, LinkTick, RigInfo, SeqUnwrap, TimeUnwrap, to_io_sample};
 use super::rig_side::fault;
@@ -114,7 +114,9 @@ pub enum BridgeError {
         message: String,
     },
     /// No HELLO_ACK arrived.
-    #[error("no HELLO_ACK from {path} within {waited_ms} ms: is a rig speaking this protocol there?")]
+    #[error(
+        "no HELLO_ACK from {path} within {waited_ms} ms: is a rig speaking this protocol there?"
+    )]
     HandshakeTimeout {
         /// The port path.
         path: String,
@@ -177,9 +179,9 @@ pub enum BridgeError {
 impl From<BridgeError> for RigIoError {
     fn from(e: BridgeError) -> Self {
         match e {
-            BridgeError::Open { .. } | BridgeError::Io { .. } | BridgeError::NotConnected { .. } => {
-                RigIoError::Disconnected(e.to_string())
-            }
+            BridgeError::Open { .. }
+            | BridgeError::Io { .. }
+            | BridgeError::NotConnected { .. } => RigIoError::Disconnected(e.to_string()),
             BridgeError::Refused { fault, .. } if fault != 0 => RigIoError::Fault {
                 code: fault,
                 text: e.to_string(),
@@ -262,8 +264,13 @@ pub struct EstopHandle {
 impl EstopHandle {
     /// Writes ESTOP now (seq 0xFFFF). The rig latches fault 2 and goes to 0 V.
     pub fn estop(&self) -> Result<(), BridgeError> {
-        write_frame(&self.writer, &self.path, &Frame::new(0xFFFF, Message::Estop), true)
-            .map(|_| ())
+        write_frame(
+            &self.writer,
+            &self.path,
+            &Frame::new(0xFFFF, Message::Estop),
+            true,
+        )
+        .map(|_| ())
     }
 }
 
@@ -332,6 +339,8 @@ pub struct SerialRig {
     hello_ack: Option<HelloAck>,
     acks: VecDeque<(u16, Ack)>,
     handshake_started: Option<Instant>,
+    last_hello: Option<Instant>,
+    handshake_error: Option<BridgeError>,
     last_attempt: Option<Instant>,
     ever_up: bool,
     need_delimiter: bool,
@@ -370,6 +379,8 @@ impl SerialRig {
             hello_ack: None,
             acks: VecDeque::new(),
             handshake_started: None,
+            last_hello: None,
+            handshake_error: None,
             last_attempt: None,
             ever_up: false,
             need_delimiter: true,
@@ -521,6 +532,8 @@ impl SerialRig {
         self.samples.clear();
         self.need_delimiter = true;
         self.handshake_started = Some(Instant::now());
+        self.handshake_error = None;
+        self.last_hello = Some(Instant::now());
         self.send(Message::Hello(Hello::CURRENT), self.host_seq)?;
         Ok(())
     }
@@ -637,6 +650,7 @@ impl SerialRig {
             };
             self.close(&e.to_string(), false);
             self.last_error = Some(e.to_string());
+            self.handshake_error = Some(e.clone());
             return Err(e);
         }
         if a.axes != 2 {
@@ -646,6 +660,7 @@ impl SerialRig {
             };
             self.close(&e.to_string(), false);
             self.last_error = Some(e.to_string());
+            self.handshake_error = Some(e.clone());
             return Err(e);
         }
         self.info = Some(RigInfo::from_hello_ack(&a));
@@ -690,6 +705,9 @@ impl SerialRig {
                 self.send(Message::Hello(Hello::CURRENT), seq)?;
             }
             self.pump_wait(Duration::from_millis(10).min(start + timeout - now));
+        }
+        if let Some(e) = self.handshake_error.take() {
+            return Err(e);
         }
         match self.state {
             LinkState::Up => Ok(()),
@@ -758,7 +776,10 @@ impl SerialRig {
         if a.result != AckResult::Ok {
             return Err(Self::refused("ARM", &a));
         }
-        self.samples.clear();
+        // Samples that came in while waiting are received, not lost: account, don't answer.
+        while let Some(r) = self.samples.pop_front() {
+            self.account(&r, 0);
+        }
         self.to_answer = None;
         self.last_arrival = Instant::now();
         if self.state == LinkState::Stale {
@@ -788,6 +809,17 @@ impl SerialRig {
     pub fn estop(&mut self) -> Result<(), BridgeError> {
         let seq = self.next_seq();
         self.send(Message::Estop, seq)
+    }
+
+    fn resend_hello_if_due(&mut self) {
+        if self
+            .last_hello
+            .is_none_or(|t| t.elapsed() >= Duration::from_millis(100))
+        {
+            self.last_hello = Some(Instant::now());
+            let seq = self.host_seq;
+            let _ = self.send(Message::Hello(Hello::CURRENT), seq);
+        }
     }
 
     fn maybe_auto_reconnect(&mut self) {
@@ -951,7 +983,10 @@ impl RigIo for SerialRig {
                     return Err(self.down_error());
                 }
             }
-            LinkState::Handshaking => return Err(self.down_error()),
+            LinkState::Handshaking => {
+                self.resend_hello_if_due();
+                return Err(self.down_error());
+            }
             LinkState::Up | LinkState::Stale => {}
         }
         let info = self.info.ok_or_else(|| self.down_error())?;
@@ -986,7 +1021,10 @@ impl RigIo for SerialRig {
             }
             let now = Instant::now();
             if now >= deadline {
-                let elapsed_ms = now.saturating_duration_since(self.last_arrival).as_secs_f64() * 1e3;
+                let elapsed_ms = now
+                    .saturating_duration_since(self.last_arrival)
+                    .as_secs_f64()
+                    * 1e3;
                 if self.state != LinkState::Stale {
                     self.stats.stale_events += 1;
                     self.state = LinkState::Stale;

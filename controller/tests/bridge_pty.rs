@@ -1,0 +1,560 @@
+//! The serial bridge end to end over pty pairs: `SerialRig` on the host side, the pty emulator
+//! (the rig-side module + an ARX plant of Table 1) at 400 Hz of wall clock on the other, and each
+//! link fault injected one at a time.
+//!
+//! Wall time is kept short (about 15 s for the file) and the tests run one at a time (a lock), so
+//! that two 400 Hz pairs never compete for the two cores. Timing figures are printed (run with
+//! `--nocapture`) and only asserted against generous bounds that a busy machine still meets.
+#![cfg(all(feature = "serial", unix))]
+
+use controller::arx::ArxModel;
+use controller::bridge::codec::SCHEMA_HASH;
+use controller::bridge::{
+    ArmState, ArxPlant, BridgeError, EmulatorConfig, LinkFaults, LinkState, PtyEmulator, RigConfig,
+    SerialConfig, SerialRig, fault,
+};
+use controller::control_loop::{ControlLoop, LoopError, MemoryRecorder, NoClock, References};
+use controller::io::{Command, RigIo, RigIoError};
+use controller::law::{ControlLaw, SelfTuning, SelfTuningConfig};
+use controller::signal::Signal;
+use std::path::PathBuf;
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+static SERIAL: Mutex<()> = Mutex::new(());
+
+fn lock() -> std::sync::MutexGuard<'static, ()> {
+    SERIAL.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+fn table1() -> ArxModel {
+    let p = concat!(env!("CARGO_MANIFEST_DIR"), "/../assets/models/table1.toml");
+    ArxModel::from_toml_file(std::path::Path::new(p)).unwrap()
+}
+
+/// 1 µm per count, ±50 mm soft limits, a 12-bit DAC: fine enough for Table 1's small gains.
+fn rig_config() -> RigConfig {
+    RigConfig {
+        counts_per_rev: 1600,
+        um_per_rev: 1600,
+        dac_bits: 12,
+        limit_lo_counts: [-50_000; 2],
+        limit_hi_counts: [50_000; 2],
+        ..RigConfig::default()
+    }
+}
+
+fn link_path(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("rig-bridge-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+fn emulator(name: &str, protocol: Option<(u16, u32)>) -> PtyEmulator {
+    let cfg = rig_config();
+    PtyEmulator::spawn(
+        ArxPlant::new(table1(), cfg.m_per_count()),
+        EmulatorConfig {
+            rig: cfg,
+            link_path: Some(link_path(name)),
+            seed: 7,
+            protocol,
+        },
+    )
+    .unwrap()
+}
+
+struct Run {
+    lp: ControlLoop,
+    law: SelfTuning,
+    refs: References,
+    rec: MemoryRecorder,
+}
+
+impl Run {
+    fn new() -> Self {
+        let law = SelfTuning::new(table1(), SelfTuningConfig::default()).unwrap();
+        let refs = References::new(
+            &[
+                Signal::Sine {
+                    amplitude: 0.0003,
+                    frequency_hz: 1.0,
+                    phase_rad: 0.0,
+                    offset: 0.0,
+                },
+                Signal::Zero,
+            ],
+            0.0025,
+        )
+        .unwrap();
+        Run {
+            lp: ControlLoop::new(),
+            law,
+            refs,
+            rec: MemoryRecorder::default(),
+        }
+    }
+
+    fn ticks(&mut self, rig: &mut SerialRig, n: u64) -> Result<(), LoopError> {
+        self.lp.run(
+            n,
+            rig,
+            &mut self.law as &mut dyn ControlLaw,
+            &mut self.refs,
+            &mut self.rec,
+            &mut NoClock,
+        )
+    }
+
+    /// Runs `n` ticks; a watchdog trip (the host thread descheduled for 10 ms on a busy machine)
+    /// is re-armed and counted. Returns the number of such recoveries; any other error panics.
+    fn ticks_tolerant(&mut self, rig: &mut SerialRig, n: u64) -> u32 {
+        let mut recoveries = 0;
+        let mut left = n;
+        while left > 0 {
+            let before = self.lp.ticks();
+            let r = self.ticks(rig, left);
+            left -= self.lp.ticks() - before;
+            match r {
+                Ok(()) => {}
+                Err(LoopError::Rig {
+                    source:
+                        RigIoError::Fault {
+                            code: fault::WATCHDOG,
+                            ..
+                        },
+                    ..
+                }) if recoveries < 3 => {
+                    recoveries += 1;
+                    println!("  (host late by 10 ms: watchdog trip {recoveries}, re-armed)");
+                    let mut ok = false;
+                    for _ in 0..3 {
+                        if rig.rearm().is_ok() {
+                            ok = true;
+                            break;
+                        }
+                    }
+                    assert!(ok, "re-arm failed: {}", rig.link_stats().report());
+                    self.restart();
+                }
+                Err(e) => panic!("{e}; {}", rig.link_stats().report()),
+            }
+        }
+        recoveries
+    }
+
+    /// A new loop session (after a fault): the law starts again from θ(0).
+    fn restart(&mut self) {
+        self.lp = ControlLoop::new();
+        self.law.reset();
+    }
+}
+
+fn connect(emu: &PtyEmulator) -> SerialRig {
+    SerialRig::connect(emu.path().display().to_string(), SerialConfig::default()).unwrap()
+}
+
+#[test]
+fn closed_loop_self_tuning_over_a_pty() {
+    let _g = lock();
+    let emu = emulator("closed-loop", None);
+    let mut rig = connect(&emu);
+    assert_eq!(rig.link_state(), LinkState::Up);
+    let mut run = Run::new();
+    let n = 1200; // 3 s at 400 Hz
+    let t0 = Instant::now();
+    let recoveries = run.ticks_tolerant(&mut rig, n);
+    let wall = t0.elapsed().as_secs_f64();
+    println!("watchdog recoveries: {recoveries}");
+    let s = rig.link_stats();
+    let st = emu.status();
+    println!("closed loop, {n} ticks in {wall:.3} s: {}", s.report());
+    println!(
+        "emulator: applied {} commands, rig missed {}, stale cmds {}, max tick lateness {} µs",
+        st.rig.commands_applied, st.rig.missed_commands, st.rig.stale_commands, st.max_tick_late_us
+    );
+    // The rig is the clock master: n ticks take n × 2.5 ms of wall time.
+    assert!((2.5..6.0).contains(&wall), "{wall}");
+    assert_eq!(st.fault, fault::NONE);
+    assert_eq!(st.state, ArmState::Armed);
+    assert_eq!(s.decode.errors(), 0);
+    assert!(recoveries <= 1, "{recoveries} watchdog trips in 3 s");
+    // Generous: on an idle machine these are 0; a busy shared one may miss a few.
+    assert!(s.missed_deadlines() < n / 20, "{}", s.missed_deadlines());
+    assert!(st.rig.commands_applied > n * 9 / 10);
+    assert!(s.rtt.count() > n * 9 / 10);
+    // The trace is consistent: applied voltages lag commands by one tick, exactly (when none
+    // was missed) and the rig tick indices run without gaps.
+    let ticks = &run.rec.ticks;
+    let mut exact = 0;
+    for w in ticks.windows(3) {
+        if w[2].sample.tick == w[0].sample.tick + 2 {
+            let sent = w[0].command.volts;
+            let applied = w[2].sample.applied_v;
+            if (0..2).all(|i| (sent[i].clamp(-9.0, 9.0) - applied[i]).abs() < 0.003) {
+                exact += 1;
+            }
+        }
+    }
+    println!(
+        "commands seen applied two samples later: {exact} of {}",
+        ticks.len() - 2
+    );
+    assert!(exact as u64 > n * 9 / 10);
+    let rms = (ticks
+        .iter()
+        .skip(400)
+        .map(|t| (t.sample.y_m[0] - t.reference_m[0]).powi(2))
+        .sum::<f64>()
+        / (ticks.len() - 400) as f64)
+        .sqrt();
+    println!(
+        "tracking rms error on M1 after 1 s: {:.1} µm (reference 300 µm)",
+        rms * 1e6
+    );
+}
+
+#[test]
+fn garbage_is_counted_and_the_loop_continues() {
+    let _g = lock();
+    let emu = emulator("garbage", None);
+    let mut rig = connect(&emu);
+    let mut run = Run::new();
+    run.ticks_tolerant(&mut rig, 40);
+    for i in 0..5u8 {
+        // Bytes that are not a frame, ended by a delimiter, between two samples.
+        emu.inject(
+            (1..=40)
+                .map(|b: u8| b.wrapping_mul(37).wrapping_add(i) | 1)
+                .chain([0])
+                .collect(),
+        );
+        run.ticks_tolerant(&mut rig, 20);
+    }
+    let s = rig.link_stats();
+    println!("garbage: {}", s.report());
+    assert_eq!(s.decode.errors(), 5, "each garbage run counts once");
+    assert_eq!(emu.status().fault, fault::NONE);
+}
+
+#[test]
+fn corrupt_frames_are_rejected_counted_and_survived() {
+    let _g = lock();
+    let emu = emulator("corrupt", None);
+    let mut rig = connect(&emu);
+    let mut run = Run::new();
+    run.ticks_tolerant(&mut rig, 40);
+    emu.set_faults(LinkFaults {
+        corrupt_percent: 5.0,
+        ..Default::default()
+    });
+    let recoveries = run.ticks_tolerant(&mut rig, 400);
+    emu.set_faults(LinkFaults::default());
+    let s = rig.link_stats();
+    let st = emu.status();
+    println!(
+        "corrupt 5 %: {} ; emulator corrupted {} frames",
+        s.report(),
+        st.frames_corrupted
+    );
+    assert!(st.frames_corrupted > 0);
+    assert!(s.decode.errors() > 0);
+    // Every corrupted frame is rejected (none accepted): lost samples are seen as gaps.
+    assert!(
+        s.samples_lost >= s.decode.errors().saturating_sub(2),
+        "{}",
+        s.report()
+    );
+    assert_eq!(st.fault, fault::NONE);
+    assert!(recoveries <= 1, "{recoveries}");
+}
+
+#[test]
+fn dropped_frames_are_counted_as_gaps_and_rig_misses() {
+    let _g = lock();
+    let emu = emulator("drop", None);
+    let mut rig = connect(&emu);
+    let mut run = Run::new();
+    run.ticks_tolerant(&mut rig, 40);
+    emu.set_faults(LinkFaults {
+        drop_percent: 5.0,
+        ..Default::default()
+    });
+    let recoveries = run.ticks_tolerant(&mut rig, 400);
+    emu.set_faults(LinkFaults::default());
+    let s = rig.link_stats();
+    let st = emu.status();
+    println!(
+        "drop 5 %: {} ; emulator dropped {} frames",
+        s.report(),
+        st.frames_dropped
+    );
+    assert!(st.frames_dropped > 0);
+    // Every dropped frame is a sample seen lost (or, during a re-arm, an ACK).
+    assert!(s.samples_lost <= st.frames_dropped, "{}", s.report());
+    assert!(
+        s.samples_lost + 4 * u64::from(recoveries) >= st.frames_dropped,
+        "{}",
+        s.report()
+    );
+    // A sample that never arrived is never answered: the rig holds and counts a miss.
+    assert!(
+        u64::from(s.rig_missed_total) >= s.samples_lost,
+        "{}",
+        s.report()
+    );
+    assert_eq!(st.fault, fault::NONE);
+    assert!(recoveries <= 1, "{recoveries}");
+}
+
+#[test]
+fn a_stall_past_20_ms_makes_the_link_stale_zeroes_the_rig_and_rearm_recovers() {
+    let _g = lock();
+    let emu = emulator("stall", None);
+    let mut rig = connect(&emu);
+    let mut run = Run::new();
+    run.ticks_tolerant(&mut rig, 40);
+    emu.stall(Duration::from_millis(60));
+    let t0 = Instant::now();
+    let err = run.ticks(&mut rig, 100).unwrap_err();
+    let waited = t0.elapsed();
+    println!("stall: {err} after {:.1} ms", waited.as_secs_f64() * 1e3);
+    let LoopError::Rig {
+        source: RigIoError::LinkStale { elapsed_ms, .. },
+        ..
+    } = err
+    else {
+        panic!("expected a stale link, got {err}");
+    };
+    assert!(elapsed_ms >= 20.0);
+    assert!(
+        waited < Duration::from_millis(200),
+        "exchange blocked {waited:?}"
+    );
+    assert_eq!(rig.link_state(), LinkState::Stale);
+    // The rig's watchdog has latched and the output is at 0 V.
+    std::thread::sleep(Duration::from_millis(60));
+    let st = emu.status();
+    assert_eq!(st.fault, fault::WATCHDOG);
+    assert_eq!(st.volts, [0.0, 0.0]);
+    // Samples come back with the fault; the law stays stopped until an explicit re-arm.
+    let e = rig.exchange(&Command::ZERO).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            RigIoError::Fault {
+                code: fault::WATCHDOG,
+                ..
+            }
+        ),
+        "{e}"
+    );
+    rig.rearm().unwrap();
+    run.restart();
+    run.ticks_tolerant(&mut rig, 200);
+    let s = rig.link_stats();
+    println!("after re-arm: {}", s.report());
+    assert_eq!(s.stale_events, 1);
+    assert_eq!(emu.status().fault, fault::NONE);
+}
+
+#[test]
+fn a_disconnect_is_reported_and_the_link_reconnects_by_path() {
+    let _g = lock();
+    let emu = emulator("unplug", None);
+    let mut rig = connect(&emu);
+    let mut run = Run::new();
+    run.ticks_tolerant(&mut rig, 40);
+    emu.disconnect(Duration::from_millis(300));
+    let t0 = Instant::now();
+    let err = run.ticks(&mut rig, 400).unwrap_err();
+    println!(
+        "unplug: {err} after {:.1} ms",
+        t0.elapsed().as_secs_f64() * 1e3
+    );
+    assert!(
+        matches!(
+            err,
+            LoopError::Rig {
+                source: RigIoError::Disconnected(_) | RigIoError::LinkStale { .. },
+                ..
+            }
+        ),
+        "{err}"
+    );
+    // The automatic policy reopens the path once it is back and re-handshakes; it never arms.
+    let deadline = Instant::now() + Duration::from_secs(3);
+    let mut last = None;
+    while Instant::now() < deadline {
+        match rig.exchange(&Command::ZERO) {
+            Ok(s) => {
+                last = Some(Ok(s));
+                break;
+            }
+            Err(e @ RigIoError::Fault { .. }) => {
+                last = Some(Err(e));
+                break;
+            }
+            Err(e) => {
+                if std::env::var("BRIDGE_DEBUG").is_ok() {
+                    let st = emu.status();
+                    println!(
+                        "{:?} {e} / {:?} failed {} | emu connected {} path {:?} hellos {} decode {:?} sent {} supp {} wto {}",
+                        rig.link_state(),
+                        rig.last_error(),
+                        rig.link_stats().failed_attempts,
+                        st.connected,
+                        st.path,
+                        st.rig.hellos,
+                        st.decode,
+                        st.frames_sent,
+                        st.frames_suppressed,
+                        st.write_timeouts
+                    );
+                }
+                std::thread::sleep(Duration::from_millis(5))
+            }
+        }
+    }
+    let s = rig.link_stats();
+    println!(
+        "reconnected after {:.0} ms: {:?}; {}",
+        t0.elapsed().as_secs_f64() * 1e3,
+        last,
+        s.report()
+    );
+    assert_eq!(rig.link_state(), LinkState::Up);
+    assert_eq!(s.disconnects, 1);
+    assert_eq!(s.reconnects, 1);
+    // The rig's watchdog latched while unplugged: re-arm explicitly and go on.
+    assert!(matches!(
+        last,
+        Some(Err(RigIoError::Fault {
+            code: fault::WATCHDOG,
+            ..
+        }))
+    ));
+    rig.rearm().unwrap();
+    run.restart();
+    run.ticks_tolerant(&mut rig, 200);
+    // The explicit form works too.
+    emu.disconnect(Duration::from_millis(100));
+    std::thread::sleep(Duration::from_millis(50));
+    assert!(rig.reconnect().is_err(), "the path is gone");
+    // Once the path is back, reconnect() opens and handshakes; its ARM is refused while the
+    // watchdog fault from the unplug is latched, so clear and re-arm.
+    let deadline = Instant::now() + Duration::from_secs(2);
+    loop {
+        match rig.reconnect() {
+            Ok(()) => break,
+            Err(BridgeError::Refused {
+                fault: fault::WATCHDOG,
+                ..
+            }) => {
+                rig.rearm().unwrap();
+                break;
+            }
+            Err(e) if Instant::now() < deadline => {
+                println!("  reconnect: {e}");
+                std::thread::sleep(Duration::from_millis(50));
+            }
+            Err(e) => panic!("{e}"),
+        }
+    }
+    run.restart();
+    run.ticks_tolerant(&mut rig, 100);
+    println!("explicit reconnect: {}", rig.link_stats().report());
+}
+
+#[test]
+fn a_version_mismatch_is_refused_naming_both_versions() {
+    let _g = lock();
+    let emu = emulator("version", Some((2, 0x0BAD_F00D)));
+    let err = SerialRig::connect(emu.path().display().to_string(), SerialConfig::default())
+        .err()
+        .unwrap();
+    println!("version mismatch: {err}");
+    assert!(matches!(
+        err,
+        BridgeError::ProtocolMismatch {
+            host_version: 1,
+            rig_version: 2,
+            rig_schema: 0x0BAD_F00D,
+            ..
+        }
+    ));
+    let text = err.to_string();
+    assert!(
+        text.contains("version 1") && text.contains("version 2"),
+        "{text}"
+    );
+    assert!(text.contains(&format!("{SCHEMA_HASH:#010x}")) && text.contains("0x0badf00d"));
+    // The rig was never armed.
+    assert_eq!(emu.status().state, ArmState::Disarmed);
+}
+
+#[test]
+fn the_rig_watchdog_zeroes_and_latches_within_10_ms_of_the_last_command() {
+    let _g = lock();
+    let emu = emulator("watchdog", None);
+    let mut rig = connect(&emu);
+    let mut run = Run::new();
+    // Drive a non-zero voltage so that the zeroing is visible.
+    run.ticks_tolerant(&mut rig, 40);
+    for _ in 0..20 {
+        rig.exchange(&Command { volts: [2.0, -1.0] }).unwrap();
+    }
+    let before = emu.status();
+    assert!(before.volts[0] > 1.9, "{:?}", before.volts);
+    // Stop answering.
+    std::thread::sleep(Duration::from_millis(50));
+    let st = emu.status();
+    let last = st.last_cmd_applied_us.unwrap();
+    let latched = st.fault_latched_us.unwrap();
+    println!(
+        "watchdog: last command applied at {last} µs, latched at {latched} µs: {:.2} ms later \
+         (4 ticks nominal = 10 ms); volts at the latch {:?}",
+        (latched - last) as f64 * 1e-3,
+        st.volts_at_fault
+    );
+    assert_eq!(st.fault, fault::WATCHDOG);
+    assert_eq!(st.volts_at_fault, [0.0, 0.0]);
+    assert_eq!(st.volts, [0.0, 0.0]);
+    assert_eq!(st.rig.missed_commands - before.rig.missed_commands, 4);
+    // Four rig ticks; the rig's clock is the emulator's wall clock, so allow its tick jitter.
+    assert!(
+        latched - last >= 9_000 && latched - last <= 10_000 + 4 * 2_500,
+        "{}",
+        latched - last
+    );
+}
+
+#[test]
+fn estop_is_a_message_and_latches() {
+    let _g = lock();
+    let emu = emulator("estop", None);
+    let mut rig = connect(&emu);
+    let mut run = Run::new();
+    run.ticks_tolerant(&mut rig, 40);
+    rig.estop_handle().estop().unwrap();
+    let err = run.ticks(&mut rig, 10).unwrap_err();
+    println!("estop: {err}");
+    assert!(matches!(
+        err,
+        LoopError::Rig {
+            source: RigIoError::Fault {
+                code: fault::ESTOP,
+                ..
+            },
+            ..
+        }
+    ));
+    let st = emu.status();
+    assert_eq!((st.fault, st.volts), (fault::ESTOP, [0.0, 0.0]));
+    // ARM alone is refused while latched; FAULT_CLEAR + ARM works.
+    let e = rig.arm().unwrap_err();
+    assert!(e.to_string().contains("fault 2"), "{e}");
+    rig.rearm().unwrap();
+    run.restart();
+    run.ticks_tolerant(&mut rig, 40);
+}
