@@ -95,7 +95,10 @@ fn vectors() -> Vec<(&'static str, Frame)> {
 }
 
 fn hex(b: &[u8]) -> String {
-    b.iter().map(|x| format!("{x:02x}")).collect::<Vec<_>>().join(" ")
+    b.iter()
+        .map(|x| format!("{x:02x}"))
+        .collect::<Vec<_>>()
+        .join(" ")
 }
 
 fn unhex(s: &str) -> Vec<u8> {
@@ -148,14 +151,22 @@ fn document_vectors_match_the_codec_both_ways() {
         assert_eq!(hex(&encode_frame_vec(&f)), hex(wire_doc), "wire {name}");
         // The CRC is the last two bytes, little-endian, over everything before.
         let body = &raw_doc[..raw_doc.len() - 2];
-        assert_eq!(crc16(body).to_le_bytes(), raw_doc[raw_doc.len() - 2..], "crc {name}");
+        assert_eq!(
+            crc16(body).to_le_bytes(),
+            raw_doc[raw_doc.len() - 2..],
+            "crc {name}"
+        );
         assert_eq!(decode_raw(raw_doc), Ok(f), "decode raw {name}");
         let mut d = Decoder::new();
         let mut got = Vec::new();
         d.push(wire_doc, |g| got.push(g));
         assert_eq!(got, vec![f], "decode wire {name}");
     }
-    assert_eq!(doc.len(), 2 * vectors().len(), "extra vectors in the document");
+    assert_eq!(
+        doc.len(),
+        2 * vectors().len(),
+        "extra vectors in the document"
+    );
 }
 
 #[test]
@@ -166,5 +177,8 @@ fn document_states_the_schema_and_its_hash() {
         "docs/protocol.md must reproduce codec::SCHEMA verbatim"
     );
     let h = format!("0x{SCHEMA_HASH:08X}");
-    assert!(DOC.contains(&h), "docs/protocol.md must state the schema hash {h}");
+    assert!(
+        DOC.contains(&h),
+        "docs/protocol.md must state the schema hash {h}"
+    );
 }
