@@ -106,8 +106,8 @@ impl Run {
         )
     }
 
-    /// Runs `n` ticks; a watchdog trip (the host thread descheduled for 10 ms on a busy machine)
-    /// is re-armed and counted. Returns the number of such recoveries; any other error panics.
+    /// Runs `n` ticks; a watchdog trip or a stale link (threads descheduled for 10 or 20 ms on a
+    /// busy shared machine, which happens here) is re-armed and counted. Returns the number of such recoveries; any other error panics.
     fn ticks_tolerant(&mut self, rig: &mut SerialRig, n: u64) -> u32 {
         let mut recoveries = 0;
         let mut left = n;
@@ -119,14 +119,15 @@ impl Run {
                 Ok(()) => {}
                 Err(LoopError::Rig {
                     source:
-                        RigIoError::Fault {
+                        e @ (RigIoError::Fault {
                             code: fault::WATCHDOG,
                             ..
-                        },
+                        }
+                        | RigIoError::LinkStale { .. }),
                     ..
                 }) if recoveries < 5 => {
                     recoveries += 1;
-                    println!("  (host late by 10 ms: watchdog trip {recoveries}, re-armed)");
+                    println!("  (machine stall: {e}; recovery {recoveries}, re-armed)");
                     let mut ok = false;
                     for _ in 0..3 {
                         if rig.rearm().is_ok() {

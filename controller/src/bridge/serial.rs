@@ -345,6 +345,8 @@ pub struct SerialRig {
     ever_up: bool,
     need_delimiter: bool,
     last_error: Option<String>,
+    /// The host armed the rig and has not seen it disarm since.
+    host_armed: bool,
 }
 
 impl SerialRig {
@@ -385,6 +387,7 @@ impl SerialRig {
             ever_up: false,
             need_delimiter: true,
             last_error: None,
+            host_armed: false,
         }
     }
 
@@ -477,6 +480,7 @@ impl SerialRig {
             self.last_error = Some(why.to_string());
         }
         self.state = LinkState::Disconnected;
+        self.host_armed = false;
         self.to_answer = None;
         self.samples.clear();
         self.handshake_started = None;
@@ -776,6 +780,7 @@ impl SerialRig {
         if a.result != AckResult::Ok {
             return Err(Self::refused("ARM", &a));
         }
+        self.host_armed = true;
         // Samples that came in while waiting are received, not lost: account, don't answer.
         while let Some(r) = self.samples.pop_front() {
             self.account(&r, 0);
@@ -790,6 +795,7 @@ impl SerialRig {
 
     /// Disarms the rig: 0 V, no fault (blocking up to the ACK timeout).
     pub fn disarm(&mut self) -> Result<(), BridgeError> {
+        self.host_armed = false;
         self.control(Message::Disarm).map(|_| ())
     }
 
@@ -925,10 +931,20 @@ impl SerialRig {
         );
         if r.msg.fault != fault::NONE {
             self.to_answer = None;
+            self.host_armed = false;
             return Some(Err(RigIoError::Fault {
                 code: r.msg.fault,
                 text: fault::text(r.msg.fault).to_string(),
             }));
+        }
+        // Armed by us, disarmed without a fault: another HELLO, or the rig rebooted.
+        if self.host_armed && !sample.status.armed {
+            self.host_armed = false;
+            self.to_answer = None;
+            return Some(Err(RigIoError::Other(format!(
+                "{}: the rig disarmed without a fault (rebooted, or another host said HELLO);                  re-arm explicitly",
+                self.path
+            ))));
         }
         // The host checks the soft limits too: a rig that should have tripped and did not.
         if sample.status.armed {
@@ -938,6 +954,7 @@ impl SerialRig {
                     let seq = self.next_seq();
                     let _ = self.send(Message::Disarm, seq);
                     self.to_answer = None;
+                    self.host_armed = false;
                     let code = if axis == 0 {
                         fault::SOFT_LIMIT_M1
                     } else {
@@ -1021,6 +1038,17 @@ impl RigIo for SerialRig {
             }
             let now = Instant::now();
             if now >= deadline {
+                // Last look: a descheduled host may find samples already waiting.
+                self.pump();
+                if let Some(r) = self.deliver() {
+                    if self.state == LinkState::Stale {
+                        self.state = LinkState::Up;
+                    }
+                    return r;
+                }
+                if self.conn.is_none() {
+                    return Err(self.down_error());
+                }
                 let elapsed_ms = now
                     .saturating_duration_since(self.last_arrival)
                     .as_secs_f64()
@@ -1029,6 +1057,7 @@ impl RigIo for SerialRig {
                     self.stats.stale_events += 1;
                     self.state = LinkState::Stale;
                     // 0 V now, even if only the rig → host direction is dead.
+                    self.host_armed = false;
                     let seq = self.next_seq();
                     let _ = self.send(Message::Disarm, seq);
                 }
