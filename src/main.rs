@@ -20,12 +20,21 @@ struct Cli {
 enum Command {
     /// Pole-placement design for an ARX model: R, S̃, desired and achieved poles, condition.
     Design(cmd::design::DesignArgs),
+    /// Run scenarios headless: trace, metrics.json, plots and a summary table.
+    Run(cmd::run::RunArgs),
+    /// Validate scenario files without running them.
+    Check(cmd::run::CheckArgs),
+    /// Identify a 2x2 ARX model from a recorded trace (offline least squares).
+    Identify(cmd::identify::IdentifyArgs),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Design(a) => cmd::design::run(&a),
+        Command::Run(a) => cmd::run::run(&a),
+        Command::Check(a) => cmd::run::check(&a),
+        Command::Identify(a) => cmd::identify::run(&a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

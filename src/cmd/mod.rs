@@ -1,3 +1,5 @@
 //! One module per subcommand.
 
 pub mod design;
+pub mod identify;
+pub mod run;

@@ -1,0 +1,89 @@
+//! `rig identify`: offline least squares on a recorded trace, simulated or from the real rig.
+
+use anyhow::{Context, Result};
+use clap::Args;
+use sim::identify::{TABLE1_DIAGONAL_POLES, identify_trace};
+use sim::trace::TraceReader;
+use std::path::PathBuf;
+
+/// Arguments of `rig identify`.
+#[derive(Args, Debug)]
+pub struct IdentifyArgs {
+    /// The trace (CSV with t_s, y1_m, y2_m, u1_applied_v, u2_applied_v).
+    #[arg(long)]
+    pub data: PathBuf,
+    /// Order of A.
+    #[arg(long, default_value_t = 2)]
+    pub na: usize,
+    /// Order of B.
+    #[arg(long, default_value_t = 2)]
+    pub nb: usize,
+    /// Ignore data before this time [s].
+    #[arg(long, default_value_t = 0.0)]
+    pub skip_s: f64,
+    /// Where to write the model TOML (default: next to the trace, `identified.toml`).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+/// Runs `rig identify`.
+pub fn run(args: &IdentifyArgs) -> Result<()> {
+    if !(1..=8).contains(&args.na) || !(1..=8).contains(&args.nb) {
+        anyhow::bail!("--na and --nb must be in 1..=8 (got {} and {})", args.na, args.nb);
+    }
+    let trace = TraceReader::open(&args.data)?;
+    if trace.truncated() {
+        eprintln!(
+            "warning: {}: the last line was incomplete (a killed run?) and was ignored",
+            args.data.display()
+        );
+    }
+    let id = identify_trace(&trace, args.na, args.nb, args.skip_s)
+        .with_context(|| format!("identifying from {}", args.data.display()))?;
+    let out = args.out.clone().unwrap_or_else(|| {
+        args.data
+            .parent()
+            .map(|p| p.join("identified.toml"))
+            .unwrap_or_else(|| PathBuf::from("identified.toml"))
+    });
+    let model = id
+        .model
+        .clone()
+        .with_name("identified")
+        .with_description(format!(
+            "Identified by `rig identify` from {} ({} samples, offline LS, ARX({}, {}))",
+            args.data.display(),
+            id.samples,
+            args.na,
+            args.nb
+        ));
+    model.write_toml_file(&out)?;
+    println!(
+        "Identified a 2x2 ARX({}, {}) from {} samples of {}",
+        args.na,
+        args.nb,
+        id.samples,
+        args.data.display()
+    );
+    println!("Model written to {}", out.display());
+    println!("\nSimulated fit (MATLAB compare): y1 {:.2} %, y2 {:.2} %", id.fit_percent[0], id.fit_percent[1]);
+    println!("\nDiagonal poles vs the paper's Table 1:");
+    println!("  {:<6} {:>12} {:>12} {:>12} {:>12}", "output", "f [Hz]", "Table 1", "|z|", "Table 1");
+    for i in 0..2 {
+        let p = id.diagonal_poles[i];
+        let (tf, tz) = TABLE1_DIAGONAL_POLES[i];
+        println!(
+            "  y{:<5} {:>12.3} {:>12.3} {:>12.5} {:>12.5}",
+            i + 1,
+            p.freq_hz,
+            tf,
+            p.abs,
+            tz
+        );
+    }
+    println!("\nAll poles of det A:");
+    for p in &id.poles {
+        println!("  {:8.3} Hz  |z| {:.5}  decay {:8.3} 1/s", p.freq_hz, p.abs, p.decay_per_s);
+    }
+    Ok(())
+}

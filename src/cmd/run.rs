@@ -1,0 +1,218 @@
+//! `rig run` and `rig check`: scenarios headless, with traces, metrics, plots and a summary.
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use sim::experiment::{self, Metrics, RunOptions, RunOutput};
+use sim::scenario::LoadedScenario;
+use sim::trace::TraceReader;
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+
+/// Arguments of `rig run`.
+#[derive(Args, Debug)]
+pub struct RunArgs {
+    /// Scenario files (TOML).
+    #[arg(required = true)]
+    pub scenarios: Vec<PathBuf>,
+    /// Output directory; each run writes DIR/<scenario name>/.
+    #[arg(long, default_value = "out")]
+    pub out: PathBuf,
+    /// Skip the PNG plots (the trace and metrics are still written).
+    #[arg(long)]
+    pub no_plots: bool,
+    /// No progress bar and no summary table.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// Arguments of `rig check`.
+#[derive(Args, Debug)]
+pub struct CheckArgs {
+    /// Scenario files to validate without running.
+    #[arg(required = true)]
+    pub scenarios: Vec<PathBuf>,
+}
+
+/// A progress bar on a terminal, nothing in CI or when output is piped.
+pub fn progress_bar(total: u64, label: &str, quiet: bool) -> ProgressBar {
+    let on = !quiet && std::io::stderr().is_terminal() && std::env::var_os("CI").is_none();
+    let pb = ProgressBar::with_draw_target(
+        Some(total),
+        if on {
+            ProgressDrawTarget::stderr()
+        } else {
+            ProgressDrawTarget::hidden()
+        },
+    );
+    if let Ok(style) =
+        ProgressStyle::with_template("{prefix:>28} [{bar:32}] {pos}/{len} ticks {elapsed_precise}")
+    {
+        pb.set_style(style.progress_chars("=> "));
+    }
+    pb.set_prefix(label.to_string());
+    pb
+}
+
+/// Runs one loaded scenario into `dir`, with plots unless `no_plots`.
+pub fn run_one(
+    loaded: &LoadedScenario,
+    dir: &Path,
+    no_plots: bool,
+    quiet: bool,
+) -> Result<RunOutput> {
+    let sc = &loaded.scenario;
+    let total = (sc.duration_s / sim::TICK_S).round() as u64 + 1;
+    let pb = progress_bar(total, &sc.name, quiet);
+    let mut report = |done: u64, _total: u64| pb.set_position(done);
+    let out = experiment::run(
+        loaded,
+        RunOptions {
+            out_dir: Some(dir.to_path_buf()),
+            progress: Some(&mut report),
+        },
+    )
+    .with_context(|| format!("running {}", loaded.path.display()))?;
+    pb.finish_and_clear();
+    if sc.outputs.plots && !no_plots {
+        plots(loaded, &out, dir)?;
+    }
+    Ok(out)
+}
+
+/// Draws the run's PNG plots into `dir`.
+pub fn plots(loaded: &LoadedScenario, out: &RunOutput, dir: &Path) -> Result<Vec<PathBuf>> {
+    let mut files = Vec::new();
+    if let Some(t) = &out.trace {
+        let trace = TraceReader::open(t)?;
+        let title = if loaded.scenario.description.is_empty() {
+            loaded.scenario.name.clone()
+        } else {
+            loaded.scenario.name.clone()
+        };
+        files.extend(render::report::run_plots(
+            &trace,
+            dir,
+            &title,
+            loaded.scenario.law.u_max_v(),
+        )?);
+        if let Some(b) = &out.baseline_trace {
+            let base = TraceReader::open(b)?;
+            let p = dir.join("suppression.png");
+            render::report::comparison_plot(
+                &base,
+                &trace,
+                &p,
+                &format!("{}: without control (solid) and with control (dashed)", title),
+            )?;
+            files.push(p);
+        }
+    }
+    Ok(files)
+}
+
+/// Formats a metric value for tables.
+pub fn fmt_metric(v: f64) -> String {
+    if v == 0.0 {
+        "0".into()
+    } else if v.abs() >= 1e4 || v.abs() < 1e-2 {
+        format!("{v:.4e}")
+    } else {
+        format!("{v:.4}")
+    }
+}
+
+/// Prints a run's metrics as a table: one row per metric, one column per mass.
+pub fn print_summary(out: &RunOutput, dir: &Path) {
+    println!(
+        "\n{}: {} ticks ({:.2} s simulated) in {:.2} s wall -> {}",
+        out.name,
+        out.ticks,
+        out.ticks.saturating_sub(1) as f64 * sim::TICK_S,
+        out.wall_s,
+        dir.display()
+    );
+    if let Some(s) = &out.stopped {
+        println!("  STOPPED EARLY: {s}");
+    }
+    print_metrics_table(&out.metrics);
+}
+
+/// The metrics table body.
+pub fn print_metrics_table(metrics: &Metrics) {
+    let mut names: Vec<&str> = metrics
+        .keys()
+        .filter_map(|k| k.split_once('.').map(|(_, n)| n))
+        .collect();
+    names.sort();
+    names.dedup();
+    println!("  {:<28} {:>14} {:>14}", "metric", "M1 / y1", "M2 / y2");
+    for n in names {
+        let get = |a: &str, b: &str| {
+            metrics
+                .get(&format!("{a}.{n}"))
+                .or_else(|| metrics.get(&format!("{b}.{n}")))
+                .map_or("-".to_string(), |v| fmt_metric(*v))
+        };
+        println!("  {:<28} {:>14} {:>14}", n, get("m1", "y1"), get("m2", "y2"));
+    }
+}
+
+/// Runs `rig run`.
+pub fn run(args: &RunArgs) -> Result<()> {
+    let mut failures = 0;
+    for path in &args.scenarios {
+        let loaded = match LoadedScenario::load(path) {
+            Ok(l) => l,
+            Err(e) => {
+                eprintln!("error: {e}");
+                failures += 1;
+                continue;
+            }
+        };
+        let dir = args.out.join(&loaded.scenario.name);
+        match run_one(&loaded, &dir, args.no_plots, args.quiet) {
+            Ok(out) => {
+                if !args.quiet {
+                    print_summary(&out, &dir);
+                }
+                if out.stopped.is_some() {
+                    failures += 1;
+                }
+            }
+            Err(e) => {
+                eprintln!("error: {e:#}");
+                failures += 1;
+            }
+        }
+    }
+    if failures > 0 {
+        bail!("{failures} of {} scenario(s) failed", args.scenarios.len());
+    }
+    Ok(())
+}
+
+/// Runs `rig check`.
+pub fn check(args: &CheckArgs) -> Result<()> {
+    let mut failures = 0;
+    for path in &args.scenarios {
+        match LoadedScenario::load(path) {
+            Ok(l) => println!(
+                "ok    {}  ({}, law {}, plant {}, {} s)",
+                path.display(),
+                l.scenario.name,
+                l.scenario.law.kind(),
+                l.scenario.plant.kind.name(),
+                l.scenario.duration_s
+            ),
+            Err(e) => {
+                println!("error {e}");
+                failures += 1;
+            }
+        }
+    }
+    if failures > 0 {
+        bail!("{failures} of {} scenario(s) are invalid", args.scenarios.len());
+    }
+    Ok(())
+}
