@@ -26,6 +26,8 @@ enum Command {
     Check(cmd::run::CheckArgs),
     /// Identify a 2x2 ARX model from a recorded trace (offline least squares).
     Identify(cmd::identify::IdentifyArgs),
+    /// Run the paper's six experiments and print each claim beside our figure.
+    Paper(cmd::paper::PaperArgs),
 }
 
 fn main() -> ExitCode {
@@ -35,6 +37,7 @@ fn main() -> ExitCode {
         Command::Run(a) => cmd::run::run(&a),
         Command::Check(a) => cmd::run::check(&a),
         Command::Identify(a) => cmd::identify::run(&a),
+        Command::Paper(a) => cmd::paper::run(&a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -57,6 +57,42 @@ pub fn peak_error_m(y_m: &[f64], r_m: &[f64]) -> Option<f64> {
     )
 }
 
+/// RMS error [m] over the ticks where the reference is near its extremes: where
+/// `|r − mid| ≥ 0.9·h` with `mid` and `h` the centre and half-range of r over the slice. This is
+/// where the paper says PID deviates ("at the peaks of the sinusoidal waves"). `None` for a
+/// constant reference.
+pub fn peak_region_rms_error_m(y_m: &[f64], r_m: &[f64]) -> Option<f64> {
+    region_rms(y_m, r_m, |d| d >= 0.9)
+}
+
+/// RMS error [m] over the ticks where the reference is near its centre, `|r − mid| < 0.5·h`
+/// (the zero crossings of a sine), for comparison with [`peak_region_rms_error_m`].
+pub fn crossing_region_rms_error_m(y_m: &[f64], r_m: &[f64]) -> Option<f64> {
+    region_rms(y_m, r_m, |d| d < 0.5)
+}
+
+fn region_rms(y_m: &[f64], r_m: &[f64], keep: impl Fn(f64) -> bool) -> Option<f64> {
+    let n = y_m.len().min(r_m.len());
+    let (lo, hi) = r_m[..n]
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(*v), b.max(*v))
+        });
+    let h = 0.5 * (hi - lo);
+    if n == 0 || h <= 0.0 || !h.is_finite() {
+        return None;
+    }
+    let mid = 0.5 * (hi + lo);
+    let (mut s, mut c) = (0.0, 0usize);
+    for k in 0..n {
+        if keep((r_m[k] - mid).abs() / h) {
+            s += (y_m[k] - r_m[k]).powi(2);
+            c += 1;
+        }
+    }
+    (c > 0).then(|| (s / c as f64).sqrt())
+}
+
 /// Relative tolerance under which |u| counts as being at the rail: the 8-bit DAC's top code is
 /// within one step (9 V / 127.5 ≈ 0.07 V) of the rail, so "at the rail" means within 1 %.
 pub const RAIL_TOLERANCE: f64 = 0.01;
@@ -222,6 +258,27 @@ mod tests {
         assert!((fit_percent(&y, &half).unwrap() - 50.0).abs() < 1e-9);
         assert!((nrmse(&y, &half).unwrap() - 0.5).abs() < 1e-9);
         assert_eq!(fit_percent(&[1.0, 1.0], &[1.0, 1.0]), None);
+    }
+
+    #[test]
+    fn peak_and_crossing_regions_split_a_sine() {
+        // Error 1 mm only where |r| >= 0.9 A, none elsewhere.
+        let r: Vec<f64> = (0..4000)
+            .map(|k| 0.015 * (k as f64 * 0.0025 * PI).sin())
+            .collect();
+        let y: Vec<f64> = r
+            .iter()
+            .map(|v| {
+                if v.abs() >= 0.9 * 0.015 {
+                    v + 0.001
+                } else {
+                    *v
+                }
+            })
+            .collect();
+        assert!((peak_region_rms_error_m(&y, &r).unwrap() - 0.001).abs() < 1e-12);
+        assert_eq!(crossing_region_rms_error_m(&y, &r), Some(0.0));
+        assert_eq!(peak_region_rms_error_m(&[0.0; 4], &[1.0; 4]), None);
     }
 
     #[test]

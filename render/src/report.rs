@@ -70,6 +70,10 @@ pub struct Panel {
     pub hlines: Vec<(f64, String)>,
     /// Logarithmic y axis (tr P).
     pub log_y: bool,
+    /// Fit the y axis to the central share of the samples (e.g. 0.99) instead of all of them, so
+    /// that a few huge excursions (a bursting estimator) do not flatten everything else; the
+    /// caption then says so.
+    pub robust_y: Option<f64>,
 }
 
 /// Stacked panels sharing the time axis.
@@ -132,7 +136,37 @@ pub fn decimate(t: &[f64], v: &[f64], columns: usize) -> Vec<(f64, f64)> {
     out
 }
 
+/// The (lo, hi) quantiles of all finite values of the panel's series.
+fn quantile_range(panel: &Panel, share: f64) -> Option<(f64, f64)> {
+    let mut all: Vec<f64> = panel
+        .series
+        .iter()
+        .flat_map(|s| s.values.iter().copied())
+        .filter(|v| v.is_finite())
+        .collect();
+    if all.is_empty() {
+        return None;
+    }
+    all.sort_by(f64::total_cmp);
+    let cut = ((1.0 - share.clamp(0.5, 1.0)) / 2.0 * all.len() as f64) as usize;
+    let lo = all[cut.min(all.len() - 1)];
+    let hi = all[(all.len() - 1).saturating_sub(cut)];
+    let full = (all[0], all[all.len() - 1]);
+    if lo <= full.0 && hi >= full.1 {
+        return None;
+    }
+    let pad = (hi - lo).max(1e-12) * 0.25;
+    Some((lo - pad, hi + pad))
+}
+
 fn finite_range(panel: &Panel) -> (f64, f64) {
+    if let Some(share) = panel.robust_y {
+        if !panel.log_y {
+            if let Some(r) = quantile_range(panel, share) {
+                return r;
+            }
+        }
+    }
     let mut lo = f64::INFINITY;
     let mut hi = f64::NEG_INFINITY;
     for s in &panel.series {
@@ -200,26 +234,55 @@ pub fn draw_figure(fig: &Figure, path: &Path) -> Result<(), ReportError> {
     let columns = (FIGURE_SIZE.0 as usize).saturating_sub(120);
     for (area, panel) in areas.iter().zip(&fig.panels) {
         let (y0, y1) = finite_range(panel);
+        let clipped = panel.robust_y.is_some()
+            && !panel.log_y
+            && panel
+                .robust_y
+                .and_then(|q| quantile_range(panel, q))
+                .is_some();
+        let caption = if clipped {
+            format!(
+                "{} (axis fitted to the central {:.0} % of samples; excursions run off the plot)",
+                panel.title,
+                panel.robust_y.unwrap_or(1.0) * 100.0
+            )
+        } else {
+            panel.title.clone()
+        };
         let mut builder = ChartBuilder::on(area);
         builder
             .margin_left(12)
             .margin_right(24)
             .margin_top(6)
-            .caption(&panel.title, ("sans-serif", 20))
+            .caption(caption, ("sans-serif", 20))
             .x_label_area_size(38)
             .y_label_area_size(78);
         macro_rules! body {
             ($chart:expr) => {{
                 let mut chart = $chart;
-                chart
-                    .configure_mesh()
-                    .x_desc("time [s]")
+                let log_fmt = |v: &f64| format!("{v:.0e}");
+                let lin_fmt = |v: &f64| {
+                    let a = v.abs();
+                    if a != 0.0 && (a >= 1e4 || a < 1e-3) {
+                        format!("{v:.1e}")
+                    } else {
+                        format!("{v}")
+                    }
+                };
+                let mut mesh = chart.configure_mesh();
+                if panel.log_y {
+                    mesh.y_label_formatter(&log_fmt);
+                } else {
+                    mesh.y_label_formatter(&lin_fmt);
+                }
+                mesh.x_desc("time [s]")
                     .y_desc(panel.y_label.as_str())
                     .label_style(("sans-serif", 15))
                     .axis_desc_style(("sans-serif", 17))
                     .light_line_style(RGBColor(235, 235, 235))
                     .draw()
                     .map_err(&err)?;
+                let _ = lin_fmt;
                 for (v, label) in &panel.hlines {
                     chart
                         .draw_series(DashedLineSeries::new(
@@ -235,12 +298,16 @@ pub fn draw_figure(fig: &Figure, path: &Path) -> Result<(), ReportError> {
                         });
                 }
                 for s in &panel.series {
+                    // plotters does not clip lines to the chart: clamp into the axis range.
                     let pts: Vec<(f64, f64)> = decimate(&s.t_s, &s.values, columns)
                         .into_iter()
                         .filter(|(_, v)| !panel.log_y || *v > 0.0)
+                        .map(|(t, v)| (t, v.clamp(y0, y1)))
                         .collect();
                     let color = s.color;
-                    let style = color.stroke_width(2);
+                    // Width 1: plotters draws thick, near-vertical segments (decimated spikes) as
+                    // polygons that can run across the whole image.
+                    let style = color.stroke_width(1);
                     let anno = if s.dashed {
                         chart
                             .draw_series(DashedLineSeries::new(pts, 10, 6, style))
@@ -315,6 +382,7 @@ pub fn run_plots(
             ],
             hlines: vec![],
             log_y: false,
+            robust_y: None,
         });
     }
     let p = dir.join("tracking.png");
@@ -339,6 +407,7 @@ pub fn run_plots(
                 (-rail_v, format!("-{rail_v} V rail")),
             ],
             log_y: false,
+            robust_y: None,
         });
     }
     let p = dir.join("control.png");
@@ -377,6 +446,7 @@ pub fn run_plots(
                         series: a_series,
                         hlines: vec![],
                         log_y: false,
+                        robust_y: Some(0.99),
                     });
                 }
                 if !b_series.is_empty() {
@@ -386,6 +456,7 @@ pub fn run_plots(
                         series: b_series,
                         hlines: vec![],
                         log_y: false,
+                        robust_y: Some(0.99),
                     });
                 }
             }
@@ -398,6 +469,7 @@ pub fn run_plots(
                 ],
                 hlines: vec![],
                 log_y: true,
+                robust_y: None,
             });
             let p = dir.join("estimates.png");
             draw_figure(
@@ -444,6 +516,7 @@ pub fn comparison_plot(
             ],
             hlines: vec![],
             log_y: false,
+            robust_y: None,
         });
     }
     draw_figure(
@@ -491,6 +564,7 @@ mod tests {
                 series: vec![series("y", &t, y, PALETTE[0], false)],
                 hlines: vec![(9.0, "rail".into())],
                 log_y: false,
+                robust_y: None,
             }],
         };
         let p = dir.join("f.png");

@@ -12,11 +12,23 @@ fn main() {
             let mut rms = [0.0f64; 2];
             let n = 16000;
             for _ in 0..n {
-                lin.exchange(&Command { volts: [p1.next_value(), p2.next_value()] }).unwrap();
+                lin.exchange(&Command {
+                    volts: [p1.next_value(), p2.next_value()],
+                })
+                .unwrap();
                 let x = lin.true_state().unwrap().x_m;
-                for i in 0..2 { mx[i] = mx[i].max(x[i].abs()); rms[i] += x[i]*x[i]; }
+                for i in 0..2 {
+                    mx[i] = mx[i].max(x[i].abs());
+                    rms[i] += x[i] * x[i];
+                }
             }
-            println!("clock {clock:2} seeds {seeds:?}: peak {:.1} {:.1} mm  rms {:.1} {:.1} mm", mx[0]*1e3, mx[1]*1e3, (rms[0]/n as f64).sqrt()*1e3, (rms[1]/n as f64).sqrt()*1e3);
+            println!(
+                "clock {clock:2} seeds {seeds:?}: peak {:.1} {:.1} mm  rms {:.1} {:.1} mm",
+                mx[0] * 1e3,
+                mx[1] * 1e3,
+                (rms[0] / n as f64).sqrt() * 1e3,
+                (rms[1] / n as f64).sqrt() * 1e3
+            );
         }
     }
 }

@@ -9,8 +9,8 @@ use crate::trace::{TraceLayout, TraceWriter};
 use controller::control_loop::{ControlLoop, NoClock, Recorder, References, TickRecord};
 use controller::io::{AXES, RigIo};
 use controller::metrics::{
-    Window, amplitude_m, peak_error_m, rail_flips_per_s, rms_error_m, saturation_fraction,
-    suppression_ratio,
+    Window, amplitude_m, crossing_region_rms_error_m, peak_error_m, peak_region_rms_error_m,
+    rail_flips_per_s, rms_error_m, saturation_fraction, suppression_ratio,
 };
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -142,6 +142,17 @@ pub fn axis_metrics(cols: &Columns, window: Window, rail_v: f64, dt_s: f64) -> M
         put("saturation_fraction", saturation_fraction(u, rail_v));
         put("rail_flips_per_s", rail_flips_per_s(u, rail_v, dt_s));
         put("amplitude_m", amplitude_m(y));
+        put("peak_region_rms_error_m", peak_region_rms_error_m(y, rr));
+        put(
+            "crossing_region_rms_error_m",
+            crossing_region_rms_error_m(y, rr),
+        );
+        // How far the output falls short of the reference's peaks (positive: short).
+        if let (Some(ar), Some(ay)) = (amplitude_m(rr), amplitude_m(y)) {
+            if ar > 0.0 {
+                put("amplitude_deficit_m", Some(ar - ay));
+            }
+        }
     }
     m
 }
@@ -231,7 +242,10 @@ pub fn run(loaded: &LoadedScenario, opts: RunOptions<'_>) -> Result<RunOutput, R
         std::fs::create_dir_all(d).map_err(out_err(d))?;
     }
     let want_trace = sc.outputs.trace && out.is_some();
-    let trace_path = out.as_ref().filter(|_| want_trace).map(|d| d.join("trace.csv"));
+    let trace_path = out
+        .as_ref()
+        .filter(|_| want_trace)
+        .map(|d| d.join("trace.csv"));
     let base_path = out
         .as_ref()
         .filter(|_| want_trace && sc.metrics.suppression)
@@ -367,7 +381,11 @@ fn write_outputs(loaded: &LoadedScenario, o: &RunOutput, dir: &Path) -> Result<(
         .display()
         .to_string();
     resolved.rig.overrides = toml::Table::new();
-    if resolved.identify.as_ref().is_some_and(|i| i.write.is_some()) {
+    if resolved
+        .identify
+        .as_ref()
+        .is_some_and(|i| i.write.is_some())
+    {
         // Repeating the run must not overwrite the shipped θ(0).
         if let Some(i) = resolved.identify.as_mut() {
             i.write = None;

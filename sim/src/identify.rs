@@ -125,7 +125,9 @@ pub fn identify(
     let y_hat = model.simulate(&u_seq);
     let mut fit = [0.0; AXES];
     for i in 0..m {
-        let meas: Vec<f64> = (skip..n).map(|k| y_m[i][k] * 1e3 - y_m[i][skip] * 1e3).collect();
+        let meas: Vec<f64> = (skip..n)
+            .map(|k| y_m[i][k] * 1e3 - y_m[i][skip] * 1e3)
+            .collect();
         let sim: Vec<f64> = y_hat.iter().map(|y| y[i]).collect();
         fit[i] = fit_percent(&meas, &sim).unwrap_or(f64::NAN);
     }
@@ -178,7 +180,10 @@ pub fn identify_trace(
     let skip = t.partition_point(|v| *v < t[0] + skip_s);
     identify(
         [trace.require("y1_m")?, trace.require("y2_m")?],
-        [trace.require("u1_applied_v")?, trace.require("u2_applied_v")?],
+        [
+            trace.require("u1_applied_v")?,
+            trace.require("u2_applied_v")?,
+        ],
         na,
         nb,
         dt,
@@ -197,19 +202,29 @@ mod tests {
         let mut p1 = Prbs::new(5.0, 10, 1);
         let mut p2 = Prbs::new(5.0, 10, 2);
         let n = 4000;
-        let u: Vec<Vec<f64>> = (0..n).map(|_| vec![p1.next_value(), p2.next_value()]).collect();
+        let u: Vec<Vec<f64>> = (0..n)
+            .map(|_| vec![p1.next_value(), p2.next_value()])
+            .collect();
         let y = truth.simulate(&u);
         // Trace layout: row k holds y(k) [m] and the input applied over [k-1, k].
         let y_m: Vec<Vec<f64>> = (0..2)
             .map(|i| y.iter().map(|r| r[i] * 1e-3).collect())
             .collect();
         let ua: Vec<Vec<f64>> = (0..2)
-            .map(|i| (0..n).map(|k| if k == 0 { 0.0 } else { u[k - 1][i] }).collect())
+            .map(|i| {
+                (0..n)
+                    .map(|k| if k == 0 { 0.0 } else { u[k - 1][i] })
+                    .collect()
+            })
             .collect();
         let id = identify([&y_m[0], &y_m[1]], [&ua[0], &ua[1]], 2, 2, 0.0025, 0).unwrap();
         let err = (id.model.theta() - truth.theta()).amax();
         assert!(err < 1e-8, "theta error {err}");
-        assert!(id.fit_percent.iter().all(|f| *f > 99.99), "{:?}", id.fit_percent);
+        assert!(
+            id.fit_percent.iter().all(|f| *f > 99.99),
+            "{:?}",
+            id.fit_percent
+        );
         assert!((id.diagonal_poles[0].freq_hz - 4.35).abs() < 0.01);
         assert!((id.diagonal_poles[1].abs - 0.9906).abs() < 1e-4);
     }

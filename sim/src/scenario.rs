@@ -465,10 +465,7 @@ impl LoadedScenario {
     pub fn from_str(text: &str, path: &Path) -> Result<Self, ScenarioError> {
         let file = path.display().to_string();
         let scenario: Scenario = toml::from_str(text).map_err(|e| {
-            let (line, column) = e
-                .span()
-                .map(|s| line_col(text, s.start))
-                .unwrap_or((1, 1));
+            let (line, column) = e.span().map(|s| line_col(text, s.start)).unwrap_or((1, 1));
             ScenarioError {
                 file: file.clone(),
                 line,
@@ -622,7 +619,10 @@ impl LoadedScenario {
         self.scenario.plant = plant;
         for (axis, sig) in [("m1", &s.reference.m1), ("m2", &s.reference.m2)] {
             sig.validate(dt).map_err(|e| {
-                self.error_at(&["reference", axis, e.field], format!("reference.{axis}: {e}"))
+                self.error_at(
+                    &["reference", axis, e.field],
+                    format!("reference.{axis}: {e}"),
+                )
             })?;
         }
         let w = s.metrics.window;
@@ -641,13 +641,19 @@ impl LoadedScenario {
             if !(1..=8).contains(&id.na) || !(1..=8).contains(&id.nb) {
                 return Err(self.error_at(
                     &["identify"],
-                    format!("identify: na = {}, nb = {}: each must be in 1..=8", id.na, id.nb),
+                    format!(
+                        "identify: na = {}, nb = {}: each must be in 1..=8",
+                        id.na, id.nb
+                    ),
                 ));
             }
             if !(id.skip_s >= 0.0 && id.skip_s < s.duration_s) {
                 return Err(self.error_at(
                     &["identify", "skip_s"],
-                    format!("identify.skip_s = {}: must be in [0, {}) s", id.skip_s, s.duration_s),
+                    format!(
+                        "identify.skip_s = {}: must be in [0, {}) s",
+                        id.skip_s, s.duration_s
+                    ),
                 ));
             }
         }
@@ -666,7 +672,10 @@ impl LoadedScenario {
         if !rail_ok(law.u_max_v()) {
             return Err(self.error_at(
                 &["law", "u_max_v"],
-                format!("law.u_max_v = {}: must be a positive voltage", law.u_max_v()),
+                format!(
+                    "law.u_max_v = {}: must be a positive voltage",
+                    law.u_max_v()
+                ),
             ));
         }
         let spec = |zeta: &PerAxis, wn: &PerAxis, d: usize, limit: f64| DesignSpec {
@@ -697,7 +706,11 @@ impl LoadedScenario {
             LawSection::OpenLoop { m1, m2, u_max_v } => Box::new(
                 OpenLoop::new([m1.clone(), m2.clone()], dt_s)
                     .map_err(|e| {
-                        let axis = if m1.validate(dt_s).is_err() { "m1" } else { "m2" };
+                        let axis = if m1.validate(dt_s).is_err() {
+                            "m1"
+                        } else {
+                            "m2"
+                        };
                         self.error_at(&["law", axis, e.field], format!("law.{axis}: {e}"))
                     })?
                     .with_u_max_v(*u_max_v),
@@ -852,9 +865,15 @@ m1 = { kind = "sine", amplitude = 0.002, frequency_hz = 1.0 }
         let t = BASE.replace("frequency_hz = 1.0", "frequency_hz = 900.0");
         let e = parse(&t).unwrap_err();
         assert_eq!(e.line, 12, "{e}");
-        assert!(e.message.contains("frequency_hz") && e.message.contains("200"), "{e}");
+        assert!(
+            e.message.contains("frequency_hz") && e.message.contains("200"),
+            "{e}"
+        );
 
-        let t = BASE.replace("model = \"builtin:table1\"", "model = \"builtin:table1\"\nzeta = -0.5");
+        let t = BASE.replace(
+            "model = \"builtin:table1\"",
+            "model = \"builtin:table1\"\nzeta = -0.5",
+        );
         let e = parse(&t).unwrap_err();
         assert_eq!(e.line, 10, "{e}");
         assert!(e.message.contains("zeta"), "{e}");
@@ -876,7 +895,10 @@ estimator = { kind = "rls_forgetting", lambda = 1.5 }
 "#;
         let e = parse(t).unwrap_err();
         assert_eq!(e.line, 6, "{e}");
-        assert!(e.message.contains("lambda") && e.message.contains("(0, 1]"), "{e}");
+        assert!(
+            e.message.contains("lambda") && e.message.contains("(0, 1]"),
+            "{e}"
+        );
         let t2 = t.replace("lambda = 1.5", "lambda = 0.995, mu = 2");
         let e = parse(&t2).unwrap_err();
         assert!(e.message.contains("mu"), "{e}");

@@ -29,7 +29,11 @@ pub struct IdentifyArgs {
 /// Runs `rig identify`.
 pub fn run(args: &IdentifyArgs) -> Result<()> {
     if !(1..=8).contains(&args.na) || !(1..=8).contains(&args.nb) {
-        anyhow::bail!("--na and --nb must be in 1..=8 (got {} and {})", args.na, args.nb);
+        anyhow::bail!(
+            "--na and --nb must be in 1..=8 (got {} and {})",
+            args.na,
+            args.nb
+        );
     }
     let trace = TraceReader::open(&args.data)?;
     if trace.truncated() {
@@ -66,9 +70,15 @@ pub fn run(args: &IdentifyArgs) -> Result<()> {
         args.data.display()
     );
     println!("Model written to {}", out.display());
-    println!("\nSimulated fit (MATLAB compare): y1 {:.2} %, y2 {:.2} %", id.fit_percent[0], id.fit_percent[1]);
+    println!(
+        "\nSimulated fit (MATLAB compare): y1 {:.2} %, y2 {:.2} %",
+        id.fit_percent[0], id.fit_percent[1]
+    );
     println!("\nDiagonal poles vs the paper's Table 1:");
-    println!("  {:<6} {:>12} {:>12} {:>12} {:>12}", "output", "f [Hz]", "Table 1", "|z|", "Table 1");
+    println!(
+        "  {:<6} {:>12} {:>12} {:>12} {:>12}",
+        "output", "f [Hz]", "Table 1", "|z|", "Table 1"
+    );
     for i in 0..2 {
         let p = id.diagonal_poles[i];
         let (tf, tz) = TABLE1_DIAGONAL_POLES[i];
@@ -83,7 +93,10 @@ pub fn run(args: &IdentifyArgs) -> Result<()> {
     }
     println!("\nAll poles of det A:");
     for p in &id.poles {
-        println!("  {:8.3} Hz  |z| {:.5}  decay {:8.3} 1/s", p.freq_hz, p.abs, p.decay_per_s);
+        println!(
+            "  {:8.3} Hz  |z| {:.5}  decay {:8.3} 1/s",
+            p.freq_hz, p.abs, p.decay_per_s
+        );
     }
     Ok(())
 }

@@ -2,4 +2,5 @@
 
 pub mod design;
 pub mod identify;
+pub mod paper;
 pub mod run;

@@ -103,7 +103,10 @@ pub fn plots(loaded: &LoadedScenario, out: &RunOutput, dir: &Path) -> Result<Vec
                 &base,
                 &trace,
                 &p,
-                &format!("{}: without control (solid) and with control (dashed)", title),
+                &format!(
+                    "{}: without control (solid) and with control (dashed)",
+                    title
+                ),
             )?;
             files.push(p);
         }
@@ -154,7 +157,12 @@ pub fn print_metrics_table(metrics: &Metrics) {
                 .or_else(|| metrics.get(&format!("{b}.{n}")))
                 .map_or("-".to_string(), |v| fmt_metric(*v))
         };
-        println!("  {:<28} {:>14} {:>14}", n, get("m1", "y1"), get("m2", "y2"));
+        println!(
+            "  {:<28} {:>14} {:>14}",
+            n,
+            get("m1", "y1"),
+            get("m2", "y2")
+        );
     }
 }
 
@@ -212,7 +220,10 @@ pub fn check(args: &CheckArgs) -> Result<()> {
         }
     }
     if failures > 0 {
-        bail!("{failures} of {} scenario(s) are invalid", args.scenarios.len());
+        bail!(
+            "{failures} of {} scenario(s) are invalid",
+            args.scenarios.len()
+        );
     }
     Ok(())
 }
