@@ -28,6 +28,8 @@ enum Command {
     Identify(cmd::identify::IdentifyArgs),
     /// Run the paper's six experiments and print each claim beside our figure.
     Paper(cmd::paper::PaperArgs),
+    /// Rerun the scenarios with golden metrics and fail on any metric out of tolerance.
+    Regress(cmd::regress::RegressArgs),
 }
 
 fn main() -> ExitCode {
@@ -38,6 +40,7 @@ fn main() -> ExitCode {
         Command::Check(a) => cmd::run::check(&a),
         Command::Identify(a) => cmd::identify::run(&a),
         Command::Paper(a) => cmd::paper::run(&a),
+        Command::Regress(a) => cmd::regress::run(&a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -29,6 +29,7 @@
 pub mod arx_plant;
 pub mod config;
 pub mod experiment;
+pub mod golden;
 pub mod identify;
 pub mod linear;
 pub mod params;

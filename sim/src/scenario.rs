@@ -786,13 +786,12 @@ impl LoadedScenario {
     pub fn resolved(&self) -> Scenario {
         let mut s = self.scenario.clone();
         let abs = |p: PathBuf| std::fs::canonicalize(&p).unwrap_or(p);
-        match &mut s.law {
-            LawSection::FixedRst { model, .. } | LawSection::SelfTuning { model, .. } => {
-                if model != "builtin:table1" {
-                    *model = abs(self.resolve(model)).display().to_string();
-                }
+        if let LawSection::FixedRst { model, .. } | LawSection::SelfTuning { model, .. } =
+            &mut s.law
+        {
+            if model != "builtin:table1" {
+                *model = abs(self.resolve(model)).display().to_string();
             }
-            _ => {}
         }
         if s.rig.preset != "paper" {
             let direct = self.resolve(&s.rig.preset);

@@ -3,4 +3,5 @@
 pub mod design;
 pub mod identify;
 pub mod paper;
+pub mod regress;
 pub mod run;
