@@ -485,6 +485,49 @@ pub fn run_plots(
     Ok(written)
 }
 
+/// The paper's Fig. 2 kind: each mass's measured output (solid) and the identified model's
+/// simulated output on the same inputs (dashed). `model_m` are the simulated outputs [m].
+pub fn identification_plot(
+    trace: &TraceReader,
+    model_m: &[Vec<f64>; 2],
+    fit_percent: [f64; 2],
+    path: &Path,
+    title: &str,
+) -> Result<(), ReportError> {
+    let t = trace.require("t_s")?;
+    let mut panels = Vec::new();
+    for (i, mass) in [(0, "main mass M1"), (1, "secondary mass M2")] {
+        let y = trace.require(&format!("y{}_m", i + 1))?;
+        panels.push(Panel {
+            title: format!(
+                "{mass}: rig and identified model (simulated fit {:.1} %)",
+                fit_percent[i]
+            ),
+            y_label: "position [mm]".into(),
+            series: vec![
+                series("rig (measured)", t, scaled(y, 1e3), PALETTE[0], false),
+                series(
+                    "identified ARX model",
+                    t,
+                    scaled(&model_m[i], 1e3),
+                    PALETTE[1],
+                    true,
+                ),
+            ],
+            hlines: vec![],
+            log_y: false,
+            robust_y: None,
+        });
+    }
+    draw_figure(
+        &Figure {
+            title: title.to_string(),
+            panels,
+        },
+        path,
+    )
+}
+
 /// The paper's Fig. 9 kind: each mass's output without control (solid) and with control (dashed).
 pub fn comparison_plot(
     uncontrolled: &TraceReader,

@@ -191,6 +191,29 @@ pub fn identify_trace(
     )
 }
 
+/// The model's simulated outputs [m] on a trace's applied inputs, from rest at the first row: the
+/// dashed line of the paper's Fig. 2.
+pub fn simulate_on_trace(
+    model: &ArxModel,
+    trace: &TraceReader,
+) -> Result<[Vec<f64>; AXES], IdentifyError> {
+    let u1 = trace.require("u1_applied_v")?;
+    let u2 = trace.require("u2_applied_v")?;
+    let n = u1.len().min(u2.len());
+    let per_m = model.output_unit().per_metre();
+    let u_seq: Vec<Vec<f64>> = (0..n)
+        .map(|k| {
+            let next = (k + 1).min(n.saturating_sub(1));
+            vec![u1[next], u2[next]]
+        })
+        .collect();
+    let y = model.simulate(&u_seq);
+    Ok([
+        y.iter().map(|r| r[0] / per_m).collect(),
+        y.iter().map(|r| r[1] / per_m).collect(),
+    ])
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

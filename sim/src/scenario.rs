@@ -465,7 +465,11 @@ impl LoadedScenario {
     pub fn from_str(text: &str, path: &Path) -> Result<Self, ScenarioError> {
         let file = path.display().to_string();
         let scenario: Scenario = toml::from_str(text).map_err(|e| {
-            let (line, column) = e.span().map(|s| line_col(text, s.start)).unwrap_or((1, 1));
+            let start = e
+                .span()
+                .map(|s| refine_unknown_field(text, s, e.message()))
+                .unwrap_or(0);
+            let (line, column) = line_col(text, start);
             ScenarioError {
                 file: file.clone(),
                 line,
@@ -806,6 +810,34 @@ impl LoadedScenario {
         }
         s
     }
+}
+
+/// serde reports an unknown key inside an internally tagged table (`[law]`, signals, estimators)
+/// at the whole table; find the key itself inside that span.
+fn refine_unknown_field(text: &str, span: std::ops::Range<usize>, message: &str) -> usize {
+    let key = message
+        .strip_prefix("unknown field `")
+        .and_then(|rest| rest.split('`').next());
+    let Some(key) = key else {
+        return span.start;
+    };
+    // The span may be only the table's header: search to the next header.
+    let tail = span.end.min(text.len());
+    let end = text[tail..].find("\n[").map_or(text.len(), |i| tail + i);
+    let region = &text[span.start.min(end)..end];
+    let bytes = region.as_bytes();
+    let mut from = 0;
+    while let Some(i) = region[from..].find(key) {
+        let at = from + i;
+        let before_ok =
+            at == 0 || matches!(bytes[at - 1], b' ' | b'\t' | b'\n' | b'{' | b',' | b'"');
+        let after = region[at + key.len()..].trim_start_matches([' ', '\t', '"']);
+        if before_ok && after.starts_with('=') {
+            return span.start + at;
+        }
+        from = at + key.len();
+    }
+    span.start
 }
 
 fn config_field(e: &crate::config::ConfigError) -> String {

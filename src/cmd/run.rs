@@ -85,17 +85,25 @@ pub fn plots(loaded: &LoadedScenario, out: &RunOutput, dir: &Path) -> Result<Vec
     let mut files = Vec::new();
     if let Some(t) = &out.trace {
         let trace = TraceReader::open(t)?;
-        let title = if loaded.scenario.description.is_empty() {
-            loaded.scenario.name.clone()
-        } else {
-            loaded.scenario.name.clone()
-        };
+        let title = loaded.scenario.name.clone();
         files.extend(render::report::run_plots(
             &trace,
             dir,
             &title,
             loaded.scenario.law.u_max_v(),
         )?);
+        if let Some(id) = &out.identified {
+            let y_hat = sim::identify::simulate_on_trace(&id.model, &trace)?;
+            let p = dir.join("identification.png");
+            render::report::identification_plot(
+                &trace,
+                &y_hat,
+                id.fit_percent,
+                &p,
+                &format!("{title}: rig (solid) and identified model (dashed)"),
+            )?;
+            files.push(p);
+        }
         if let Some(b) = &out.baseline_trace {
             let base = TraceReader::open(b)?;
             let p = dir.join("suppression.png");

@@ -1,0 +1,319 @@
+//! `rig check`, `rig run`, `rig identify` and `rig regress` end to end.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn rig() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_rig"))
+}
+
+fn assets() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("assets")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("rig-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn metrics(dir: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(dir.join("metrics.json")).unwrap();
+    serde_json::from_str(&text).unwrap()
+}
+
+const SHORT: &str = r#"name = "short"
+description = "a short linear-plant run"
+duration_s = 1.5
+seed = 3
+
+[plant]
+kind = "linear"
+
+[law]
+kind = "fixed_rst"
+model = "MODEL"
+
+[reference]
+m1 = { kind = "sine", amplitude = 0.002, frequency_hz = 1.0 }
+
+[metrics]
+window = { start_s = 0.5 }
+"#;
+
+fn short_scenario(dir: &Path) -> PathBuf {
+    let model = assets().join("models/paper-rig.toml");
+    let p = dir.join("short.toml");
+    std::fs::write(&p, SHORT.replace("MODEL", &model.display().to_string())).unwrap();
+    p
+}
+
+#[test]
+fn check_accepts_the_paper_scenarios_and_locates_errors() {
+    let dir = assets().join("scenarios/paper");
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    files.sort();
+    assert_eq!(files.len(), 6);
+    let out = rig().arg("check").args(&files).output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stdout)
+    );
+
+    let t = tmp("check");
+    let bad = t.join("bad.toml");
+    std::fs::write(&bad, "name = \"x\"\nduration_s = 1.0\n[law]\nkind = \"pid\"\nm1 = { kp_v_per_m = 1.0 }\nm2 = { kp_v_per_m = 1.0, kq = 2 }\n").unwrap();
+    let out = rig().arg("check").arg(&bad).output().unwrap();
+    assert!(!out.status.success());
+    let s = String::from_utf8_lossy(&out.stdout);
+    assert!(s.contains("bad.toml:6:") && s.contains("kq"), "{s}");
+}
+
+#[test]
+fn run_writes_every_output_and_the_resolved_scenario_repeats_exactly() {
+    let t = tmp("run");
+    let sc = short_scenario(&t);
+    let out = rig()
+        .args(["run", "--quiet", "--out"])
+        .arg(t.join("a"))
+        .arg(&sc)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let run = t.join("a/short");
+    // A fixed RST law estimates nothing, so there is no estimates.png.
+    assert!(!run.join("estimates.png").exists());
+    for f in [
+        "trace.csv",
+        "metrics.json",
+        "scenario.resolved.toml",
+        "rig.resolved.toml",
+        "tracking.png",
+        "control.png",
+    ] {
+        let p = run.join(f);
+        assert!(p.exists(), "missing {f}");
+        assert!(std::fs::metadata(&p).unwrap().len() > 100, "{f} is empty");
+    }
+    let trace = std::fs::read_to_string(run.join("trace.csv")).unwrap();
+    let header = trace.lines().next().unwrap();
+    for c in [
+        "t_s",
+        "y1_m",
+        "r1_m",
+        "u1_v",
+        "u1_applied_v",
+        "a11",
+        "trP1",
+        "cond",
+        "cl_pole_max_abs",
+    ] {
+        assert!(header.split(',').any(|h| h == c), "header lacks {c}");
+    }
+    // 1.5 s at 400 Hz: ticks 0..=600.
+    assert_eq!(trace.lines().count(), 1 + 601);
+    let m = metrics(&run);
+    assert_eq!(m["schema"], "rig-metrics/1");
+    assert_eq!(m["ticks"], 601);
+    let rms = m["metrics"]["m1.rms_error_m"].as_f64().unwrap();
+    assert!(rms > 0.0 && rms < 0.002, "{rms}");
+
+    // Repeat from the resolved scenario, from another directory: the same trace, bit for bit.
+    let resolved = run.join("scenario.resolved.toml");
+    let out = rig()
+        .current_dir(std::env::temp_dir())
+        .args(["run", "--quiet", "--no-plots", "--out"])
+        .arg(t.join("b"))
+        .arg(&resolved)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let again = std::fs::read_to_string(t.join("b/short/trace.csv")).unwrap();
+    assert!(
+        again == trace,
+        "the resolved scenario must reproduce the run exactly"
+    );
+}
+
+#[test]
+fn a_killed_run_leaves_a_readable_trace() {
+    let t = tmp("kill");
+    let text = SHORT
+        .replace(
+            "MODEL",
+            &assets().join("models/paper-rig.toml").display().to_string(),
+        )
+        .replace("duration_s = 1.5", "duration_s = 3000.0")
+        .replace("kind = \"linear\"", "kind = \"rapier\"");
+    let sc = t.join("long.toml");
+    std::fs::write(&sc, text).unwrap();
+    let mut child = rig()
+        .args(["run", "--quiet", "--no-plots", "--out"])
+        .arg(t.join("o"))
+        .arg(&sc)
+        .spawn()
+        .unwrap();
+    let trace = t.join("o/short/trace.csv");
+    // Wait until some rows are on disk, then kill it hard.
+    let start = std::time::Instant::now();
+    loop {
+        let n = std::fs::read_to_string(&trace)
+            .map(|s| s.lines().count())
+            .unwrap_or(0);
+        if n > 500 || start.elapsed().as_secs() > 60 {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let text = std::fs::read_to_string(&trace).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert!(
+        lines.len() > 500,
+        "only {} lines after the kill",
+        lines.len()
+    );
+    let ncols = lines[0].split(',').count();
+    // Every complete line has every column; at most the last one is cut.
+    for l in &lines[1..lines.len() - 1] {
+        assert_eq!(l.split(',').count(), ncols);
+    }
+    // And identify reads it (dropping a cut last line).
+    let out = rig()
+        .args(["identify", "--data"])
+        .arg(&trace)
+        .arg("--out")
+        .arg(t.join("m.toml"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+#[test]
+fn identify_recovers_the_rig_from_the_identification_run() {
+    let t = tmp("ident");
+    let sc = assets().join("scenarios/paper/01-identification.toml");
+    let out = rig()
+        .args(["run", "--quiet", "--no-plots", "--out"])
+        .arg(&t)
+        .arg(&sc)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let trace = t.join("paper-01-identification/trace.csv");
+    let model = t.join("id.toml");
+    let out = rig()
+        .args(["identify", "--data"])
+        .arg(&trace)
+        .arg("--out")
+        .arg(&model)
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let s = String::from_utf8_lossy(&out.stdout);
+    assert!(s.contains("Simulated fit") && s.contains("Table 1"), "{s}");
+    // The same data give the same model as the run's own identification, and it designs.
+    let a = controller::arx::ArxModel::from_toml_file(&model).unwrap();
+    let b = controller::arx::ArxModel::from_toml_file(
+        &t.join("paper-01-identification/identified.toml"),
+    )
+    .unwrap();
+    assert!((a.theta() - b.theta()).amax() < 1e-12);
+    let out = rig()
+        .args(["design", "--model"])
+        .arg(&model)
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    // Bad data name the file and the column.
+    let bad = t.join("bad.csv");
+    std::fs::write(&bad, "tick,t_s,y1_m\n0,0,0\n1,0.0025,0\n2,0.005,0\n").unwrap();
+    let out = rig()
+        .args(["identify", "--data"])
+        .arg(&bad)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(e.contains("bad.csv") && e.contains("y2_m"), "{e}");
+}
+
+#[test]
+fn regress_fails_on_a_moved_metric_and_says_by_how_much() {
+    // A copy of the assets with one golden value moved.
+    let t = tmp("regress");
+    let a = t.join("assets");
+    for sub in ["scenarios/paper", "models", "golden"] {
+        std::fs::create_dir_all(a.join(sub)).unwrap();
+    }
+    for f in [
+        "scenarios/paper/05-vibration-suppression.toml",
+        "models/paper-rig.toml",
+    ] {
+        std::fs::copy(assets().join(f), a.join(f)).unwrap();
+    }
+    let golden =
+        std::fs::read_to_string(assets().join("golden/paper-05-vibration-suppression.toml"))
+            .unwrap();
+    std::fs::write(a.join("golden/g.toml"), &golden).unwrap();
+    let out = rig()
+        .arg("regress")
+        .arg("--assets")
+        .arg(&a)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let moved: String = golden
+        .lines()
+        .map(|l| {
+            if l.starts_with("\"m1.suppression_ratio\"") {
+                "\"m1.suppression_ratio\" = 50.0".to_string()
+            } else {
+                l.to_string()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    std::fs::write(a.join("golden/g.toml"), moved).unwrap();
+    let out = rig()
+        .arg("regress")
+        .arg("--assets")
+        .arg(&a)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let s = String::from_utf8_lossy(&out.stdout);
+    assert!(s.contains("FAIL paper-05-vibration-suppression"), "{s}");
+    assert!(
+        s.contains("m1.suppression_ratio: expected 5.000000e1, got"),
+        "{s}"
+    );
+    assert!(s.contains("worse"), "{s}");
+}
