@@ -222,13 +222,14 @@ pub fn claims_markdown(claims: &[Claim]) -> String {
     let mut s = String::from(
         "| # | the paper's claim | our figure | reproduced | judged by |\n|---|---|---|---|---|\n",
     );
+    let esc = |t: &str| t.replace('|', "\\|");
     for (i, c) in claims.iter().enumerate() {
         let _ = writeln!(
             s,
             "| {} | {} | {} | {} | {} |",
             i + 1,
-            c.claim,
-            c.ours,
+            esc(c.claim),
+            esc(&c.ours),
             if c.reproduced { "yes" } else { "**no**" },
             c.criterion
         );
