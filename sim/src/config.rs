@@ -4,7 +4,7 @@
 //! ```toml
 //! [plant]
 //! kind = "rapier"              # rapier | linear | arx
-//! substeps = 10                # physics steps per 2.5 ms tick (rapier)
+//! substeps = 5                 # physics steps per 2.5 ms tick (rapier)
 //! seed = 7
 //! # arx_model = "assets/models/table1.toml"   # kind = "arx"
 //! [plant.nonlinearities]       # all off by default (the linear-validation configuration)
@@ -228,8 +228,9 @@ impl Disturbances {
     }
 }
 
-/// Default physics steps per tick: 10 (Δt = 250 µs). See [`RapierPlant`] for what it buys.
-pub const DEFAULT_SUBSTEPS: u32 = 10;
+/// Default physics steps per tick: 5 (h = 500 µs, 2 kHz physics). See [`RapierPlant`] for what it
+/// buys.
+pub const DEFAULT_SUBSTEPS: u32 = 5;
 
 fn default_substeps() -> u32 {
     DEFAULT_SUBSTEPS
@@ -286,7 +287,7 @@ pub enum ConfigError {
 }
 
 impl Default for PlantConfig {
-    /// The rapier plant, 10 substeps, seed 0, nonlinearities off, sensors on, no disturbance.
+    /// The rapier plant, 5 substeps, seed 0, nonlinearities off, sensors on, no disturbance.
     fn default() -> Self {
         Self::new(PlantKind::Rapier)
     }

@@ -19,6 +19,7 @@
 
 #![warn(missing_docs)]
 
+pub mod analysis;
 pub mod arx_plant;
 pub mod config;
 pub mod linear;

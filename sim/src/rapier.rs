@@ -318,6 +318,8 @@ impl RapierPlant {
             let v0 = initial.v_m_per_s[axis];
             // Rotations are locked by the joint; the inertia only has to be sane.
             let inertia = body_kg * 0.05 * 0.05;
+            // The guide: every degree of freedom but the vertical translation is locked on the
+            // body itself (an exact prismatic constraint that costs the solver nothing).
             let carriage = world.insert_body(
                 RigidBodyBuilder::dynamic()
                     .translation(f32v(x_col, y0, 0.0))
@@ -327,25 +329,33 @@ impl RapierPlant {
                         body_kg as f32,
                         Vector::splat(inertia as f32),
                     ))
+                    .enabled_translations(false, true, false)
+                    .lock_rotations()
                     .gravity_scale((true_kg / body_kg) as f32)
                     .linear_damping(0.0)
                     .angular_damping(0.0)
                     .can_sleep(false),
             );
             carriages[axis] = carriage;
-            let mut rail = PrismaticJointBuilder::new(Vector::Y)
+            // The end stops, and the guide's Coulomb friction when on: one joint to the ground
+            // with no locked axis, limits and a capped velocity motor on the free Y axis.
+            let mut rail = GenericJointBuilder::new(JointAxesMask::empty())
                 .local_anchor1(f32v(x_col, 0.0, 0.0))
                 .local_anchor2(Vector::ZERO)
-                .limits([ax.lower as f32, ax.upper as f32]);
+                .limits(JointAxis::LinY, [ax.lower as f32, ax.upper as f32]);
             if cfg.nonlinearities.friction && mp.coulomb_friction_n > 0.0 {
                 rail = rail
-                    .motor_model(MotorModel::ForceBased)
-                    .motor_velocity(0.0, FRICTION_MOTOR_DAMPING as f32)
-                    .motor_max_force(mp.coulomb_friction_n as f32);
+                    .motor_model(JointAxis::LinY, MotorModel::ForceBased)
+                    .motor_velocity(JointAxis::LinY, 0.0, FRICTION_MOTOR_DAMPING as f32)
+                    .motor_max_force(JointAxis::LinY, mp.coulomb_friction_n as f32);
             }
             world.insert_impulse_joint(ground, carriage, rail);
             if w.eccentric_mass_kg > 0.0 {
                 let e = w.eccentric_radius_m;
+                // The wheel turns in the XY plane: its out-of-plane motion is locked on the body,
+                // and a revolute joint in that plane (both in-plane translations of the axle
+                // locked to the carriage, rotation about Z free and motorised) carries the
+                // reaction to the carriage.
                 let wheel = world.insert_body(
                     RigidBodyBuilder::dynamic()
                         .translation(f32v(x_col + WHEEL_AXLE_OFFSET_M, y0, 0.0))
@@ -355,6 +365,8 @@ impl RapierPlant {
                             w.eccentric_mass_kg as f32,
                             Vector::splat(w.disc_inertia_kg_m2 as f32),
                         ))
+                        .enabled_translations(true, true, false)
+                        .enabled_rotations(false, false, true)
                         .allow_fast_rotation(true)
                         .linear_damping(0.0)
                         .angular_damping(0.0)
@@ -363,12 +375,12 @@ impl RapierPlant {
                 let joint = world.insert_impulse_joint(
                     carriage,
                     wheel,
-                    RevoluteJointBuilder::new(Vector::Z)
+                    GenericJointBuilder::new(JointAxesMask::LIN_X | JointAxesMask::LIN_Y)
                         .local_anchor1(f32v(WHEEL_AXLE_OFFSET_M, 0.0, 0.0))
                         .local_anchor2(Vector::ZERO)
-                        .motor_model(MotorModel::ForceBased)
-                        .motor_velocity(0.0, WHEEL_DRIVE_DAMPING as f32)
-                        .motor_max_force(w.motor_max_torque_n_m as f32),
+                        .motor_model(JointAxis::AngZ, MotorModel::ForceBased)
+                        .motor_velocity(JointAxis::AngZ, 0.0, WHEEL_DRIVE_DAMPING as f32)
+                        .motor_max_force(JointAxis::AngZ, w.motor_max_torque_n_m as f32),
                 );
                 wheels[axis] = Some(wheel);
                 wheel_joints[axis] = Some(joint);
@@ -556,7 +568,7 @@ impl RapierPlant {
                     && let Some(j) = self.scene.world.impulse_joints.get_mut(jh, true)
                 {
                     j.data
-                        .set_motor_velocity(JointAxis::AngX, target as f32, WHEEL_DRIVE_DAMPING as f32);
+                        .set_motor_velocity(JointAxis::AngZ, target as f32, WHEEL_DRIVE_DAMPING as f32);
                 }
             }
             if self.scene.wheels[axis].is_none() {
