@@ -2,15 +2,11 @@ use controller::{Command, RigIo};
 use sim::*;
 fn main() {
     let p = RigParams::paper().unwrap();
-    let init = InitialState::displaced([0.01, -0.005]);
-    let mut lin = LinearPlant::new(&p, &PlantConfig::new(PlantKind::Linear)).unwrap();
-    let mut r = RapierPlant::new(&p, &PlantConfig::new(PlantKind::Rapier)).unwrap();
-    lin.reset(&init); r.reset(&init);
-    for k in 0..400 {
-        lin.exchange(&Command::ZERO).unwrap(); r.exchange(&Command::ZERO).unwrap();
-        if k % 20 == 0 || k < 3 {
-            let a = lin.true_state().unwrap(); let b = r.true_state().unwrap();
-            println!("{k:4} lin x {:+.6} {:+.6} v {:+.5} {:+.5} | rap x {:+.6} {:+.6} v {:+.5} {:+.5}", a.x_m[0]*1e3, a.x_m[1]*1e3, a.v_m_per_s[0], a.v_m_per_s[1], b.x_m[0]*1e3, b.x_m[1]*1e3, b.v_m_per_s[0], b.v_m_per_s[1]);
-        }
+    let mut r = RapierPlant::new(&p, &PlantConfig::new(PlantKind::Rapier).with_sensors(SensorConfig::IDEAL)).unwrap();
+    r.reset(&InitialState { x_m: [0.0; 2], v_m_per_s: [3.0, 4.0] });
+    for k in 0..60 {
+        r.exchange(&Command::ZERO).unwrap();
+        let ps = r.pose(); let t = r.true_state().unwrap();
+        println!("{k:3} x {:+.5} {:+.5} v {:+.4} {:+.4} stop {:?}", ps.x_m[0], ps.x_m[1], t.v_m_per_s[0], t.v_m_per_s[1], ps.end_stop);
     }
 }

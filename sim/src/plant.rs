@@ -70,7 +70,9 @@ pub struct Pose {
     pub wheel_angle_rad: Axes,
     /// Wheel speeds [rad/s].
     pub wheel_speed_rad_per_s: Axes,
-    /// End-stop contact per mass.
+    /// End-stop contact per mass: the stop it touched during the last tick, at any physics step
+    /// (an impact is an event inside a tick; the sample's `status.end_stop` reports the same).
+    /// Always `None` for the reference plants, which have no stops.
     pub end_stop: [EndStopContact; AXES],
 }
 

@@ -62,8 +62,9 @@ const WHEEL_AXLE_OFFSET_M: f64 = 0.1;
 /// Damping factor of the wheel drives' velocity loop [N·m·s/rad] (stiff: the drive holds its speed
 /// against the eccentric's gravity torque to a few 10⁻⁴).
 const WHEEL_DRIVE_DAMPING: f64 = 100.0;
-/// Damping factor of the friction motor [N·s/m]: large, so that sticking is rigid up to the cap.
-const FRICTION_MOTOR_DAMPING: f64 = 1.0e6;
+/// Damping factor of the friction motor [N·s/m]: so large that sticking is rigid up to the cap
+/// (a stuck mass creeps at F/10¹², below 10⁻¹² m/s).
+const FRICTION_MOTOR_DAMPING: f64 = 1.0e12;
 /// A mass within this distance [m] of a stop counts as touching it.
 const END_STOP_TOLERANCE_M: f64 = 1.0e-5;
 
@@ -149,6 +150,8 @@ pub struct RapierPlant {
     /// Wheels without an eccentric mass have no body; their angle is kinematic (drawing only).
     kin_wheels: [KinematicWheel; AXES],
     last_force_n: Axes,
+    /// The stop each carriage touched during the last tick (at any physics step).
+    contact: [EndStopContact; AXES],
 }
 
 impl std::fmt::Debug for RapierPlant {
@@ -267,6 +270,7 @@ impl RapierPlant {
             wheel_target_rad_s: [0.0; AXES],
             kin_wheels: [KinematicWheel::new(params, 0), KinematicWheel::new(params, 1)],
             last_force_n: [0.0; AXES],
+            contact: [EndStopContact::None; AXES],
             params: params.clone(),
             cfg,
         };
@@ -576,6 +580,7 @@ impl RapierPlant {
             }
         }
         let mut force_sum = [0.0; AXES];
+        self.contact = [EndStopContact::None; AXES];
         for j in 0..substeps {
             let (x, v) = self.carriage_state();
             let vs = self.synchronised_velocity(&v);
@@ -596,6 +601,13 @@ impl RapierPlant {
             }
             self.prev_v = v;
             self.scene.world.step();
+            self.enforce_end_stops();
+            let now = self.end_stops_now();
+            for axis in 0..AXES {
+                if now[axis] != EndStopContact::None {
+                    self.contact[axis] = now[axis];
+                }
+            }
             for axis in 0..AXES {
                 force_sum[axis] += self.wheel_reaction(axis, h) + f_rand[axis];
             }
@@ -613,6 +625,43 @@ impl RapierPlant {
             )));
         }
         Ok(())
+    }
+
+    /// Rapier's joint limits act only once a limit is crossed (they are not speculative), so a
+    /// carriage arriving at speed v would sink v·h into its stop and be pushed back out. After each
+    /// step, a carriage beyond a stop is put back onto it and its velocity into the stop removed
+    /// (with its wheel): a perfectly inelastic impact, with no penetration and no bounce. The
+    /// joint limit then holds the carriage on the stop for as long as its forces press it there.
+    fn enforce_end_stops(&mut self) {
+        for axis in 0..AXES {
+            let ax = self.axes[axis];
+            let ch = self.scene.carriages[axis];
+            let (y, v) = {
+                let b = &self.scene.world.bodies[ch];
+                (f64::from(b.translation().y), f64::from(b.linvel().y))
+            };
+            let (clamped, into) = if y > ax.upper {
+                (ax.upper, v > 0.0)
+            } else if y < ax.lower {
+                (ax.lower, v < 0.0)
+            } else {
+                continue;
+            };
+            let dy = (clamped - y) as f32;
+            let dv = if into { -v as f32 } else { 0.0 };
+            for body in [Some(ch), self.scene.wheels[axis]].into_iter().flatten() {
+                let b = &mut self.scene.world.bodies[body];
+                let mut t = b.translation();
+                t.y += dy;
+                b.set_translation(t, false);
+                let mut lv = b.linvel();
+                lv.y += dv;
+                b.set_linvel(lv, false);
+            }
+            if into {
+                self.prev_v[axis] = 0.0;
+            }
+        }
     }
 
     /// Tracks the wheel angle (unwrapped) after a step and returns the eccentric's vertical
@@ -653,7 +702,8 @@ impl RapierPlant {
         }
     }
 
-    fn end_stops(&self) -> [EndStopContact; AXES] {
+    /// Which stop each carriage touches at this instant.
+    fn end_stops_now(&self) -> [EndStopContact; AXES] {
         let (x, _) = self.carriage_state();
         [0, 1].map(|axis| {
             let ax = &self.axes[axis];
@@ -700,7 +750,7 @@ impl RigIo for RapierPlant {
                 v
             }
         };
-        let stops = self.end_stops().map(|c| c != EndStopContact::None);
+        let stops = self.contact.map(|c| c != EndStopContact::None);
         let enc = self.pinion_travel();
         self.core.sample(enc, applied, stops)
     }
@@ -764,6 +814,7 @@ impl SimPlant for RapierPlant {
         self.wheel_speed_prev = [0.0; AXES];
         self.wheel_target_rad_s = [0.0; AXES];
         self.last_force_n = [0.0; AXES];
+        self.contact = self.end_stops_now();
     }
 
     fn set_disturbance(&mut self, axis: usize, d: Disturbance) -> Result<(), ConfigError> {
@@ -790,7 +841,7 @@ impl SimPlant for RapierPlant {
             ],
             wheel_angle_rad: ang,
             wheel_speed_rad_per_s: spd,
-            end_stop: self.end_stops(),
+            end_stop: self.contact,
         }
     }
 }

@@ -3,7 +3,7 @@
 
 use controller::io::TrueState;
 use controller::signal::Prbs;
-use controller::{Command, RigIo, Sample};
+use controller::{Command, Sample};
 use sim::{InitialState, PlantConfig, PlantKind, RigParams, SensorConfig, SimPlant};
 
 /// Ticks in 10 s at 400 Hz.
