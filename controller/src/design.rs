@@ -123,6 +123,8 @@ impl DesignSpec {
     }
 
     /// Checks the rules: ζ > 0, ωn > 0, d ≥ 1, T > 0, condition limit > 1.
+    // `!(x > 1.0)` also rejects NaN, on purpose (clippy ≥ 1.95 flags the form).
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
     pub fn validate(&self) -> Result<(), DesignError> {
         let bad = |name: &'static str, value: f64, rule: &'static str| {
             Err(DesignError::Parameter { name, value, rule })

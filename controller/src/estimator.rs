@@ -444,6 +444,8 @@ impl BatchLeastSquares {
     }
 
     /// Solves for θ. P is set to (ΨᵀΨ)⁻¹, the unscaled parameter covariance.
+    // `!(smin > ...)` also rejects NaN, on purpose (clippy ≥ 1.95 flags the form).
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
     pub fn solve(&mut self) -> Result<&DVector<f64>, EstimatorError> {
         let rows = self.ys.len();
         if rows < self.n {

@@ -215,6 +215,7 @@ impl ControlLaw for SelfTuning {
         "self_tuning"
     }
 
+    #[allow(clippy::needless_range_loop)] // clippy ≥ 1.95; the loops copy m ≤ AXES entries
     fn step(&mut self, sample: &Sample, reference_m: &Axes) -> Command {
         let m = self.model0.outputs().min(AXES);
         let mut y = [0.0; AXES];
