@@ -8,9 +8,11 @@
 //!
 //! Run: `cargo bench -p sim --bench plants`.
 
+#![allow(clippy::needless_range_loop)] // per-axis loops index several arrays
+
 use controller::arx::ArxModel;
 use controller::signal::Prbs;
-use controller::{Command, RigIo};
+use controller::Command;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use sim::{
     ArxPlant, InitialState, LinearPlant, PlantConfig, PlantKind, RapierPlant, RigParams,

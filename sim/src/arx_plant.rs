@@ -40,7 +40,11 @@ impl ArxPlant {
     /// The plant at rest. The model must have two outputs and a sample rate of 400 Hz (the rig's
     /// tick). `params` supply the sensors, the DAC, the wheels and the force constants for the
     /// disturbance.
-    pub fn new(model: ArxModel, params: &RigParams, cfg: &PlantConfig) -> Result<Self, ConfigError> {
+    pub fn new(
+        model: ArxModel,
+        params: &RigParams,
+        cfg: &PlantConfig,
+    ) -> Result<Self, ConfigError> {
         params.validate()?;
         let mut cfg = cfg.clone();
         cfg.kind = PlantKind::Arx;
@@ -64,7 +68,10 @@ impl ArxPlant {
             per_metre: model.output_unit().per_metre(),
             core: Core::new(params, &cfg),
             dist: Disturbers::new(&cfg),
-            wheels: [KinematicWheel::new(params, 0), KinematicWheel::new(params, 1)],
+            wheels: [
+                KinematicWheel::new(params, 0),
+                KinematicWheel::new(params, 1),
+            ],
             reg,
             y_model: DVector::zeros(AXES),
             y_prev_model: DVector::zeros(AXES),
@@ -217,13 +224,22 @@ mod tests {
         let cfg = PlantConfig::new(PlantKind::Arx).with_sensors(SensorConfig::IDEAL);
         let mut plant = ArxPlant::new(model.clone(), &p, &cfg).unwrap();
         let u: Vec<Vec<f64>> = (0..300)
-            .map(|k| vec![if (k / 20) % 2 == 0 { 5.0 } else { -5.0 }, (k as f64 * 0.05).sin()])
+            .map(|k| {
+                vec![
+                    if (k / 20) % 2 == 0 { 5.0 } else { -5.0 },
+                    (k as f64 * 0.05).sin(),
+                ]
+            })
             .collect();
         // ArxModel::simulate: y(k) from u(0..k-1). The plant applies call k-1's command over tick k.
         let want = model.simulate(&u);
         let mut got = Vec::new();
         for k in 0..u.len() {
-            let s = plant.exchange(&Command { volts: [u[k][0], u[k][1]] }).unwrap();
+            let s = plant
+                .exchange(&Command {
+                    volts: [u[k][0], u[k][1]],
+                })
+                .unwrap();
             got.push(s.y_m);
         }
         for k in 0..u.len() {

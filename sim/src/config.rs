@@ -194,7 +194,11 @@ impl Disturbance {
                     return bad("std_dev_n", std_dev_n, "must be zero or positive");
                 }
                 if !(cutoff_hz.is_finite() && cutoff_hz > 0.0 && cutoff_hz < 200.0) {
-                    return bad("cutoff_hz", cutoff_hz, "must be in (0, 200) Hz (below Nyquist)");
+                    return bad(
+                        "cutoff_hz",
+                        cutoff_hz,
+                        "must be in (0, 200) Hz (below Nyquist)",
+                    );
                 }
                 Ok(())
             }

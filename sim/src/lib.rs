@@ -18,6 +18,9 @@
 //! virtual time, seeded ChaCha streams, no wall clock.
 
 #![warn(missing_docs)]
+// Per-axis loops index several per-axis arrays at once (state, parameters, outputs); indices read
+// clearer than zipped iterators there.
+#![allow(clippy::needless_range_loop)]
 
 pub mod analysis;
 pub mod arx_plant;

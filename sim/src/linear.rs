@@ -28,7 +28,11 @@ const N: usize = 6;
 
 /// Exact zero-order-hold discretisation of `ẋ = A x + B u` over `dt_s`: returns (A_d, B_d) from the
 /// matrix exponential of the augmented matrix `[[A, B], [0, 0]]·dt`.
-pub fn zoh_discretise(a: &DMatrix<f64>, b: &DMatrix<f64>, dt_s: f64) -> (DMatrix<f64>, DMatrix<f64>) {
+pub fn zoh_discretise(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    dt_s: f64,
+) -> (DMatrix<f64>, DMatrix<f64>) {
     let n = a.nrows();
     let m = b.ncols();
     let mut aug = DMatrix::zeros(n + m, n + m);
@@ -87,7 +91,10 @@ impl LinearPlant {
         Ok(LinearPlant {
             core: Core::new(params, &cfg),
             dist: Disturbers::new(&cfg),
-            wheels: [KinematicWheel::new(params, 0), KinematicWheel::new(params, 1)],
+            wheels: [
+                KinematicWheel::new(params, 0),
+                KinematicWheel::new(params, 1),
+            ],
             ad,
             bd,
             z: SVector::zeros(),
@@ -211,8 +218,11 @@ mod tests {
 
     fn plant() -> LinearPlant {
         let p = RigParams::paper().unwrap();
-        LinearPlant::new(&p, &PlantConfig::new(PlantKind::Linear).with_sensors(SensorConfig::IDEAL))
-            .unwrap()
+        LinearPlant::new(
+            &p,
+            &PlantConfig::new(PlantKind::Linear).with_sensors(SensorConfig::IDEAL),
+        )
+        .unwrap()
     }
 
     #[test]
@@ -261,7 +271,10 @@ mod tests {
         }
         let x = lp.true_state().unwrap().x_m;
         let want = p.force_constant_n_per_v(0) * v / p.k1.stiffness_n_per_m;
-        assert!((x[0] - want).abs() < 1e-9 * want.abs().max(1.0), "{x:?} vs {want}");
+        assert!(
+            (x[0] - want).abs() < 1e-9 * want.abs().max(1.0),
+            "{x:?} vs {want}"
+        );
         assert!((x[1] - want).abs() < 1e-9);
     }
 }

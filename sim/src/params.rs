@@ -320,13 +320,12 @@ impl RigParams {
             message: format!("cannot represent the base parameters: {e}"),
         })?;
         merge(&mut base, overrides, "")?;
-        let p: RigParams =
-            toml::Value::Table(base)
-                .try_into()
-                .map_err(|e: toml::de::Error| ParamError::Override {
-                    key: String::new(),
-                    message: e.message().trim().to_string(),
-                })?;
+        let p: RigParams = toml::Value::Table(base)
+            .try_into()
+            .map_err(|e: toml::de::Error| ParamError::Override {
+                key: String::new(),
+                message: e.message().trim().to_string(),
+            })?;
         p.validate()?;
         Ok(p)
     }
@@ -493,10 +492,17 @@ impl RigParams {
             positive(&format!("{s}.stiffness_n_per_m"), sp.stiffness_n_per_m)?;
             positive(&format!("{s}.rest_length_m"), sp.rest_length_m)?;
             nonneg(&format!("{s}.hardening_n_per_m3"), sp.hardening_n_per_m3)?;
-            nonneg(&format!("{s}.buckling_compression_m"), sp.buckling_compression_m)?;
+            nonneg(
+                &format!("{s}.buckling_compression_m"),
+                sp.buckling_compression_m,
+            )?;
             let r = sp.buckled_stiffness_ratio;
             if !(r.is_finite() && r > 0.0 && r <= 1.0) {
-                return invalid(&format!("{s}.buckled_stiffness_ratio"), r, "must be in (0, 1]");
+                return invalid(
+                    &format!("{s}.buckled_stiffness_ratio"),
+                    r,
+                    "must be in (0, 1]",
+                );
             }
         }
         for axis in 0..AXES {
@@ -507,7 +513,10 @@ impl RigParams {
                 &format!("motor{n}.torque_constant_n_m_per_a"),
                 mot.torque_constant_n_m_per_a,
             )?;
-            nonneg(&format!("motor{n}.rotor_inertia_kg_m2"), mot.rotor_inertia_kg_m2)?;
+            nonneg(
+                &format!("motor{n}.rotor_inertia_kg_m2"),
+                mot.rotor_inertia_kg_m2,
+            )?;
             positive(&format!("motor{n}.gear_ratio"), mot.gear_ratio)?;
             positive(&format!("motor{n}.pinion_radius_m"), mot.pinion_radius_m)?;
             nonneg(&format!("motor{n}.inductance_h"), mot.inductance_h)?;
@@ -522,15 +531,26 @@ impl RigParams {
             )?;
             let w = self.wheel(axis);
             nonneg(&format!("wheel{n}.eccentric_mass_kg"), w.eccentric_mass_kg)?;
-            nonneg(&format!("wheel{n}.eccentric_radius_m"), w.eccentric_radius_m)?;
-            positive(&format!("wheel{n}.disc_inertia_kg_m2"), w.disc_inertia_kg_m2)?;
-            positive(&format!("wheel{n}.motor_max_torque_n_m"), w.motor_max_torque_n_m)?;
+            nonneg(
+                &format!("wheel{n}.eccentric_radius_m"),
+                w.eccentric_radius_m,
+            )?;
+            positive(
+                &format!("wheel{n}.disc_inertia_kg_m2"),
+                w.disc_inertia_kg_m2,
+            )?;
+            positive(
+                &format!("wheel{n}.motor_max_torque_n_m"),
+                w.motor_max_torque_n_m,
+            )?;
             let lift = w.eccentric_mass_kg * g * w.eccentric_radius_m;
             if w.motor_max_torque_n_m <= lift {
                 return invalid(
                     &format!("wheel{n}.motor_max_torque_n_m"),
                     w.motor_max_torque_n_m,
-                    &format!("must exceed m·g·e = {lift:.4} N·m to lift the eccentric over the top"),
+                    &format!(
+                        "must exceed m·g·e = {lift:.4} N·m to lift the eccentric over the top"
+                    ),
                 );
             }
             let s = w.speed_hz;
@@ -563,7 +583,10 @@ impl RigParams {
                 return invalid(
                     &format!("m{n}.end_stop_upper_m"),
                     mp.end_stop_upper_m,
-                    &format!("must be above m{n}.end_stop_lower_m = {}", mp.end_stop_lower_m),
+                    &format!(
+                        "must be above m{n}.end_stop_lower_m = {}",
+                        mp.end_stop_lower_m
+                    ),
                 );
             }
         }
@@ -762,8 +785,8 @@ mod tests {
     #[test]
     fn overrides_merge_and_validate() {
         let p = paper();
-        let t: toml::Table = toml::from_str("b1_n_s_per_m = 0\n[k1]\nstiffness_n_per_m = 1500\n")
-            .unwrap();
+        let t: toml::Table =
+            toml::from_str("b1_n_s_per_m = 0\n[k1]\nstiffness_n_per_m = 1500\n").unwrap();
         let q = p.with_overrides(&t).unwrap();
         assert_eq!(q.k1.stiffness_n_per_m, 1500.0);
         assert_eq!(q.b1_n_s_per_m, 0.0);
@@ -771,12 +794,18 @@ mod tests {
 
         let t: toml::Table = toml::from_str("[k1]\nstifness_n_per_m = 1500.0\n").unwrap();
         let e = p.with_overrides(&t).unwrap_err().to_string();
-        assert!(e.contains("k1.stifness_n_per_m") && e.contains("unknown key"), "{e}");
+        assert!(
+            e.contains("k1.stifness_n_per_m") && e.contains("unknown key"),
+            "{e}"
+        );
         assert!(e.contains("stiffness_n_per_m"), "lists the known keys: {e}");
 
         let t: toml::Table = toml::from_str("[m1]\nmass_kg = \"heavy\"\n").unwrap();
         let e = p.with_overrides(&t).unwrap_err().to_string();
-        assert!(e.contains("m1.mass_kg") && e.contains("expected float"), "{e}");
+        assert!(
+            e.contains("m1.mass_kg") && e.contains("expected float"),
+            "{e}"
+        );
 
         let t: toml::Table = toml::from_str("[m1]\nmass_kg = -1.0\n").unwrap();
         let e = p.with_overrides(&t).unwrap_err();
@@ -811,7 +840,10 @@ mod tests {
         assert!(r.contains("through each other"), "{r}");
         let (f, r) = bad(&|q| q.m2.end_stop_lower_m = q.m1.end_stop_upper_m);
         assert_eq!(f, "m2.end_stop_lower_m");
-        assert!(r.contains("pass through each other") || r.contains("equilibrium"), "{r}");
+        assert!(
+            r.contains("pass through each other") || r.contains("equilibrium"),
+            "{r}"
+        );
         let (f, _) = bad(&|q| q.m1.mass_kg = 0.25);
         assert_eq!(f, "m1.mass_kg");
         let (f, _) = bad(&|q| q.encoder.counts_per_pulse = 3);
@@ -842,8 +874,13 @@ mod tests {
             other => panic!("{other}"),
         }
         let text = format!("{PAPER_TOML}\n[colour]\nred = 1\n");
-        let e = RigParams::from_toml_str(&text, "rigs/bad.toml").unwrap_err().to_string();
-        assert!(e.starts_with("rigs/bad.toml:") && e.contains("colour"), "{e}");
+        let e = RigParams::from_toml_str(&text, "rigs/bad.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("rigs/bad.toml:") && e.contains("colour"),
+            "{e}"
+        );
         let e = RigParams::from_toml_file(Path::new("/nonexistent/rig.toml")).unwrap_err();
         assert!(e.to_string().contains("/nonexistent/rig.toml"));
     }

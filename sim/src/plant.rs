@@ -315,7 +315,10 @@ impl DisturbanceSource {
                 (self.target_rad_s, 0.0)
             }
             Disturbance::RandomForce { .. } => {
-                let f = self.noise.as_mut().map_or(0.0, BandLimitedNoise::next_value);
+                let f = self
+                    .noise
+                    .as_mut()
+                    .map_or(0.0, BandLimitedNoise::next_value);
                 (0.0, f)
             }
         }
@@ -394,7 +397,8 @@ impl KinematicWheel {
     /// the mass over the interval (evaluated at its midpoint; for a constant speed the error of
     /// that is the factor sinc(ωΔt/2) ≈ 1 − (ωΔt)²/24, 3·10⁻⁴ at 5 Hz).
     pub fn advance(&mut self, target_rad_s: f64, dt_s: f64) -> f64 {
-        let dv = (target_rad_s - self.speed_rad_s).clamp(-self.max_accel * dt_s, self.max_accel * dt_s);
+        let dv =
+            (target_rad_s - self.speed_rad_s).clamp(-self.max_accel * dt_s, self.max_accel * dt_s);
         let alpha = dv / dt_s;
         let mid_speed = self.speed_rad_s + 0.5 * dv;
         let mid_angle = self.angle_rad + 0.5 * dt_s * (self.speed_rad_s + 0.25 * dv);

@@ -50,7 +50,9 @@
 
 use crate::config::{ConfigError, Disturbance, PlantConfig, PlantKind};
 use crate::params::{RigParams, SpringParams};
-use crate::plant::{Begin, Core, Disturbers, EndStopContact, InitialState, KinematicWheel, Pose, SimPlant};
+use crate::plant::{
+    Begin, Core, Disturbers, EndStopContact, InitialState, KinematicWheel, Pose, SimPlant,
+};
 use controller::io::TrueState;
 use controller::{AXES, Axes, Command, RigIo, RigIoError, Sample};
 use rapier3d::prelude::*;
@@ -268,7 +270,10 @@ impl RapierPlant {
             wheel_raw_rad: [0.0; AXES],
             wheel_speed_prev: [0.0; AXES],
             wheel_target_rad_s: [0.0; AXES],
-            kin_wheels: [KinematicWheel::new(params, 0), KinematicWheel::new(params, 1)],
+            kin_wheels: [
+                KinematicWheel::new(params, 0),
+                KinematicWheel::new(params, 1),
+            ],
             last_force_n: [0.0; AXES],
             contact: [EndStopContact::None; AXES],
             params: params.clone(),
@@ -416,7 +421,14 @@ impl RapierPlant {
     /// differ at a tick boundary, where the ZOH voltage steps. `speed` is the rack-equivalent
     /// speed [m/s] at t_n. With an inductance the winding current is integrated exactly over the
     /// step (for a constant speed) and `w` advances to t_{n+1}.
-    fn motor_kick(ax: &AxisConsts, w: &mut Winding, v_before: f64, v_after: f64, speed: f64, h: f64) -> f64 {
+    fn motor_kick(
+        ax: &AxisConsts,
+        w: &mut Winding,
+        v_before: f64,
+        v_after: f64,
+        speed: f64,
+        h: f64,
+    ) -> f64 {
         if ax.inductance <= 0.0 {
             return ax.g * 0.5 * (v_before + v_after) - ax.c * speed;
         }
@@ -571,8 +583,11 @@ impl RapierPlant {
                 if let Some(jh) = self.scene.wheel_joints[axis]
                     && let Some(j) = self.scene.world.impulse_joints.get_mut(jh, true)
                 {
-                    j.data
-                        .set_motor_velocity(JointAxis::AngZ, target as f32, WHEEL_DRIVE_DAMPING as f32);
+                    j.data.set_motor_velocity(
+                        JointAxis::AngZ,
+                        target as f32,
+                        WHEEL_DRIVE_DAMPING as f32,
+                    );
                 }
             }
             if self.scene.wheels[axis].is_none() {
@@ -865,7 +880,10 @@ mod tests {
         assert!((spring_tension_n(k2, rest + 0.001, false) - 2.09).abs() < 1e-9);
         // Buckled beyond 25 mm of compression: the rate halves.
         let f30 = spring_tension_n(k2, rest - 0.030, true);
-        assert!((f30 + (2090.0 * 0.025 + 0.5 * 2090.0 * 0.005)).abs() < 1e-9, "{f30}");
+        assert!(
+            (f30 + (2090.0 * 0.025 + 0.5 * 2090.0 * 0.005)).abs() < 1e-9,
+            "{f30}"
+        );
         // K1 hardens: +25 % force at the lower stop (108.5 mm of compression).
         let d = 0.1085;
         let f = spring_tension_n(&p.k1, p.k1.rest_length_m - d, true);

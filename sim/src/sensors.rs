@@ -40,7 +40,9 @@ impl Dac {
         if !volts.is_finite() {
             return 0;
         }
-        (volts / self.lsb_v).round().clamp(-self.max_code, self.max_code) as i32
+        (volts / self.lsb_v)
+            .round()
+            .clamp(-self.max_code, self.max_code) as i32
     }
 
     /// The voltage [V] the stage actually applies for a command [V].
@@ -179,7 +181,9 @@ mod tests {
         assert_eq!(d.code(5.0), 71); // 5 / 0.070866 = 70.56 -> 71
         assert!((d.apply(5.0) - 71.0 * 9.0 / 127.0).abs() < 1e-12);
         // Every output is one of 255 levels.
-        let mut levels: Vec<i32> = (-2000..=2000).map(|i| d.code(f64::from(i) * 0.01)).collect();
+        let mut levels: Vec<i32> = (-2000..=2000)
+            .map(|i| d.code(f64::from(i) * 0.01))
+            .collect();
         levels.dedup();
         assert_eq!(levels.len(), 255);
         let plain = Dac::new(&p, false);

@@ -13,6 +13,8 @@
 //! least squares, and the faster the PRBS the smaller the motion per sample against the count
 //! size: clocked every tick, the decay rate of y1 comes out +49 % (second test below).
 
+#![allow(clippy::needless_range_loop)] // per-axis loops index several arrays
+
 mod common;
 
 use common::*;
@@ -60,7 +62,13 @@ fn identify(params: &RigParams, sensors: SensorConfig, clock: u32, seconds: usiz
         }
         reg.push_y(&y);
     }
-    let theta = [0, 1].map(|i| ls[i].solve().expect("the PRBS excites every parameter").as_slice().to_vec());
+    let theta = [0, 1].map(|i| {
+        ls[i]
+            .solve()
+            .expect("the PRBS excites every parameter")
+            .as_slice()
+            .to_vec()
+    });
     // Diagonal polynomials: A(1,1) = 1 + a11 q⁻¹ + a12 q⁻², A(2,2) = 1 + a41 q⁻¹ + a42 q⁻².
     let poles = [0, 1].map(|i| {
         let (a1, a2) = (theta[i][2 * i], theta[i][2 * i + 1]);
@@ -91,8 +99,12 @@ fn errors(id: &Identified) -> [(f64, f64); 2] {
 fn paper_preset_identifies_as_table_1() {
     let p = paper();
     let id = identify(&p, SensorConfig::default(), 10, 20);
-    println!("Identification of the paper preset, the paper's way: +-5 V PRBS (25 ms clock), 20 s at");
-    println!("400 Hz, rapier scene, encoders 400 pulses/rev x4, 8-bit DAC, batch LS of the 2x2 ARX(2,2) in mm.");
+    println!(
+        "Identification of the paper preset, the paper's way: +-5 V PRBS (25 ms clock), 20 s at"
+    );
+    println!(
+        "400 Hz, rapier scene, encoders 400 pulses/rev x4, 8-bit DAC, batch LS of the 2x2 ARX(2,2) in mm."
+    );
     println!(
         "{:<8} | {:>22} | {:>22} | {:>9} | {:>9}",
         "pole", "Table 1: f, |z|, decay", "ours: f, |z|, decay", "f error", "decay err"
@@ -118,8 +130,18 @@ fn paper_preset_identifies_as_table_1() {
         "         theta_2 = [-0.0020, 0.0070, -1.9683, 0.9812, 0.0008, 0.0021, 0.0150, -0.0127]"
     );
     for (i, (ef, ed)) in e.iter().enumerate() {
-        assert!(ef.abs() < 0.05, "{}: frequency off by {:.2} %", TABLE1[i].0, 100.0 * ef);
-        assert!(ed.abs() < 0.25, "{}: decay rate off by {:.2} %", TABLE1[i].0, 100.0 * ed);
+        assert!(
+            ef.abs() < 0.05,
+            "{}: frequency off by {:.2} %",
+            TABLE1[i].0,
+            100.0 * ef
+        );
+        assert!(
+            ed.abs() < 0.25,
+            "{}: decay rate off by {:.2} %",
+            TABLE1[i].0,
+            100.0 * ed
+        );
         // DESIGN.md §8's acceptance rule for the preset: within 10 % in frequency and |z|.
         let (_, _, m) = TABLE1[i];
         assert!((id.poles[i].1 / m - 1.0).abs() < 0.10);
@@ -133,9 +155,19 @@ fn prbs_clock_and_encoder_counting_are_measured_choices() {
     x1.encoder.counts_per_pulse = 1;
     let cases = [
         ("ideal sensors, 25 ms clock", &p, SensorConfig::IDEAL, 10),
-        ("x4 encoder, PRBS every tick", &p, SensorConfig::default(), 1),
+        (
+            "x4 encoder, PRBS every tick",
+            &p,
+            SensorConfig::default(),
+            1,
+        ),
         ("x1 encoder, 25 ms clock", &x1, SensorConfig::default(), 10),
-        ("x4 encoder, 25 ms clock (chosen)", &p, SensorConfig::default(), 10),
+        (
+            "x4 encoder, 25 ms clock (chosen)",
+            &p,
+            SensorConfig::default(),
+            10,
+        ),
     ];
     let mut errs = Vec::new();
     for (name, params, sensors, clock) in cases {
@@ -153,10 +185,18 @@ fn prbs_clock_and_encoder_counting_are_measured_choices() {
         errs.push(e);
     }
     // Without quantisation the preset reproduces Table 1's diagonal poles almost exactly.
-    assert!(errs[0].iter().all(|(f, d)| f.abs() < 0.005 && d.abs() < 0.02));
+    assert!(
+        errs[0]
+            .iter()
+            .all(|(f, d)| f.abs() < 0.005 && d.abs() < 0.02)
+    );
     // A PRBS clocked every tick, or x1 counting, biases the decay rate beyond the 25 % target:
     // these are why the scenario clocks the PRBS every 10 ticks and the preset decodes x4.
     assert!(errs[1][0].1.abs() > 0.25);
     assert!(errs[2][0].1.abs() > 0.25);
-    assert!(errs[3].iter().all(|(f, d)| f.abs() < 0.05 && d.abs() < 0.25));
+    assert!(
+        errs[3]
+            .iter()
+            .all(|(f, d)| f.abs() < 0.05 && d.abs() < 0.25)
+    );
 }

@@ -8,6 +8,8 @@
 //! then played open loop into the rapier scene, through the DAC, to check that the masses really
 //! move by 15 mm.
 
+#![allow(clippy::needless_range_loop)] // per-axis loops index several arrays
+
 mod common;
 
 use common::*;
@@ -49,11 +51,22 @@ fn nine_volts_hold_15_mm_sines_at_the_tracking_frequency() {
     let p = paper();
     let rail = p.dac.range_v;
     println!("Voltage amplitudes to hold 15 mm sines (eq. 1's frequency response):");
-    println!("{:>6} | {:>17} | {:>17} | {:>17}", "f [Hz]", "both in phase", "M1 alone (M2 0)", "M2 alone (M1 0)");
+    println!(
+        "{:>6} | {:>17} | {:>17} | {:>17}",
+        "f [Hz]", "both in phase", "M1 alone (M2 0)", "M2 alone (M1 0)"
+    );
     for f in [0.2, 0.5, 1.0, 2.0, 3.0, 5.0] {
         let both = voltages_for(&p, f, in_phase());
-        let m1 = voltages_for(&p, f, [Complex::new(AMPLITUDE_M, 0.0), Complex::new(0.0, 0.0)]);
-        let m2 = voltages_for(&p, f, [Complex::new(0.0, 0.0), Complex::new(AMPLITUDE_M, 0.0)]);
+        let m1 = voltages_for(
+            &p,
+            f,
+            [Complex::new(AMPLITUDE_M, 0.0), Complex::new(0.0, 0.0)],
+        );
+        let m2 = voltages_for(
+            &p,
+            f,
+            [Complex::new(0.0, 0.0), Complex::new(AMPLITUDE_M, 0.0)],
+        );
         println!(
             "{f:6.1} | {:6.2} V {:6.2} V | {:6.2} V {:6.2} V | {:6.2} V {:6.2} V",
             both[0].norm(),

@@ -1,13 +1,15 @@
 //! The rapier scene's physics against independent truths: statics, the wheel's force, end stops,
 //! the nonlinearities, determinism, and the runtime controls.
 
+#![allow(clippy::needless_range_loop)] // per-axis loops index several arrays
+
 mod common;
 
 use common::*;
 use controller::{Command, RigIo};
 use sim::{
-    Disturbance, EndStopContact, InitialState, Nonlinearities, PlantConfig, PlantKind,
-    RapierPlant, SensorConfig, SimPlant,
+    Disturbance, EndStopContact, InitialState, Nonlinearities, PlantConfig, PlantKind, RapierPlant,
+    SensorConfig, SimPlant,
 };
 use std::f64::consts::PI;
 
@@ -68,7 +70,10 @@ fn static_deflection_under_gravity_is_analytic() {
             want[1] * 1e3
         );
         for i in 0..2 {
-            assert!((got[i] - want[i]).abs() < 1e-6, "stage {i}: {got:?} vs {want:?}");
+            assert!(
+                (got[i] - want[i]).abs() < 1e-6,
+                "stage {i}: {got:?} vs {want:?}"
+            );
         }
         assert!((wrong[0] - want[0]).abs() > 1e-3);
     }
@@ -92,8 +97,12 @@ fn eccentric_wheel_transmits_m_e_omega_squared() {
         // The linear plant shakes its mass with exactly m·e·ω²; the rapier plant's force goes
         // through the wheel's joint. Compare steady-state response amplitudes (lock-in over whole
         // periods from 5 s on, when the transients are gone).
-        let r = run(rapier.as_mut(), InitialState::REST, 6000, |_, _| Command::ZERO);
-        let l = run(linear.as_mut(), InitialState::REST, 6000, |_, _| Command::ZERO);
+        let r = run(rapier.as_mut(), InitialState::REST, 6000, |_, _| {
+            Command::ZERO
+        });
+        let l = run(linear.as_mut(), InitialState::REST, 6000, |_, _| {
+            Command::ZERO
+        });
         let window = 2000..6000;
         let force: Vec<f64> = r[window.clone()]
             .iter()
@@ -132,23 +141,31 @@ fn runaway_command_ends_on_the_end_stop_without_nan() {
     let mut prev = [0.0; 2];
     let mut hit = [false; 2];
     let mut flagged = [false; 2];
-    let trace = run(&mut r, InitialState::displaced([0.0, 0.001]), 8000, |_, s| {
-        let mut u = [0.0; 2];
-        for i in 0..2 {
-            let dv = s.y_m[i] - prev[i];
-            u[i] = if dv >= 0.0 { 1000.0 } else { -1000.0 };
-            prev[i] = s.y_m[i];
-            flagged[i] |= s.status.end_stop[i];
-        }
-        Command { volts: u }
-    });
+    let trace = run(
+        &mut r,
+        InitialState::displaced([0.0, 0.001]),
+        8000,
+        |_, s| {
+            let mut u = [0.0; 2];
+            for i in 0..2 {
+                let dv = s.y_m[i] - prev[i];
+                u[i] = if dv >= 0.0 { 1000.0 } else { -1000.0 };
+                prev[i] = s.y_m[i];
+                flagged[i] |= s.status.end_stop[i];
+            }
+            Command { volts: u }
+        },
+    );
     let eq = p.equilibrium_m();
     for t in &trace {
         for i in 0..2 {
             let m = p.mass(i);
             let y = eq[i] + t.truth.x_m[i];
             assert!(t.truth.x_m[i].is_finite() && t.truth.v_m_per_s[i].is_finite());
-            assert!(y > m.end_stop_lower_m - 5e-4 && y < m.end_stop_upper_m + 5e-4, "{y}");
+            assert!(
+                y > m.end_stop_lower_m - 5e-4 && y < m.end_stop_upper_m + 5e-4,
+                "{y}"
+            );
             hit[i] |= y <= m.end_stop_lower_m + 1e-4 || y >= m.end_stop_upper_m - 1e-4;
             assert!(t.sample.applied_v[i].abs() <= 9.0);
         }
@@ -218,8 +235,16 @@ fn bits(trace: &[Tick]) -> Vec<u64> {
             let s = &t.sample;
             let tr = &t.truth;
             [
-                s.y_m[0], s.y_m[1], s.applied_v[0], s.applied_v[1], tr.x_m[0], tr.x_m[1],
-                tr.v_m_per_s[0], tr.v_m_per_s[1], tr.wheel_angle_rad[0], tr.disturbance_n[1],
+                s.y_m[0],
+                s.y_m[1],
+                s.applied_v[0],
+                s.applied_v[1],
+                tr.x_m[0],
+                tr.x_m[1],
+                tr.v_m_per_s[0],
+                tr.v_m_per_s[1],
+                tr.wheel_angle_rad[0],
+                tr.disturbance_n[1],
             ]
         })
         .map(f64::to_bits)
@@ -231,7 +256,12 @@ fn same_seed_gives_bit_identical_traces() {
     let p = paper();
     let go = |seed| {
         let mut r = busy_config(seed).build(&p).unwrap();
-        bits(&run(r.as_mut(), InitialState::REST, 2000, prbs_commands(5.0, 10)))
+        bits(&run(
+            r.as_mut(),
+            InitialState::REST,
+            2000,
+            prbs_commands(5.0, 10),
+        ))
     };
     let a = go(42);
     let b = go(42);
@@ -239,14 +269,26 @@ fn same_seed_gives_bit_identical_traces() {
     assert!(a != go(43), "another seed must give another trace");
     // A reset run repeats a fresh one.
     let mut r = busy_config(42).build(&p).unwrap();
-    let _ = run(r.as_mut(), InitialState::displaced([0.01, 0.0]), 500, prbs_commands(3.0, 7));
-    let again = bits(&run(r.as_mut(), InitialState::REST, 2000, prbs_commands(5.0, 10)));
+    let _ = run(
+        r.as_mut(),
+        InitialState::displaced([0.01, 0.0]),
+        500,
+        prbs_commands(3.0, 7),
+    );
+    let again = bits(&run(
+        r.as_mut(),
+        InitialState::REST,
+        2000,
+        prbs_commands(5.0, 10),
+    ));
     assert!(a == again, "reset did not restore the start");
     // The linear and ARX plants are deterministic too.
-    for kind in [PlantKind::Linear] {
+    let table1 = include_str!("../../assets/models/table1.toml");
+    for kind in [PlantKind::Linear, PlantKind::Arx] {
         let mut cfg = busy_config(42);
         cfg.kind = kind;
-        let mut x = cfg.build(&p).unwrap();
+        let model = controller::arx::ArxModel::from_toml_str(table1, "table1.toml").unwrap();
+        let mut x = cfg.build_with_model(&p, Some(model)).unwrap();
         let t1 = bits(&run(x.as_mut(), InitialState::REST, 1000, prbs_commands(5.0, 10)));
         let t2 = bits(&run(x.as_mut(), InitialState::REST, 1000, prbs_commands(5.0, 10)));
         assert!(t1 == t2);
@@ -333,11 +375,18 @@ fn spring_nonlinearity_keeps_rest_and_hardens() {
     );
     let t = run(&mut nl, InitialState::REST, 4000, hold);
     let drift = x(&t, 0)[..400].iter().fold(0.0f64, |m, v| m.max(v.abs()));
-    assert!(drift < 1e-7, "the nonlinear equilibrium is not at rest: {drift}");
+    assert!(
+        drift < 1e-7,
+        "the nonlinear equilibrium is not at rest: {drift}"
+    );
     let mut lin = rapier_with(&p, Nonlinearities::default(), SensorConfig::IDEAL);
     let l = run(&mut lin, InitialState::REST, 4000, hold);
     let (a, b) = (t[3999].truth.x_m[0], l[3999].truth.x_m[0]);
-    println!("5 V on M1: hardened springs {:.3} mm, linear {:.3} mm", a * 1e3, b * 1e3);
+    println!(
+        "5 V on M1: hardened springs {:.3} mm, linear {:.3} mm",
+        a * 1e3,
+        b * 1e3
+    );
     assert!(a < 0.97 * b && a > 0.5 * b);
 }
 
@@ -414,6 +463,8 @@ fn random_excitations_are_what_they_say() {
     }
     println!("random wheel speeds at the end of each hold [Hz]: {speeds:.2?}");
     assert!(speeds.iter().all(|s| (2.0..=6.0).contains(s)));
-    let spread = speeds.iter().fold(0.0f64, |m, s| m.max((s - speeds[0]).abs()));
+    let spread = speeds
+        .iter()
+        .fold(0.0f64, |m, s| m.max((s - speeds[0]).abs()));
     assert!(spread > 0.2);
 }

@@ -1,17 +1,22 @@
 //! The three plants behind one interface: built from a scenario's `[plant]` table, driven by the
 //! controller's own loop and laws, all keeping the same timing contract and sensor stages.
 
+#![allow(clippy::needless_range_loop)] // per-axis loops index several arrays
+
 mod common;
 
 use common::*;
+use controller::control_loop::MemoryRecorder;
 use controller::law::{OpenLoop, Pid, PidGains};
 use controller::signal::Signal;
-use controller::control_loop::MemoryRecorder;
 use controller::{Command, References, RigIo, run_loop};
 use sim::{PlantConfig, PlantKind, SensorConfig, SimPlant};
 
 fn table1_path() -> String {
-    format!("{}/../assets/models/table1.toml", env!("CARGO_MANIFEST_DIR"))
+    format!(
+        "{}/../assets/models/table1.toml",
+        env!("CARGO_MANIFEST_DIR")
+    )
 }
 
 fn from_scenario(kind: &str) -> Box<dyn SimPlant> {
@@ -55,13 +60,24 @@ fn every_plant_builds_from_a_scenario_table_and_runs_any_law() {
         )
         .unwrap();
         let mut rec = MemoryRecorder::default();
-        run_loop(&mut plant, &mut law, &mut References::zero(dt), 800, &mut rec).unwrap();
+        run_loop(
+            &mut plant,
+            &mut law,
+            &mut References::zero(dt),
+            800,
+            &mut rec,
+        )
+        .unwrap();
         assert_eq!(rec.ticks.len(), 800);
         for t in &rec.ticks {
             assert!(t.sample.y_m.iter().all(|v| v.is_finite()));
             assert!(t.truth.is_some());
         }
-        let moved = rec.ticks.iter().map(|t| t.sample.y_m[1].abs()).fold(0.0, f64::max);
+        let moved = rec
+            .ticks
+            .iter()
+            .map(|t| t.sample.y_m[1].abs())
+            .fold(0.0, f64::max);
         assert!(moved > 1e-4, "{kind}: {moved}");
     }
     // A PID holds a 10 mm step on the physical plants, unchanged between them.
@@ -85,7 +101,10 @@ fn every_plant_builds_from_a_scenario_table_and_runs_any_law() {
         plant.set_wheel_on(0, false).unwrap();
         run_loop(&mut plant, &mut law, &mut refs, 2400, &mut rec).unwrap();
         let last = rec.ticks.last().unwrap().sample.y_m;
-        assert!((last[0] - 0.01).abs() < 5e-4 && (last[1] - 0.01).abs() < 5e-4, "{kind}: {last:?}");
+        assert!(
+            (last[0] - 0.01).abs() < 5e-4 && (last[1] - 0.01).abs() < 5e-4,
+            "{kind}: {last:?}"
+        );
     }
 }
 
@@ -101,12 +120,24 @@ fn every_plant_keeps_the_timing_contract_and_the_output_stage() {
         plant.set_wheel_on(0, false).unwrap();
         plant.reset_to_rest();
         let lsb = p.dac_lsb_v();
-        let s0 = plant.exchange(&Command { volts: [5.0, -20.0] }).unwrap();
+        let s0 = plant
+            .exchange(&Command {
+                volts: [5.0, -20.0],
+            })
+            .unwrap();
         assert_eq!((s0.tick, s0.t_s), (0, 0.0));
-        assert_eq!(s0.applied_v, [0.0, 0.0], "{kind:?}: nothing applied before t = 0");
+        assert_eq!(
+            s0.applied_v,
+            [0.0, 0.0],
+            "{kind:?}: nothing applied before t = 0"
+        );
         assert_eq!(s0.y_m, [0.0, 0.0]);
         assert_eq!(plant.tick(), 0);
-        let s1 = plant.exchange(&Command { volts: [f64::NAN, 1.0] }).unwrap();
+        let s1 = plant
+            .exchange(&Command {
+                volts: [f64::NAN, 1.0],
+            })
+            .unwrap();
         // Call 1 applies call 0's command, through the DAC: 5 V -> code 71, -20 V -> -9 V.
         assert_eq!(s1.applied_v, [71.0 * lsb, -9.0], "{kind:?}");
         assert_eq!((s1.tick, plant.tick()), (1, 1));
@@ -136,7 +167,12 @@ fn measurement_noise_has_its_deviation_and_the_truth_stays_clean() {
         noise_std_m: 1e-4,
     });
     let mut plant = cfg.build(&p).unwrap();
-    let t = run(plant.as_mut(), sim::InitialState::REST, 20_000, prbs_commands(2.0, 10));
+    let t = run(
+        plant.as_mut(),
+        sim::InitialState::REST,
+        20_000,
+        prbs_commands(2.0, 10),
+    );
     let e: Vec<f64> = t.iter().map(|t| t.sample.y_m[0] - t.truth.x_m[0]).collect();
     let sd = (e.iter().map(|v| v * v).sum::<f64>() / e.len() as f64).sqrt();
     assert!((sd - 1e-4).abs() < 5e-6, "{sd}");
@@ -147,7 +183,12 @@ fn the_pose_is_a_drawable_rig() {
     let p = paper();
     for kind in ["rapier", "linear", "arx"] {
         let mut plant = from_scenario(kind);
-        let t = run(plant.as_mut(), sim::InitialState::REST, 400, prbs_commands(5.0, 10));
+        let t = run(
+            plant.as_mut(),
+            sim::InitialState::REST,
+            400,
+            prbs_commands(5.0, 10),
+        );
         let pose = plant.pose();
         let truth = t[t.len() - 1].truth;
         let eq = p.equilibrium_m();

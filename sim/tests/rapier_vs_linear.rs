@@ -1,6 +1,8 @@
 //! The rapier scene against its oracle, eq. (1) discretised exactly (LinearPlant), with the
 //! nonlinearities off and the wheels stopped.
 
+#![allow(clippy::needless_range_loop)] // per-axis loops index several arrays
+
 mod common;
 
 use common::*;
@@ -18,8 +20,12 @@ fn compare(name: &str, params: &sim::RigParams, init: InitialState, prbs: bool) 
         )
     } else {
         (
-            run(rapier.as_mut(), init, TEN_S, |_, _| controller::Command::ZERO),
-            run(linear.as_mut(), init, TEN_S, |_, _| controller::Command::ZERO),
+            run(rapier.as_mut(), init, TEN_S, |_, _| {
+                controller::Command::ZERO
+            }),
+            run(linear.as_mut(), init, TEN_S, |_, _| {
+                controller::Command::ZERO
+            }),
         )
     };
     let e = [0, 1].map(|i| nrmse(&x(&r, i), &x(&l, i)).expect("non-trivial reference"));
@@ -46,7 +52,12 @@ fn free_response_matches_linear_plant_within_1_percent() {
 
 #[test]
 fn prbs_response_matches_linear_plant_within_1_percent() {
-    let e = compare("+-5 V PRBS, 25 ms clock", &paper(), InitialState::REST, true);
+    let e = compare(
+        "+-5 V PRBS, 25 ms clock",
+        &paper(),
+        InitialState::REST,
+        true,
+    );
     assert!(e[0] < 0.01 && e[1] < 0.01, "{e:?}");
 }
 

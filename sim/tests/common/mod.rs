@@ -16,7 +16,9 @@ pub fn paper() -> RigParams {
 /// The paper preset with overrides from TOML text.
 pub fn paper_with(overrides: &str) -> RigParams {
     let t: toml::Table = toml::from_str(overrides).expect("test overrides parse");
-    paper().with_overrides(&t).expect("test overrides are valid")
+    paper()
+        .with_overrides(&t)
+        .expect("test overrides are valid")
 }
 
 pub fn plant(kind: PlantKind, params: &RigParams, sensors: SensorConfig) -> Box<dyn SimPlant> {
