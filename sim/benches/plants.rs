@@ -10,9 +10,9 @@
 
 #![allow(clippy::needless_range_loop)] // per-axis loops index several arrays
 
+use controller::Command;
 use controller::arx::ArxModel;
 use controller::signal::Prbs;
-use controller::Command;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use sim::{
     ArxPlant, InitialState, LinearPlant, PlantConfig, PlantKind, RapierPlant, RigParams,

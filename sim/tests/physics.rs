@@ -289,8 +289,18 @@ fn same_seed_gives_bit_identical_traces() {
         cfg.kind = kind;
         let model = controller::arx::ArxModel::from_toml_str(table1, "table1.toml").unwrap();
         let mut x = cfg.build_with_model(&p, Some(model)).unwrap();
-        let t1 = bits(&run(x.as_mut(), InitialState::REST, 1000, prbs_commands(5.0, 10)));
-        let t2 = bits(&run(x.as_mut(), InitialState::REST, 1000, prbs_commands(5.0, 10)));
+        let t1 = bits(&run(
+            x.as_mut(),
+            InitialState::REST,
+            1000,
+            prbs_commands(5.0, 10),
+        ));
+        let t2 = bits(&run(
+            x.as_mut(),
+            InitialState::REST,
+            1000,
+            prbs_commands(5.0, 10),
+        ));
         assert!(t1 == t2);
     }
 }
