@@ -9,7 +9,7 @@
 //! velocity is the backward difference (y(k) − y(k − 1))/T.
 
 use crate::config::{ConfigError, Disturbance, PlantConfig, PlantKind};
-use crate::params::RigParams;
+use crate::params::{MAX_WHEEL_SPEED_HZ, RigParams};
 use crate::plant::{
     Begin, Core, Disturbers, EndStopContact, InitialState, KinematicWheel, Pose, SimPlant,
 };
@@ -67,7 +67,7 @@ impl ArxPlant {
         Ok(ArxPlant {
             per_metre: model.output_unit().per_metre(),
             core: Core::new(params, &cfg),
-            dist: Disturbers::new(&cfg),
+            dist: Disturbers::new(&cfg, MAX_WHEEL_SPEED_HZ, "the parameter limit")?,
             wheels: [
                 KinematicWheel::new(params, 0),
                 KinematicWheel::new(params, 1),

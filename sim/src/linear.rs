@@ -14,7 +14,7 @@
 //! and DAC apply when the configuration asks for them.
 
 use crate::config::{ConfigError, Disturbance, PlantConfig, PlantKind};
-use crate::params::RigParams;
+use crate::params::{MAX_WHEEL_SPEED_HZ, RigParams};
 use crate::plant::{
     Begin, Core, Disturbers, EndStopContact, InitialState, KinematicWheel, Pose, SimPlant,
 };
@@ -90,7 +90,7 @@ impl LinearPlant {
         }
         Ok(LinearPlant {
             core: Core::new(params, &cfg),
-            dist: Disturbers::new(&cfg),
+            dist: Disturbers::new(&cfg, MAX_WHEEL_SPEED_HZ, "the parameter limit")?,
             wheels: [
                 KinematicWheel::new(params, 0),
                 KinematicWheel::new(params, 1),

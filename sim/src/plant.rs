@@ -329,16 +329,33 @@ impl DisturbanceSource {
 #[derive(Clone, Debug)]
 pub(crate) struct Disturbers {
     pub axes: [DisturbanceSource; AXES],
+    /// The fastest wheel speed this plant can run [Hz] (the rapier scene's depends on its step).
+    max_speed_hz: f64,
+    /// Why, for the error message.
+    max_speed_reason: &'static str,
 }
 
 impl Disturbers {
-    pub fn new(cfg: &PlantConfig) -> Self {
-        Disturbers {
+    /// The streams of a configuration, for a plant whose wheels can turn at up to `max_speed_hz`
+    /// (`reason` explains the limit in errors). Fails when the configuration's disturbances break
+    /// the limit.
+    pub fn new(
+        cfg: &PlantConfig,
+        max_speed_hz: f64,
+        reason: &'static str,
+    ) -> Result<Self, ConfigError> {
+        let d = Disturbers {
             axes: [
-                DisturbanceSource::new(cfg.disturbance.m1, sub_seed(cfg.seed, 10)),
-                DisturbanceSource::new(cfg.disturbance.m2, sub_seed(cfg.seed, 11)),
+                DisturbanceSource::new(Disturbance::Off, sub_seed(cfg.seed, 10)),
+                DisturbanceSource::new(Disturbance::Off, sub_seed(cfg.seed, 11)),
             ],
-        }
+            max_speed_hz,
+            max_speed_reason: reason,
+        };
+        let mut d = d;
+        d.set(0, cfg.disturbance.m1)?;
+        d.set(1, cfg.disturbance.m2)?;
+        Ok(d)
     }
 
     pub fn restart(&mut self) {
@@ -349,11 +366,29 @@ impl Disturbers {
 
     pub fn set(&mut self, axis: usize, d: Disturbance) -> Result<(), ConfigError> {
         check_axis(axis)?;
-        d.validate(if axis == 0 {
+        let field = if axis == 0 {
             "disturbance.m1"
         } else {
             "disturbance.m2"
-        })?;
+        };
+        d.validate(field)?;
+        let (name, top) = match d {
+            Disturbance::Wheel { speed_hz } => ("speed_hz", speed_hz),
+            Disturbance::RandomWheel {
+                mean_hz, spread_hz, ..
+            } => ("spread_hz", mean_hz + spread_hz),
+            _ => ("", 0.0),
+        };
+        if top > self.max_speed_hz {
+            return Err(ConfigError::Invalid {
+                field: format!("{field}.{name}"),
+                value: top,
+                rule: format!(
+                    "this plant runs its wheels at up to {:.1} Hz ({})",
+                    self.max_speed_hz, self.max_speed_reason
+                ),
+            });
+        }
         self.axes[axis].set(d);
         Ok(())
     }

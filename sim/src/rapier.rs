@@ -2,54 +2,97 @@
 //!
 //! # The scene
 //!
-//! * **Masses.** Each stage is a dynamic carriage on a [`PrismaticJointBuilder`] joint along Y to
-//!   the ground, with gravity on. The carriage's rapier origin is its static equilibrium (the
-//!   joint coordinate is the deviation from it), which keeps rapier's f32 positions small and
-//!   precise; pillar heights are `equilibrium + joint coordinate` in f64.
-//! * **End stops.** The prismatic joint's limits, at the stops of [`crate::params::MassParams`]:
-//!   hard, inelastic travel limits. A runaway command parks the mass on its stop.
+//! * **Masses.** Each stage is a dynamic carriage guided along the vertical pillar (Y) with gravity
+//!   on. The guide is a prismatic constraint expressed through rapier's body-level locked axes
+//!   (`enabled_translations(false, true, false)` + `lock_rotations()`): exact, drift-free and
+//!   free of solver rows. A `PrismaticJointBuilder` joint was measured at 7.7–8.3 µs per step for
+//!   this scene against 4.2–4.8 µs for the locked-axes form, which agreed with it to 0.1 %. The
+//!   carriage's rapier origin is its static equilibrium (the coordinate is the deviation from it),
+//!   which keeps rapier's f32 positions small and precise; pillar heights are
+//!   `equilibrium + coordinate` in f64.
+//! * **End stops.** One impulse joint per carriage to the ground, with no locked axis and limits on
+//!   Y at the stops of [`crate::params::MassParams`]. Rapier's joint limits act only once crossed,
+//!   so after every step a carriage beyond a stop is put back on it and its velocity into the stop
+//!   removed: a hard, perfectly inelastic stop with no penetration and no bounce; the limit then
+//!   holds it there. A runaway command parks the mass on its stop.
 //! * **Springs and dampers: explicit user forces at a small step.** Before every physics step the
 //!   plant computes K₁, K₂ (with their optional hardening and buckling), B₁, B₂ and the motor
-//!   forces from the current state, and sets them with `reset_forces` + `add_force` (rapier keeps
+//!   forces from the current state and sets them with `reset_forces` + `add_force` (rapier keeps
 //!   user forces until they are reset). Rapier integrates them with symplectic Euler, one solver
-//!   iteration per step. We chose this over implicit joint springs (a `ForceBased` position motor
-//!   or `SpringJointBuilder`), which are stable at any step but damp numerically, ζ ≈ ωh/2 (0.06 on
-//!   the 8 Hz mode at one step per tick: more than M2's physical damping ratio); user forces at
-//!   h = 250 µs are symplectic — no numerical damping, energy bounded — and frequency-accurate to
-//!   (ωh)²/24 ≈ 7·10⁻⁶. Measured figures: the crate README and `examples/spring_mechanisms.rs`.
-//!   Rapier's own substeps (`num_solver_iterations` > 1) are not used: with explicit forces held
-//!   over the outer step they pump energy (DESIGN.md §5).
+//!   iteration per step. Three details make the scheme second-order accurate where a naive use is
+//!   first-order: the velocity used by dampers and back-EMF is synchronised to the position
+//!   (`(3 v_n − v_{n−1})/2`, symplectic Euler's velocity lags by h/2), the initial velocity is
+//!   staggered by −h/2·a₀, and the first kick of a tick takes the mean of the old and new ZOH
+//!   voltage (the kick at t_n stands for [t_n − h/2, t_n + h/2]).
+//!
+//!   We chose this over implicit joint springs (a `ForceBased` position motor, or
+//!   `SpringJointBuilder`), measured in `examples/spring_mechanisms.rs` on the undamped preset
+//!   over 10 s of free response:
+//!
+//!   | mechanism, physics steps per tick | energy after 10 s | mode 1 (2.60 Hz)   | mode 2 (8.07 Hz)   |
+//!   |-----------------------------------|-------------------|--------------------|--------------------|
+//!   | explicit user forces, 1           | 100.94 %          | +0.007 %, ζ 0      | +0.067 %, ζ 0      |
+//!   | implicit joint springs, 1         | 0.02 %            | −0.035 %, ζ 0.020  | −0.33 %, ζ 0.063   |
+//!   | explicit user forces, 5 (default) | 100.03 %          | +0.001 %, ζ 0      | +0.003 %, ζ 0      |
+//!   | implicit joint springs, 5         | 3.4 %             | −0.001 %, ζ 0.0041 | −0.013 %, ζ 0.013  |
+//!
+//!   The implicit spring's numerical damping is ζ ≈ ωh/2, at 5 steps per tick still 14 % of M2's
+//!   physical damping ratio (0.09); the explicit forces add none, and their energy stays within
+//!   ±0.07 % (a bounded oscillation between the modes, no drift over 60 s). Rapier's own
+//!   substeps (`num_solver_iterations` > 1) are not used: with explicit forces held over the outer
+//!   step they pump energy (DESIGN.md §5).
 //! * **Rack and pinion.** Rapier's impulse joints have no gear constraint (rapier issue #922), so
 //!   each motor is an electrical–mechanical element outside the solver: the winding current
-//!   `L di/dt = V − R i − Ke·N·ẋ/r` (or `i = (V − Ke·N·ẋ/r)/R` without inductance, integrated
-//!   exactly over the step for a constant ẋ), the torque `τ = Kt·i`, and the rack force `N·τ/r`.
-//!   The rotor's inertia is reflected onto the rack as J·N²/r² and is part of the carriage's rapier
-//!   mass; gravity acts on the true mass only, through the carriage's gravity scale
-//!   `(M − J·N²/r² − m_wheel)/(M − m_wheel)`.
+//!   `L di/dt = V − R i − Ke·N·ẋ/r` (or `i = (V − Ke·N·ẋ/r)/R` without inductance; with it, the
+//!   current is integrated exactly over each half step for a constant speed), the torque
+//!   `τ = Kt·i`, and the rack force `N·τ/r` added to the carriage. The rotor's inertia is
+//!   reflected onto the rack as J·N²/r² and is part of the carriage's rapier mass; gravity acts on
+//!   the true mass only, through the carriage's gravity scale `(M − J·N²/r² − m_wheel)/(M −
+//!   m_wheel)`. The exact alternative, a multibody `MultibodyDofCoupling`, costs about 1.7× more
+//!   (DESIGN.md §5) and would not carry the backlash model.
 //! * **Backlash (nonlinearity).** With backlash on, the reflected inertia leaves the carriage and
-//!   becomes a 1-DoF pinion state of its own (rack-equivalent metres), integrated by the plant. The
-//!   motor drives the pinion; the pinion pushes the rack only when the dead band `backlash_m` is
-//!   taken up, through the mesh's contact stiffness and damping (never pulling). The encoder sits
-//!   on the pinion, so it reads the pinion.
+//!   becomes a 1-DoF pinion state of its own (rack-equivalent metres), integrated by the plant
+//!   (sub-stepped so that the mesh contact stays below ωh = 0.2). The motor drives the pinion; the
+//!   pinion pushes the rack only when the dead band `backlash_m` is taken up, through the mesh's
+//!   contact stiffness and damping (never pulling). The encoder sits on the pinion, so it reads
+//!   the pinion.
 //! * **Coulomb friction (nonlinearity).** A `ForceBased` velocity motor with target 0 on each
-//!   prismatic joint, its force capped at `coulomb_friction_n`: the solver's clamped impulse is
-//!   exact stick–slip friction.
-//! * **Eccentric wheels.** Each wheel is a dynamic body on a [`RevoluteJointBuilder`] joint (axis
-//!   Z) to its carriage, its centre of mass offset by e from the axle, with
-//!   `allow_fast_rotation(true)` and a `ForceBased` velocity motor limited to the drive's torque.
-//!   The reaction really goes through the joint to the carriage; the plant never adds it. Off, the
-//!   motor brakes the wheel and the eccentric hangs at the bottom, where it exerts no torque and
-//!   moves rigidly with the carriage.
+//!   carriage's ground joint, its force capped at `coulomb_friction_n`: the solver's clamped
+//!   impulse is stick–slip friction (a stuck mass creeps below 10⁻¹² m/s).
+//! * **Eccentric wheels.** Each wheel is a dynamic body turning in the XY plane on a revolute joint
+//!   to its carriage: a generic joint locking both in-plane translations of the axle, its
+//!   out-of-plane motion locked on the body, rotation about Z free and driven by a `ForceBased`
+//!   velocity motor limited to the drive's torque, with `allow_fast_rotation(true)`. Its centre of
+//!   mass is offset by e from the axle. The reaction really goes through the joint to the
+//!   carriage; the plant never adds it. Off, the motor brakes the wheel and the eccentric hangs at
+//!   the bottom, where it exerts no torque and moves rigidly with the carriage. Measured
+//!   (`tests/physics.rs`): the transmitted force amplitude is m·e·ω² within +0.33 % at 4 Hz,
+//!   +0.43 % at 8 Hz, +0.85 % at 12 Hz, +1.7 % at 20 Hz (+0.8 % with 10 substeps); the wheel turns
+//!   slower than its set speed by ≈ (ωh)²/2 (rapier's joint correction), 4·10⁻⁵ at 3 Hz. A wheel
+//!   may turn at most 0.08 rad per physics step (25 Hz at 5 substeps); faster speeds are refused
+//!   with a request for more substeps.
 //! * **Stepping.** `substeps` physics steps of h = T/substeps per tick T = 2.5 ms, the voltage held
 //!   over the whole tick (zero-order hold), per the timing contract of [`controller::io`].
 //!
-//! # Accuracy and cost of the default (10 substeps, h = 250 µs)
+//! # Accuracy and cost
 //!
-//! Against [`crate::LinearPlant`] with the nonlinearities off and the wheels stopped, see the
-//! crate-level docs and `tests/rapier_vs_linear.rs` for the measured figures.
+//! Against [`crate::LinearPlant`] over 10 s (nonlinearities off, wheels stopped), NRMSE of x₁ / x₂,
+//! and simulated seconds per wall second on one core (`cargo bench -p sim --bench plants`, a
+//! shared 2-core machine under load):
+//!
+//! | substeps (h)      | free response     | ±5 V PRBS         | speed    |
+//! |-------------------|-------------------|-------------------|----------|
+//! | 1 (2.5 ms)        | 2.5e-3 / 5.7e-3   | 9.9e-4 / 2.4e-3   | 719×     |
+//! | 2 (1.25 ms)       | 6.1e-4 / 1.4e-3   | 2.4e-4 / 6.0e-4   | 356×     |
+//! | 4 (625 µs)        | 1.5e-4 / 3.5e-4   | 6.1e-5 / 1.5e-4   | 173×     |
+//! | **5 (500 µs)**    | 9.8e-5 / 2.2e-4   | 3.9e-5 / 9.5e-5   | **145×** |
+//! | 10 (250 µs)       | 2.5e-5 / 5.6e-5   | 9.9e-6 / 2.4e-5   | 96×      |
+//!
+//! The default, 5, keeps every test target with a wide margin (errors ~10⁻⁴, energy ±0.04 %, the
+//! wheel's force within 1 % to 12 Hz) at about three times the 50× real-time target.
 
 use crate::config::{ConfigError, Disturbance, PlantConfig, PlantKind};
-use crate::params::{RigParams, SpringParams};
+use crate::params::{MAX_WHEEL_SPEED_HZ, RigParams, SpringParams};
 use crate::plant::{
     Begin, Core, Disturbers, EndStopContact, InitialState, KinematicWheel, Pose, SimPlant,
 };
@@ -67,6 +110,11 @@ const WHEEL_DRIVE_DAMPING: f64 = 100.0;
 /// Damping factor of the friction motor [N·s/m]: so large that sticking is rigid up to the cap
 /// (a stuck mass creeps at F/10¹², below 10⁻¹² m/s).
 const FRICTION_MOTOR_DAMPING: f64 = 1.0e12;
+/// The most a wheel may turn in one physics step [rad]. Rapier's joint correction takes back a
+/// fraction ≈ (ωh)²/2 of each step's rotation (measured: −0.3 % at 0.08 rad per step), and
+/// beyond about 0.09 rad per step the drag it adds stalls the wheel drive. 0.08 rad per step is
+/// 25 Hz at 5 substeps, 51 Hz at 10, 5 Hz at 1.
+const MAX_WHEEL_TURN_PER_STEP_RAD: f64 = 0.08;
 /// A mass within this distance [m] of a stop counts as touching it.
 const END_STOP_TOLERANCE_M: f64 = 1.0e-5;
 
@@ -255,7 +303,11 @@ impl RapierPlant {
         let scene = Self::build_scene(params, &cfg, &axes, h_s, &boot_m, &InitialState::REST);
         let mut plant = RapierPlant {
             core: Core::new(params, &cfg),
-            dist: Disturbers::new(&cfg),
+            dist: Disturbers::new(
+                &cfg,
+                (MAX_WHEEL_TURN_PER_STEP_RAD / h_s / (2.0 * PI)).min(MAX_WHEEL_SPEED_HZ),
+                "at most 0.08 rad per physics step: raise substeps for faster wheels",
+            )?,
             scene,
             axes,
             h_s,

@@ -82,21 +82,29 @@ fn static_deflection_under_gravity_is_analytic() {
 #[test]
 fn eccentric_wheel_transmits_m_e_omega_squared() {
     let p = paper();
-    for axis in 0..2 {
-        let speed_hz = 4.0;
+    for (axis, speed_hz, substeps, tol) in [
+        (0, 4.0, 5, 0.01),
+        (1, 4.0, 5, 0.01),
+        (0, 8.0, 5, 0.01),
+        (1, 8.0, 5, 0.01),
+        (0, 12.0, 5, 0.01),
+        (1, 20.0, 5, 0.025),
+        (1, 20.0, 10, 0.01),
+    ] {
         let omega = 2.0 * PI * speed_hz;
         let w = p.wheel(axis);
         let want_n = w.eccentric_mass_kg * w.eccentric_radius_m * omega * omega;
         let cfg = |kind| {
             PlantConfig::new(kind)
+                .with_substeps(substeps)
                 .with_sensors(SensorConfig::IDEAL)
                 .with_disturbance(axis, Disturbance::Wheel { speed_hz })
         };
         let mut rapier = cfg(PlantKind::Rapier).build(&p).unwrap();
         let mut linear = cfg(PlantKind::Linear).build(&p).unwrap();
         // The linear plant shakes its mass with exactly m·e·ω²; the rapier plant's force goes
-        // through the wheel's joint. Compare steady-state response amplitudes (lock-in over whole
-        // periods from 5 s on, when the transients are gone).
+        // through the wheel's joint. Compare steady-state response amplitudes (from 5 s on, when
+        // the transients are gone), each projected on its own plant's wheel angle.
         let r = run(rapier.as_mut(), InitialState::REST, 6000, |_, _| {
             Command::ZERO
         });
@@ -104,18 +112,25 @@ fn eccentric_wheel_transmits_m_e_omega_squared() {
             Command::ZERO
         });
         let window = 2000..6000;
+        let angle = |tr: &[Tick]| -> Vec<f64> {
+            tr[window.clone()]
+                .iter()
+                .map(|t| t.truth.wheel_angle_rad[axis])
+                .collect()
+        };
+        let (ang_r, ang_l) = (angle(&r), angle(&l));
         let force: Vec<f64> = r[window.clone()]
             .iter()
             .map(|t| t.truth.disturbance_n[axis])
             .collect();
-        let f_amp = lock_in(&force, sim::TICK_S, omega);
+        let f_amp = lock_in_phase(&force, &ang_r);
         for i in 0..2 {
-            let ar = lock_in(&x(&r, i)[window.clone()], sim::TICK_S, omega);
-            let al = lock_in(&x(&l, i)[window.clone()], sim::TICK_S, omega);
+            let ar = lock_in_phase(&x(&r, i)[window.clone()], &ang_r);
+            let al = lock_in_phase(&x(&l, i)[window.clone()], &ang_l);
             let transmitted = want_n * ar / al;
             println!(
-                "wheel {} at {speed_hz} Hz: x{} amplitude rapier {:.4} mm vs linear {:.4} mm -> \
-                 transmitted {:.4} N vs m·e·ω² = {:.4} N ({:+.3} %); reaction seen on the \
+                "wheel {} at {speed_hz} Hz, {substeps} substeps: x{} amplitude rapier {:.4} mm vs linear {:.4} mm -> \
+                 transmitted {:.4} N vs m·e·ω² = {:.4} N ({:+.3} %); tick-mean reaction from the \
                  wheel's state {:.4} N",
                 axis + 1,
                 i + 1,
@@ -126,7 +141,7 @@ fn eccentric_wheel_transmits_m_e_omega_squared() {
                 100.0 * (transmitted / want_n - 1.0),
                 f_amp
             );
-            assert!((transmitted / want_n - 1.0).abs() < 0.01);
+            assert!((transmitted / want_n - 1.0).abs() < tol);
         }
         assert!((f_amp / want_n - 1.0).abs() < 0.01, "{f_amp} vs {want_n}");
     }

@@ -79,3 +79,15 @@ pub fn lock_in(y: &[f64], dt: f64, omega: f64) -> f64 {
     }
     2.0 * (c * c + s * s).sqrt() / y.len() as f64
 }
+
+/// Amplitude of the component of `y` that follows the phase `theta` (one angle per sample):
+/// `2·|Σ y e^{−jθ}| / N`. With the wheel's own angle as `theta`, this is exact in frequency even
+/// when the wheel runs a little off its set speed.
+pub fn lock_in_phase(y: &[f64], theta: &[f64]) -> f64 {
+    let (mut c, mut s) = (0.0, 0.0);
+    for (v, th) in y.iter().zip(theta) {
+        c += v * th.cos();
+        s += v * th.sin();
+    }
+    2.0 * (c * c + s * s).sqrt() / y.len() as f64
+}
