@@ -319,13 +319,28 @@ impl RigParams {
             key: String::new(),
             message: format!("cannot represent the base parameters: {e}"),
         })?;
+        let pristine = base.clone();
         merge(&mut base, overrides, "")?;
-        let p: RigParams = toml::Value::Table(base)
-            .try_into()
-            .map_err(|e: toml::de::Error| ParamError::Override {
-                key: String::new(),
-                message: e.message().trim().to_string(),
-            })?;
+        let p: RigParams = match toml::Value::Table(base).try_into() {
+            Ok(p) => p,
+            Err(e) => {
+                let e: toml::de::Error = e;
+                // Name the key: retry one override leaf at a time.
+                let key = leaves(overrides, "")
+                    .into_iter()
+                    .find(|(_, single)| {
+                        let mut b = pristine.clone();
+                        merge(&mut b, single, "").is_ok()
+                            && toml::Value::Table(b).try_into::<RigParams>().is_err()
+                    })
+                    .map(|(k, _)| k)
+                    .unwrap_or_default();
+                return Err(ParamError::Override {
+                    key,
+                    message: e.message().trim().to_string(),
+                });
+            }
+        };
         p.validate()?;
         Ok(p)
     }
@@ -706,6 +721,33 @@ fn nonneg(field: &str, v: f64) -> Result<(), ParamError> {
     }
 }
 
+/// Every leaf of `over` as (dotted key, a table holding only that leaf).
+fn leaves(over: &toml::Table, prefix: &str) -> Vec<(String, toml::Table)> {
+    let mut out = Vec::new();
+    for (key, value) in over {
+        let path = if prefix.is_empty() {
+            key.clone()
+        } else {
+            format!("{prefix}.{key}")
+        };
+        match value {
+            toml::Value::Table(t) => {
+                for (p, inner) in leaves(t, &path) {
+                    let mut wrapped = toml::Table::new();
+                    wrapped.insert(key.clone(), toml::Value::Table(inner));
+                    out.push((p, wrapped));
+                }
+            }
+            v => {
+                let mut single = toml::Table::new();
+                single.insert(key.clone(), v.clone());
+                out.push((path, single));
+            }
+        }
+    }
+    out
+}
+
 /// Merges `over` into `base`: tables recursively, values replaced. Every key must exist in `base`
 /// with a compatible type.
 fn merge(base: &mut toml::Table, over: &toml::Table, prefix: &str) -> Result<(), ParamError> {
@@ -804,6 +846,13 @@ mod tests {
         let e = p.with_overrides(&t).unwrap_err().to_string();
         assert!(
             e.contains("m1.mass_kg") && e.contains("expected float"),
+            "{e}"
+        );
+
+        let t: toml::Table = toml::from_str("[encoder]\npulses_per_rev = -4\n").unwrap();
+        let e = p.with_overrides(&t).unwrap_err().to_string();
+        assert!(
+            e.contains("`encoder.pulses_per_rev`") && e.contains("u32"),
             "{e}"
         );
 

@@ -299,6 +299,16 @@ impl RapierPlant {
         let y1 = l1 + 0.5 * params.m1.height_m;
         let y2 = y1 + 0.5 * params.m1.height_m + l2 + 0.5 * params.m2.height_m;
         let boot_m = [y1 - origin_m[0], y2 - origin_m[1]];
+        for axis in 0..AXES {
+            if !(axes[axis].lower < boot_m[axis] && boot_m[axis] < axes[axis].upper) {
+                return Err(ConfigError::Inconsistent(format!(
+                    "with the spring nonlinearity, M{}'s static equilibrium ({:.4} m) lies outside \
+                     its end stops",
+                    axis + 1,
+                    origin_m[axis] + boot_m[axis]
+                )));
+            }
+        }
         let h_s = crate::plant::TICK_S / f64::from(cfg.substeps);
         let scene = Self::build_scene(params, &cfg, &axes, h_s, &boot_m, &InitialState::REST);
         let mut plant = RapierPlant {
