@@ -77,16 +77,16 @@
 //! # Accuracy and cost
 //!
 //! Against [`crate::LinearPlant`] over 10 s (nonlinearities off, wheels stopped), NRMSE of x₁ / x₂,
-//! and simulated seconds per wall second on one core (`cargo bench -p sim --bench plants`, a
-//! shared 2-core machine under load):
+//! and simulated seconds per wall second on one core (`cargo bench -p sim --bench plants`, two
+//! runs on a shared 2-core machine under a load of 2.7–4):
 //!
-//! | substeps (h)      | free response     | ±5 V PRBS         | speed    |
-//! |-------------------|-------------------|-------------------|----------|
-//! | 1 (2.5 ms)        | 2.5e-3 / 5.7e-3   | 9.9e-4 / 2.4e-3   | 719×     |
-//! | 2 (1.25 ms)       | 6.1e-4 / 1.4e-3   | 2.4e-4 / 6.0e-4   | 356×     |
-//! | 4 (625 µs)        | 1.5e-4 / 3.5e-4   | 6.1e-5 / 1.5e-4   | 173×     |
-//! | **5 (500 µs)**    | 9.8e-5 / 2.2e-4   | 3.9e-5 / 9.5e-5   | **145×** |
-//! | 10 (250 µs)       | 2.5e-5 / 5.6e-5   | 9.9e-6 / 2.4e-5   | 96×      |
+//! | substeps (h)      | free response     | ±5 V PRBS         | speed          |
+//! |-------------------|-------------------|-------------------|----------------|
+//! | 1 (2.5 ms)        | 2.5e-3 / 5.7e-3   | 9.9e-4 / 2.4e-3   | 719–1100×      |
+//! | 2 (1.25 ms)       | 6.1e-4 / 1.4e-3   | 2.4e-4 / 6.0e-4   | 356–397×       |
+//! | 4 (625 µs)        | 1.5e-4 / 3.5e-4   | 6.1e-5 / 1.5e-4   | 173–277×       |
+//! | **5 (500 µs)**    | 9.8e-5 / 2.2e-4   | 3.9e-5 / 9.5e-5   | **145–224×**   |
+//! | 10 (250 µs)       | 2.5e-5 / 5.6e-5   | 9.9e-6 / 2.4e-5   | 77–96×         |
 //!
 //! The default, 5, keeps every test target with a wide margin (errors ~10⁻⁴, energy ±0.04 %, the
 //! wheel's force within 1 % to 12 Hz) at about three times the 50× real-time target.
