@@ -2,54 +2,97 @@
 //!
 //! # The scene
 //!
-//! * **Masses.** Each stage is a dynamic carriage on a [`PrismaticJointBuilder`] joint along Y to
-//!   the ground, with gravity on. The carriage's rapier origin is its static equilibrium (the
-//!   joint coordinate is the deviation from it), which keeps rapier's f32 positions small and
-//!   precise; pillar heights are `equilibrium + joint coordinate` in f64.
-//! * **End stops.** The prismatic joint's limits, at the stops of [`crate::params::MassParams`]:
-//!   hard, inelastic travel limits. A runaway command parks the mass on its stop.
+//! * **Masses.** Each stage is a dynamic carriage guided along the vertical pillar (Y) with gravity
+//!   on. The guide is a prismatic constraint expressed through rapier's body-level locked axes
+//!   (`enabled_translations(false, true, false)` + `lock_rotations()`): exact, drift-free and
+//!   free of solver rows. A `PrismaticJointBuilder` joint was measured at 7.7–8.3 µs per step for
+//!   this scene against 4.2–4.8 µs for the locked-axes form, which agreed with it to 0.1 %. The
+//!   carriage's rapier origin is its static equilibrium (the coordinate is the deviation from it),
+//!   which keeps rapier's f32 positions small and precise; pillar heights are
+//!   `equilibrium + coordinate` in f64.
+//! * **End stops.** One impulse joint per carriage to the ground, with no locked axis and limits on
+//!   Y at the stops of [`crate::params::MassParams`]. Rapier's joint limits act only once crossed,
+//!   so after every step a carriage beyond a stop is put back on it and its velocity into the stop
+//!   removed: a hard, perfectly inelastic stop with no penetration and no bounce; the limit then
+//!   holds it there. A runaway command parks the mass on its stop.
 //! * **Springs and dampers: explicit user forces at a small step.** Before every physics step the
 //!   plant computes K₁, K₂ (with their optional hardening and buckling), B₁, B₂ and the motor
-//!   forces from the current state, and sets them with `reset_forces` + `add_force` (rapier keeps
+//!   forces from the current state and sets them with `reset_forces` + `add_force` (rapier keeps
 //!   user forces until they are reset). Rapier integrates them with symplectic Euler, one solver
-//!   iteration per step. We chose this over implicit joint springs (a `ForceBased` position motor
-//!   or `SpringJointBuilder`), which are stable at any step but damp numerically, ζ ≈ ωh/2 (0.06 on
-//!   the 8 Hz mode at one step per tick: more than M2's physical damping ratio); user forces at
-//!   h = 250 µs are symplectic — no numerical damping, energy bounded — and frequency-accurate to
-//!   (ωh)²/24 ≈ 7·10⁻⁶. Measured figures: the crate README and `examples/spring_mechanisms.rs`.
-//!   Rapier's own substeps (`num_solver_iterations` > 1) are not used: with explicit forces held
-//!   over the outer step they pump energy (DESIGN.md §5).
+//!   iteration per step. Three details make the scheme second-order accurate where a naive use is
+//!   first-order: the velocity used by dampers and back-EMF is synchronised to the position
+//!   (`(3 v_n − v_{n−1})/2`, symplectic Euler's velocity lags by h/2), the initial velocity is
+//!   staggered by −h/2·a₀, and the first kick of a tick takes the mean of the old and new ZOH
+//!   voltage (the kick at t_n stands for [t_n − h/2, t_n + h/2]).
+//!
+//!   We chose this over implicit joint springs (a `ForceBased` position motor, or
+//!   `SpringJointBuilder`), measured in `examples/spring_mechanisms.rs` on the undamped preset
+//!   over 10 s of free response:
+//!
+//!   | mechanism, physics steps per tick | energy after 10 s | mode 1 (2.60 Hz)   | mode 2 (8.07 Hz)   |
+//!   |-----------------------------------|-------------------|--------------------|--------------------|
+//!   | explicit user forces, 1           | 100.94 %          | +0.007 %, ζ 0      | +0.067 %, ζ 0      |
+//!   | implicit joint springs, 1         | 0.02 %            | −0.035 %, ζ 0.020  | −0.33 %, ζ 0.063   |
+//!   | explicit user forces, 5 (default) | 100.03 %          | +0.001 %, ζ 0      | +0.003 %, ζ 0      |
+//!   | implicit joint springs, 5         | 3.4 %             | −0.001 %, ζ 0.0041 | −0.013 %, ζ 0.013  |
+//!
+//!   The implicit spring's numerical damping is ζ ≈ ωh/2, at 5 steps per tick still 14 % of M2's
+//!   physical damping ratio (0.09); the explicit forces add none, and their energy stays within
+//!   ±0.07 % (a bounded oscillation between the modes, no drift over 60 s). Rapier's own
+//!   substeps (`num_solver_iterations` > 1) are not used: with explicit forces held over the outer
+//!   step they pump energy (DESIGN.md §5).
 //! * **Rack and pinion.** Rapier's impulse joints have no gear constraint (rapier issue #922), so
 //!   each motor is an electrical–mechanical element outside the solver: the winding current
-//!   `L di/dt = V − R i − Ke·N·ẋ/r` (or `i = (V − Ke·N·ẋ/r)/R` without inductance, integrated
-//!   exactly over the step for a constant ẋ), the torque `τ = Kt·i`, and the rack force `N·τ/r`.
-//!   The rotor's inertia is reflected onto the rack as J·N²/r² and is part of the carriage's rapier
-//!   mass; gravity acts on the true mass only, through the carriage's gravity scale
-//!   `(M − J·N²/r² − m_wheel)/(M − m_wheel)`.
+//!   `L di/dt = V − R i − Ke·N·ẋ/r` (or `i = (V − Ke·N·ẋ/r)/R` without inductance; with it, the
+//!   current is integrated exactly over each half step for a constant speed), the torque
+//!   `τ = Kt·i`, and the rack force `N·τ/r` added to the carriage. The rotor's inertia is
+//!   reflected onto the rack as J·N²/r² and is part of the carriage's rapier mass; gravity acts on
+//!   the true mass only, through the carriage's gravity scale `(M − J·N²/r² − m_wheel)/(M −
+//!   m_wheel)`. The exact alternative, a multibody `MultibodyDofCoupling`, costs about 1.7× more
+//!   (DESIGN.md §5) and would not carry the backlash model.
 //! * **Backlash (nonlinearity).** With backlash on, the reflected inertia leaves the carriage and
-//!   becomes a 1-DoF pinion state of its own (rack-equivalent metres), integrated by the plant. The
-//!   motor drives the pinion; the pinion pushes the rack only when the dead band `backlash_m` is
-//!   taken up, through the mesh's contact stiffness and damping (never pulling). The encoder sits
-//!   on the pinion, so it reads the pinion.
+//!   becomes a 1-DoF pinion state of its own (rack-equivalent metres), integrated by the plant
+//!   (sub-stepped so that the mesh contact stays below ωh = 0.2). The motor drives the pinion; the
+//!   pinion pushes the rack only when the dead band `backlash_m` is taken up, through the mesh's
+//!   contact stiffness and damping (never pulling). The encoder sits on the pinion, so it reads
+//!   the pinion.
 //! * **Coulomb friction (nonlinearity).** A `ForceBased` velocity motor with target 0 on each
-//!   prismatic joint, its force capped at `coulomb_friction_n`: the solver's clamped impulse is
-//!   exact stick–slip friction.
-//! * **Eccentric wheels.** Each wheel is a dynamic body on a [`RevoluteJointBuilder`] joint (axis
-//!   Z) to its carriage, its centre of mass offset by e from the axle, with
-//!   `allow_fast_rotation(true)` and a `ForceBased` velocity motor limited to the drive's torque.
-//!   The reaction really goes through the joint to the carriage; the plant never adds it. Off, the
-//!   motor brakes the wheel and the eccentric hangs at the bottom, where it exerts no torque and
-//!   moves rigidly with the carriage.
+//!   carriage's ground joint, its force capped at `coulomb_friction_n`: the solver's clamped
+//!   impulse is stick–slip friction (a stuck mass creeps below 10⁻¹² m/s).
+//! * **Eccentric wheels.** Each wheel is a dynamic body turning in the XY plane on a revolute joint
+//!   to its carriage: a generic joint locking both in-plane translations of the axle, its
+//!   out-of-plane motion locked on the body, rotation about Z free and driven by a `ForceBased`
+//!   velocity motor limited to the drive's torque, with `allow_fast_rotation(true)`. Its centre of
+//!   mass is offset by e from the axle. The reaction really goes through the joint to the
+//!   carriage; the plant never adds it. Off, the motor brakes the wheel and the eccentric hangs at
+//!   the bottom, where it exerts no torque and moves rigidly with the carriage. Measured
+//!   (`tests/physics.rs`): the transmitted force amplitude is m·e·ω² within +0.33 % at 4 Hz,
+//!   +0.43 % at 8 Hz, +0.85 % at 12 Hz, +1.7 % at 20 Hz (+0.8 % with 10 substeps); the wheel turns
+//!   slower than its set speed by ≈ (ωh)²/2 (rapier's joint correction), 4·10⁻⁵ at 3 Hz. A wheel
+//!   may turn at most 0.08 rad per physics step (25 Hz at 5 substeps); faster speeds are refused
+//!   with a request for more substeps.
 //! * **Stepping.** `substeps` physics steps of h = T/substeps per tick T = 2.5 ms, the voltage held
 //!   over the whole tick (zero-order hold), per the timing contract of [`controller::io`].
 //!
-//! # Accuracy and cost of the default (10 substeps, h = 250 µs)
+//! # Accuracy and cost
 //!
-//! Against [`crate::LinearPlant`] with the nonlinearities off and the wheels stopped, see the
-//! crate-level docs and `tests/rapier_vs_linear.rs` for the measured figures.
+//! Against [`crate::LinearPlant`] over 10 s (nonlinearities off, wheels stopped), NRMSE of x₁ / x₂,
+//! and simulated seconds per wall second on one core (`cargo bench -p sim --bench plants`, two
+//! runs on a shared 2-core machine under a load of 2.7–4):
+//!
+//! | substeps (h)      | free response     | ±5 V PRBS         | speed          |
+//! |-------------------|-------------------|-------------------|----------------|
+//! | 1 (2.5 ms)        | 2.5e-3 / 5.7e-3   | 9.9e-4 / 2.4e-3   | 719–1100×      |
+//! | 2 (1.25 ms)       | 6.1e-4 / 1.4e-3   | 2.4e-4 / 6.0e-4   | 356–397×       |
+//! | 4 (625 µs)        | 1.5e-4 / 3.5e-4   | 6.1e-5 / 1.5e-4   | 173–277×       |
+//! | **5 (500 µs)**    | 9.8e-5 / 2.2e-4   | 3.9e-5 / 9.5e-5   | **145–224×**   |
+//! | 10 (250 µs)       | 2.5e-5 / 5.6e-5   | 9.9e-6 / 2.4e-5   | 77–96×         |
+//!
+//! The default, 5, keeps every test target with a wide margin (errors ~10⁻⁴, energy ±0.04 %, the
+//! wheel's force within 1 % to 12 Hz) at about three times the 50× real-time target.
 
 use crate::config::{ConfigError, Disturbance, PlantConfig, PlantKind};
-use crate::params::{RigParams, SpringParams};
+use crate::params::{MAX_WHEEL_SPEED_HZ, RigParams, SpringParams};
 use crate::plant::{
     Begin, Core, Disturbers, EndStopContact, InitialState, KinematicWheel, Pose, SimPlant,
 };
@@ -64,8 +107,14 @@ const WHEEL_AXLE_OFFSET_M: f64 = 0.1;
 /// Damping factor of the wheel drives' velocity loop [N·m·s/rad] (stiff: the drive holds its speed
 /// against the eccentric's gravity torque to a few 10⁻⁴).
 const WHEEL_DRIVE_DAMPING: f64 = 100.0;
-/// Damping factor of the friction motor [N·s/m]: large, so that sticking is rigid up to the cap.
-const FRICTION_MOTOR_DAMPING: f64 = 1.0e6;
+/// Damping factor of the friction motor [N·s/m]: so large that sticking is rigid up to the cap
+/// (a stuck mass creeps at F/10¹², below 10⁻¹² m/s).
+const FRICTION_MOTOR_DAMPING: f64 = 1.0e12;
+/// The most a wheel may turn in one physics step [rad]. Rapier's joint correction takes back a
+/// fraction ≈ (ωh)²/2 of each step's rotation (measured: −0.3 % at 0.08 rad per step), and
+/// beyond about 0.09 rad per step the drag it adds stalls the wheel drive. 0.08 rad per step is
+/// 25 Hz at 5 substeps, 51 Hz at 10, 5 Hz at 1.
+const MAX_WHEEL_TURN_PER_STEP_RAD: f64 = 0.08;
 /// A mass within this distance [m] of a stop counts as touching it.
 const END_STOP_TOLERANCE_M: f64 = 1.0e-5;
 
@@ -151,6 +200,8 @@ pub struct RapierPlant {
     /// Wheels without an eccentric mass have no body; their angle is kinematic (drawing only).
     kin_wheels: [KinematicWheel; AXES],
     last_force_n: Axes,
+    /// The stop each carriage touched during the last tick (at any physics step).
+    contact: [EndStopContact; AXES],
 }
 
 impl std::fmt::Debug for RapierPlant {
@@ -248,11 +299,25 @@ impl RapierPlant {
         let y1 = l1 + 0.5 * params.m1.height_m;
         let y2 = y1 + 0.5 * params.m1.height_m + l2 + 0.5 * params.m2.height_m;
         let boot_m = [y1 - origin_m[0], y2 - origin_m[1]];
+        for axis in 0..AXES {
+            if !(axes[axis].lower < boot_m[axis] && boot_m[axis] < axes[axis].upper) {
+                return Err(ConfigError::Inconsistent(format!(
+                    "with the spring nonlinearity, M{}'s static equilibrium ({:.4} m) lies outside \
+                     its end stops",
+                    axis + 1,
+                    origin_m[axis] + boot_m[axis]
+                )));
+            }
+        }
         let h_s = crate::plant::TICK_S / f64::from(cfg.substeps);
         let scene = Self::build_scene(params, &cfg, &axes, h_s, &boot_m, &InitialState::REST);
         let mut plant = RapierPlant {
             core: Core::new(params, &cfg),
-            dist: Disturbers::new(&cfg),
+            dist: Disturbers::new(
+                &cfg,
+                (MAX_WHEEL_TURN_PER_STEP_RAD / h_s / (2.0 * PI)).min(MAX_WHEEL_SPEED_HZ),
+                "at most 0.08 rad per physics step: raise substeps for faster wheels",
+            )?,
             scene,
             axes,
             h_s,
@@ -272,6 +337,7 @@ impl RapierPlant {
                 KinematicWheel::new(params, 1),
             ],
             last_force_n: [0.0; AXES],
+            contact: [EndStopContact::None; AXES],
             params: params.clone(),
             cfg,
         };
@@ -323,6 +389,8 @@ impl RapierPlant {
             let v0 = initial.v_m_per_s[axis];
             // Rotations are locked by the joint; the inertia only has to be sane.
             let inertia = body_kg * 0.05 * 0.05;
+            // The guide: every degree of freedom but the vertical translation is locked on the
+            // body itself (an exact prismatic constraint that costs the solver nothing).
             let carriage = world.insert_body(
                 RigidBodyBuilder::dynamic()
                     .translation(f32v(x_col, y0, 0.0))
@@ -332,25 +400,33 @@ impl RapierPlant {
                         body_kg as f32,
                         Vector::splat(inertia as f32),
                     ))
+                    .enabled_translations(false, true, false)
+                    .lock_rotations()
                     .gravity_scale((true_kg / body_kg) as f32)
                     .linear_damping(0.0)
                     .angular_damping(0.0)
                     .can_sleep(false),
             );
             carriages[axis] = carriage;
-            let mut rail = PrismaticJointBuilder::new(Vector::Y)
+            // The end stops, and the guide's Coulomb friction when on: one joint to the ground
+            // with no locked axis, limits and a capped velocity motor on the free Y axis.
+            let mut rail = GenericJointBuilder::new(JointAxesMask::empty())
                 .local_anchor1(f32v(x_col, 0.0, 0.0))
                 .local_anchor2(Vector::ZERO)
-                .limits([ax.lower as f32, ax.upper as f32]);
+                .limits(JointAxis::LinY, [ax.lower as f32, ax.upper as f32]);
             if cfg.nonlinearities.friction && mp.coulomb_friction_n > 0.0 {
                 rail = rail
-                    .motor_model(MotorModel::ForceBased)
-                    .motor_velocity(0.0, FRICTION_MOTOR_DAMPING as f32)
-                    .motor_max_force(mp.coulomb_friction_n as f32);
+                    .motor_model(JointAxis::LinY, MotorModel::ForceBased)
+                    .motor_velocity(JointAxis::LinY, 0.0, FRICTION_MOTOR_DAMPING as f32)
+                    .motor_max_force(JointAxis::LinY, mp.coulomb_friction_n as f32);
             }
             world.insert_impulse_joint(ground, carriage, rail);
             if w.eccentric_mass_kg > 0.0 {
                 let e = w.eccentric_radius_m;
+                // The wheel turns in the XY plane: its out-of-plane motion is locked on the body,
+                // and a revolute joint in that plane (both in-plane translations of the axle
+                // locked to the carriage, rotation about Z free and motorised) carries the
+                // reaction to the carriage.
                 let wheel = world.insert_body(
                     RigidBodyBuilder::dynamic()
                         .translation(f32v(x_col + WHEEL_AXLE_OFFSET_M, y0, 0.0))
@@ -360,6 +436,8 @@ impl RapierPlant {
                             w.eccentric_mass_kg as f32,
                             Vector::splat(w.disc_inertia_kg_m2 as f32),
                         ))
+                        .enabled_translations(true, true, false)
+                        .enabled_rotations(false, false, true)
                         .allow_fast_rotation(true)
                         .linear_damping(0.0)
                         .angular_damping(0.0)
@@ -368,12 +446,12 @@ impl RapierPlant {
                 let joint = world.insert_impulse_joint(
                     carriage,
                     wheel,
-                    RevoluteJointBuilder::new(Vector::Z)
+                    GenericJointBuilder::new(JointAxesMask::LIN_X | JointAxesMask::LIN_Y)
                         .local_anchor1(f32v(WHEEL_AXLE_OFFSET_M, 0.0, 0.0))
                         .local_anchor2(Vector::ZERO)
-                        .motor_model(MotorModel::ForceBased)
-                        .motor_velocity(0.0, WHEEL_DRIVE_DAMPING as f32)
-                        .motor_max_force(w.motor_max_torque_n_m as f32),
+                        .motor_model(JointAxis::AngZ, MotorModel::ForceBased)
+                        .motor_velocity(JointAxis::AngZ, 0.0, WHEEL_DRIVE_DAMPING as f32)
+                        .motor_max_force(JointAxis::AngZ, w.motor_max_torque_n_m as f32),
                 );
                 wheels[axis] = Some(wheel);
                 wheel_joints[axis] = Some(joint);
@@ -568,7 +646,7 @@ impl RapierPlant {
                     && let Some(j) = self.scene.world.impulse_joints.get_mut(jh, true)
                 {
                     j.data.set_motor_velocity(
-                        JointAxis::AngX,
+                        JointAxis::AngZ,
                         target as f32,
                         WHEEL_DRIVE_DAMPING as f32,
                     );
@@ -579,6 +657,7 @@ impl RapierPlant {
             }
         }
         let mut force_sum = [0.0; AXES];
+        self.contact = [EndStopContact::None; AXES];
         for j in 0..substeps {
             let (x, v) = self.carriage_state();
             let vs = self.synchronised_velocity(&v);
@@ -599,6 +678,13 @@ impl RapierPlant {
             }
             self.prev_v = v;
             self.scene.world.step();
+            self.enforce_end_stops();
+            let now = self.end_stops_now();
+            for axis in 0..AXES {
+                if now[axis] != EndStopContact::None {
+                    self.contact[axis] = now[axis];
+                }
+            }
             for axis in 0..AXES {
                 force_sum[axis] += self.wheel_reaction(axis, h) + f_rand[axis];
             }
@@ -616,6 +702,43 @@ impl RapierPlant {
             )));
         }
         Ok(())
+    }
+
+    /// Rapier's joint limits act only once a limit is crossed (they are not speculative), so a
+    /// carriage arriving at speed v would sink v·h into its stop and be pushed back out. After each
+    /// step, a carriage beyond a stop is put back onto it and its velocity into the stop removed
+    /// (with its wheel): a perfectly inelastic impact, with no penetration and no bounce. The
+    /// joint limit then holds the carriage on the stop for as long as its forces press it there.
+    fn enforce_end_stops(&mut self) {
+        for axis in 0..AXES {
+            let ax = self.axes[axis];
+            let ch = self.scene.carriages[axis];
+            let (y, v) = {
+                let b = &self.scene.world.bodies[ch];
+                (f64::from(b.translation().y), f64::from(b.linvel().y))
+            };
+            let (clamped, into) = if y > ax.upper {
+                (ax.upper, v > 0.0)
+            } else if y < ax.lower {
+                (ax.lower, v < 0.0)
+            } else {
+                continue;
+            };
+            let dy = (clamped - y) as f32;
+            let dv = if into { -v as f32 } else { 0.0 };
+            for body in [Some(ch), self.scene.wheels[axis]].into_iter().flatten() {
+                let b = &mut self.scene.world.bodies[body];
+                let mut t = b.translation();
+                t.y += dy;
+                b.set_translation(t, false);
+                let mut lv = b.linvel();
+                lv.y += dv;
+                b.set_linvel(lv, false);
+            }
+            if into {
+                self.prev_v[axis] = 0.0;
+            }
+        }
     }
 
     /// Tracks the wheel angle (unwrapped) after a step and returns the eccentric's vertical
@@ -656,7 +779,8 @@ impl RapierPlant {
         }
     }
 
-    fn end_stops(&self) -> [EndStopContact; AXES] {
+    /// Which stop each carriage touches at this instant.
+    fn end_stops_now(&self) -> [EndStopContact; AXES] {
         let (x, _) = self.carriage_state();
         [0, 1].map(|axis| {
             let ax = &self.axes[axis];
@@ -703,7 +827,7 @@ impl RigIo for RapierPlant {
                 v
             }
         };
-        let stops = self.end_stops().map(|c| c != EndStopContact::None);
+        let stops = self.contact.map(|c| c != EndStopContact::None);
         let enc = self.pinion_travel();
         self.core.sample(enc, applied, stops)
     }
@@ -767,6 +891,7 @@ impl SimPlant for RapierPlant {
         self.wheel_speed_prev = [0.0; AXES];
         self.wheel_target_rad_s = [0.0; AXES];
         self.last_force_n = [0.0; AXES];
+        self.contact = self.end_stops_now();
     }
 
     fn set_disturbance(&mut self, axis: usize, d: Disturbance) -> Result<(), ConfigError> {
@@ -793,7 +918,7 @@ impl SimPlant for RapierPlant {
             ],
             wheel_angle_rad: ang,
             wheel_speed_rad_per_s: spd,
-            end_stop: self.end_stops(),
+            end_stop: self.contact,
         }
     }
 }
