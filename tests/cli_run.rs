@@ -293,8 +293,8 @@ fn regress_fails_on_a_moved_metric_and_says_by_how_much() {
     let moved: String = golden
         .lines()
         .map(|l| {
-            if l.starts_with("\"m1.suppression_ratio\"") {
-                "\"m1.suppression_ratio\" = 50.0".to_string()
+            if l.starts_with("\"m1.saturation_fraction\"") {
+                "\"m1.saturation_fraction\" = 0.01".to_string()
             } else {
                 l.to_string()
             }
@@ -312,7 +312,7 @@ fn regress_fails_on_a_moved_metric_and_says_by_how_much() {
     let s = String::from_utf8_lossy(&out.stdout);
     assert!(s.contains("FAIL paper-05-vibration-suppression"), "{s}");
     assert!(
-        s.contains("m1.suppression_ratio: expected 5.000000e1, got"),
+        s.contains("m1.saturation_fraction: expected 1.000000e-2, got"),
         "{s}"
     );
     assert!(s.contains("worse"), "{s}");

@@ -263,7 +263,7 @@ pub fn draw_figure(fig: &Figure, path: &Path) -> Result<(), ReportError> {
                 let log_fmt = |v: &f64| format!("{v:.0e}");
                 let lin_fmt = |v: &f64| {
                     let a = v.abs();
-                    if a != 0.0 && (a >= 1e4 || a < 1e-3) {
+                    if a != 0.0 && !(1e-3..1e4).contains(&a) {
                         format!("{v:.1e}")
                     } else {
                         format!("{v}")

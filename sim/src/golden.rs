@@ -73,6 +73,32 @@ fn default_abs() -> f64 {
     1e-6
 }
 
+/// One encoder count of the paper preset [m] (2π·10 mm / 1600): the resolution of every
+/// measured position, so the least absolute tolerance a position metric can honestly have.
+pub const ENCODER_COUNT_M: f64 = 2.0 * std::f64::consts::PI * 0.01 / 1600.0;
+
+/// The expectation a new metric gets: positions within one encoder count (they are quantised),
+/// suppression ratios within 40 % (a ratio of amplitudes a few counts large moves by a third when
+/// one amplitude moves by a count), everything else the file's defaults.
+pub fn default_expectation(name: &str, v: f64) -> Expectation {
+    let n = name.rsplit('.').next().unwrap_or(name);
+    if n.ends_with("_m") {
+        Expectation::Banded {
+            expected: v,
+            rel_tol: None,
+            abs_tol: Some(ENCODER_COUNT_M),
+        }
+    } else if n == "suppression_ratio" {
+        Expectation::Banded {
+            expected: v,
+            rel_tol: Some(0.4),
+            abs_tol: None,
+        }
+    } else {
+        Expectation::Value(v)
+    }
+}
+
 /// Which way is better for a metric.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Better {
@@ -227,7 +253,8 @@ impl Golden {
                     rel_tol: *rel_tol,
                     abs_tol: *abs_tol,
                 },
-                _ => Expectation::Value(*v),
+                Some(Expectation::Value(_)) => Expectation::Value(*v),
+                None => default_expectation(name, *v),
             };
             metrics.insert(name.clone(), e);
         }
@@ -278,6 +305,17 @@ mod tests {
         assert!(c[0].describe().contains("better"), "{}", c[0].describe());
         let u = g.updated(&got);
         assert_eq!(u.metrics.len(), 2);
+        assert_eq!(u.metrics["m1.rms_error_m"], Expectation::Value(0.001));
+        got.insert("m2.amplitude_m".into(), 0.003);
+        let u2 = g.updated(&got);
+        assert_eq!(
+            u2.metrics["m2.amplitude_m"],
+            Expectation::Banded {
+                expected: 0.003,
+                rel_tol: None,
+                abs_tol: Some(ENCODER_COUNT_M)
+            }
+        );
         assert_eq!(
             u.metrics["m1.suppression_ratio"],
             Expectation::Banded {

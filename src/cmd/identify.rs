@@ -79,9 +79,12 @@ pub fn run(args: &IdentifyArgs) -> Result<()> {
         "  {:<6} {:>12} {:>12} {:>12} {:>12}",
         "output", "f [Hz]", "Table 1", "|z|", "Table 1"
     );
-    for i in 0..2 {
-        let p = id.diagonal_poles[i];
-        let (tf, tz) = TABLE1_DIAGONAL_POLES[i];
+    for (i, ((tf, tz), p)) in TABLE1_DIAGONAL_POLES
+        .iter()
+        .copied()
+        .zip(id.diagonal_poles)
+        .enumerate()
+    {
         println!(
             "  y{:<5} {:>12.3} {:>12.3} {:>12.5} {:>12.5}",
             i + 1,

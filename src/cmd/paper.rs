@@ -87,10 +87,9 @@ pub fn judge(runs: &[Metrics]) -> Vec<Claim> {
     // 1. identification
     let mut ok = true;
     let mut ours = String::new();
-    for i in 0..2 {
+    for (i, (tf, tz)) in TABLE1_DIAGONAL_POLES.iter().copied().enumerate() {
         let f = get(id, &format!("y{}.pole_freq_hz", i + 1));
         let z = get(id, &format!("y{}.pole_abs", i + 1));
-        let (tf, tz) = TABLE1_DIAGONAL_POLES[i];
         let decay = -z.ln() * 400.0;
         let tdecay = -tz.ln() * 400.0;
         ok &= (f / tf - 1.0).abs() <= 0.05 && (decay / tdecay - 1.0).abs() <= 0.25;
