@@ -30,6 +30,10 @@ enum Command {
     Paper(cmd::paper::PaperArgs),
     /// Rerun the scenarios with golden metrics and fail on any metric out of tolerance.
     Regress(cmd::regress::RegressArgs),
+    /// Run a scenario over a grid of parameters in parallel: CSV of metrics and a heatmap.
+    Sweep(cmd::sweep::SweepArgs),
+    /// Print the performance figures (end-to-end scenario time, sweep speed-up).
+    Bench(cmd::bench::BenchArgs),
 }
 
 fn main() -> ExitCode {
@@ -41,6 +45,8 @@ fn main() -> ExitCode {
         Command::Identify(a) => cmd::identify::run(&a),
         Command::Paper(a) => cmd::paper::run(&a),
         Command::Regress(a) => cmd::regress::run(&a),
+        Command::Sweep(a) => cmd::sweep::run(&a),
+        Command::Bench(a) => cmd::bench::run(&a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

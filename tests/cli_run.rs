@@ -317,3 +317,99 @@ fn regress_fails_on_a_moved_metric_and_says_by_how_much() {
     );
     assert!(s.contains("worse"), "{s}");
 }
+
+#[test]
+fn sweep_shards_merge_to_the_unsharded_result() {
+    let t = tmp("sweep");
+    let sc = short_scenario(&t);
+    let grid = "zeta=0.6:0.9:3,wn=150|250";
+    let out = rig()
+        .args([
+            "sweep",
+            "--quiet",
+            "--grid",
+            grid,
+            "--metric",
+            "m1.rms_error_m",
+            "--out",
+        ])
+        .arg(t.join("all"))
+        .arg(&sc)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(t.join("all/sweep-m1.rms_error_m.png").exists());
+    let whole = std::fs::read_to_string(t.join("all/sweep.csv")).unwrap();
+    assert_eq!(whole.lines().count(), 1 + 6);
+    assert!(
+        whole
+            .lines()
+            .next()
+            .unwrap()
+            .starts_with("index,zeta,wn,stopped,")
+    );
+    let mut shards = Vec::new();
+    for i in 1..=4 {
+        let out = rig()
+            .args([
+                "sweep",
+                "--quiet",
+                "--grid",
+                grid,
+                "--jobs",
+                "1",
+                "--shard",
+                &format!("{i}/4"),
+                "--out",
+            ])
+            .arg(t.join("sh"))
+            .arg(&sc)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        shards.push(t.join(format!("sh/sweep-shard-{i}-of-4.csv")));
+    }
+    // Merged in any order, the shards give the unsharded CSV byte for byte.
+    shards.reverse();
+    let out = rig()
+        .args(["sweep", "--out"])
+        .arg(t.join("merged"))
+        .arg("--merge")
+        .args(&shards)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(
+        std::fs::read_to_string(t.join("merged/sweep.csv")).unwrap(),
+        whole
+    );
+    // Bad grids are named.
+    let out = rig()
+        .args(["sweep", "--grid", "zeta=1:2"])
+        .arg(&sc)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("start:stop:count"));
+    let out = rig()
+        .args(["sweep", "--grid", "zeta=-1|0.7", "--out"])
+        .arg(t.join("bad"))
+        .arg(&sc)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(e.contains("zeta=-1") && e.contains("zeta"), "{e}");
+}

@@ -571,6 +571,151 @@ pub fn comparison_plot(
     )
 }
 
+/// A sweep's chosen metric: a heatmap over two parameters (`ys` non-empty), or a line over one.
+/// `values[i * ys.len() + j]` is the metric at `(xs[i], ys[j])`; NaN cells are left grey.
+pub fn sweep_plot(
+    x_name: &str,
+    xs: &[f64],
+    y: Option<(&str, &[f64])>,
+    values: &[f64],
+    metric: &str,
+    path: &Path,
+) -> Result<(), ReportError> {
+    register_font();
+    let err = draw_err(path);
+    let root = BitMapBackend::new(path, (1100, 800)).into_drawing_area();
+    root.fill(&WHITE).map_err(&err)?;
+    let finite: Vec<f64> = values.iter().copied().filter(|v| v.is_finite()).collect();
+    let (lo, hi) = finite
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(*v), b.max(*v))
+        });
+    let span = |v: &[f64]| {
+        let (a, b) = (
+            v.first().copied().unwrap_or(0.0),
+            v.last().copied().unwrap_or(1.0),
+        );
+        if b > a { (a, b) } else { (a - 0.5, a + 0.5) }
+    };
+    match y {
+        Some((y_name, ys)) if !ys.is_empty() => {
+            let (main, bar) = root.split_horizontally(940);
+            let half = |v: &[f64], i: usize| {
+                let d = if v.len() > 1 {
+                    (v[v.len() - 1] - v[0]) / (v.len() - 1) as f64
+                } else {
+                    1.0
+                };
+                (v[i] - d / 2.0, v[i] + d / 2.0)
+            };
+            let (x0, _) = half(xs, 0);
+            let (_, x1) = half(xs, xs.len() - 1);
+            let (y0, _) = half(ys, 0);
+            let (_, y1) = half(ys, ys.len() - 1);
+            let mut chart = ChartBuilder::on(&main)
+                .margin(16)
+                .caption(format!("sweep: {metric}"), ("sans-serif", 24))
+                .x_label_area_size(48)
+                .y_label_area_size(70)
+                .build_cartesian_2d(x0.min(x1)..x0.max(x1), y0.min(y1)..y0.max(y1))
+                .map_err(&err)?;
+            chart
+                .configure_mesh()
+                .disable_mesh()
+                .x_desc(x_name)
+                .y_desc(y_name)
+                .label_style(("sans-serif", 16))
+                .axis_desc_style(("sans-serif", 18))
+                .draw()
+                .map_err(&err)?;
+            let color = |v: f64| {
+                if !v.is_finite() || !(hi > lo) {
+                    return RGBColor(200, 200, 200);
+                }
+                let t = ((v - lo) / (hi - lo)).clamp(0.0, 1.0);
+                plotters::style::colors::colormaps::ViridisRGB::get_color(t)
+            };
+            for (i, _) in xs.iter().enumerate() {
+                for (j, _) in ys.iter().enumerate() {
+                    let v = values.get(i * ys.len() + j).copied().unwrap_or(f64::NAN);
+                    let (a, b) = half(xs, i);
+                    let (c, d) = half(ys, j);
+                    chart
+                        .draw_series(std::iter::once(Rectangle::new(
+                            [(a, c), (b, d)],
+                            color(v).filled(),
+                        )))
+                        .map_err(&err)?;
+                }
+            }
+            // Colour bar.
+            let mut cb = ChartBuilder::on(&bar)
+                .margin_top(60)
+                .margin_bottom(64)
+                .margin_right(70)
+                .y_label_area_size(0)
+                .right_y_label_area_size(60)
+                .build_cartesian_2d(0.0..1.0, lo.min(hi)..hi.max(lo + 1e-300))
+                .map_err(&err)?;
+            cb.configure_mesh()
+                .disable_mesh()
+                .disable_x_axis()
+                .label_style(("sans-serif", 14))
+                .y_label_formatter(&|v: &f64| format!("{v:.3e}"))
+                .draw()
+                .map_err(&err)?;
+            let steps = 100;
+            for k in 0..steps {
+                let a = lo + (hi - lo) * k as f64 / steps as f64;
+                let b = lo + (hi - lo) * (k + 1) as f64 / steps as f64;
+                cb.draw_series(std::iter::once(Rectangle::new(
+                    [(0.0, a), (1.0, b)],
+                    color(0.5 * (a + b)).filled(),
+                )))
+                .map_err(&err)?;
+            }
+        }
+        _ => {
+            let (x0, x1) = span(xs);
+            let (y0, y1) = if hi > lo {
+                (lo - 0.05 * (hi - lo), hi + 0.05 * (hi - lo))
+            } else {
+                (lo - 1.0, lo + 1.0)
+            };
+            let mut chart = ChartBuilder::on(&root)
+                .margin(16)
+                .caption(format!("sweep: {metric}"), ("sans-serif", 24))
+                .x_label_area_size(48)
+                .y_label_area_size(90)
+                .build_cartesian_2d(x0..x1, y0..y1)
+                .map_err(&err)?;
+            chart
+                .configure_mesh()
+                .x_desc(x_name)
+                .y_desc(metric)
+                .label_style(("sans-serif", 16))
+                .axis_desc_style(("sans-serif", 18))
+                .draw()
+                .map_err(&err)?;
+            let pts: Vec<(f64, f64)> = xs
+                .iter()
+                .zip(values)
+                .filter(|(_, v)| v.is_finite())
+                .map(|(x, v)| (*x, *v))
+                .collect();
+            chart
+                .draw_series(LineSeries::new(pts.clone(), PALETTE[0].stroke_width(2)))
+                .map_err(&err)?;
+            chart
+                .draw_series(pts.iter().map(|p| Circle::new(*p, 4, PALETTE[0].filled())))
+                .map_err(&err)?;
+        }
+    }
+    root.present().map_err(&err)?;
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -41,6 +41,7 @@ pub mod plant;
 pub mod rapier;
 pub mod scenario;
 pub mod sensors;
+pub mod sweep;
 pub mod trace;
 
 pub use arx_plant::ArxPlant;

@@ -1,7 +1,9 @@
 //! One module per subcommand.
 
+pub mod bench;
 pub mod design;
 pub mod identify;
 pub mod paper;
 pub mod regress;
 pub mod run;
+pub mod sweep;
