@@ -630,7 +630,7 @@ pub fn sweep_plot(
                 .draw()
                 .map_err(&err)?;
             let color = |v: f64| {
-                if !v.is_finite() || !(hi > lo) {
+                if !v.is_finite() || hi.is_nan() || hi <= lo {
                     return RGBColor(200, 200, 200);
                 }
                 let t = ((v - lo) / (hi - lo)).clamp(0.0, 1.0);
