@@ -1,1 +1,12 @@
-//! The viewer (issue 5 fills it).
+//! The viewer of the rig (DESIGN.md §9).
+//!
+//! - [`store`]: a bounded time-series store with per-channel min/max pyramids, filled by the loop
+//!   thread through a non-blocking [`store::StoreWriter`], queried by the UI at pixel resolution.
+//! - [`plots`]: egui_plot time plots that draw from the store through the decimation.
+//! - [`rig`]: the 3D rig drawn with wgpu (an egui paint callback) and rendered headless to PNG.
+//! - [`demo`]: a demo app shell with synthetic signals (`cargo run -p render --example demo`).
+
+pub mod demo;
+pub mod plots;
+pub mod rig;
+pub mod store;

@@ -1,0 +1,427 @@
+//! Live time plots that draw from a [`SharedStore`] through its min/max decimation: line plots with
+//! a legend, axis labels with units, a hover readout, a window-length and a follow/pause-view
+//! control, and ±9 V rail lines on voltage plots. No plot hands egui_plot more than two points per
+//! pixel column (plus the two edge points) of its own width.
+
+use crate::store::{ChannelId, SharedStore, TimeWindow};
+use eframe::egui::{self, Color32, Ui};
+use egui_plot::{Corner, HLine, Legend, Line, LineStyle, Plot, PlotPoint};
+
+/// One trace of a plot: a store channel drawn in a colour.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TraceSpec {
+    /// The channel.
+    pub channel: ChannelId,
+    /// Legend name; `None` = the channel's name.
+    pub name: Option<String>,
+    /// Colour; `None` = egui_plot's automatic palette.
+    pub color: Option<Color32>,
+}
+
+/// One plot: a title, a y-axis label with its unit, its traces and optional rail lines.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlotSpec {
+    /// Title, also the plot's id (unique within a panel).
+    pub title: String,
+    /// y-axis label including the unit, e.g. `"x [mm]"`.
+    pub y_label: String,
+    /// Traces.
+    pub traces: Vec<TraceSpec>,
+    /// Horizontal rail lines at ± this value (e.g. 9 V for control voltages).
+    pub rails: Option<f64>,
+}
+
+impl PlotSpec {
+    /// A plot with a title and a y-axis label (put the unit in it: `"u [V]"`).
+    pub fn new(title: impl Into<String>, y_label: impl Into<String>) -> Self {
+        Self {
+            title: title.into(),
+            y_label: y_label.into(),
+            traces: Vec::new(),
+            rails: None,
+        }
+    }
+
+    /// Adds a trace of `channel` named like the channel.
+    #[must_use]
+    pub fn trace(mut self, channel: ChannelId) -> Self {
+        self.traces.push(TraceSpec {
+            channel,
+            name: None,
+            color: None,
+        });
+        self
+    }
+
+    /// Adds a trace with a colour.
+    #[must_use]
+    pub fn trace_colored(mut self, channel: ChannelId, color: Color32) -> Self {
+        self.traces.push(TraceSpec {
+            channel,
+            name: None,
+            color: Some(color),
+        });
+        self
+    }
+
+    /// Draws rail lines at ± `level` (in the plot's unit), e.g. `9.0` for the ±9 V output stage.
+    #[must_use]
+    pub fn rails(mut self, level: f64) -> Self {
+        self.rails = Some(level);
+        self
+    }
+}
+
+/// Window lengths offered [s].
+pub const WINDOW_CHOICES_S: [f64; 10] = [
+    1.0, 2.0, 5.0, 10.0, 30.0, 60.0, 300.0, 600.0, 1800.0, 3600.0,
+];
+
+/// The view state shared by all plots of a panel (persist it with the app's settings).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlotView {
+    /// Length of the time window shown when following [s]. Default 10.
+    pub window_s: f64,
+    /// Follow the latest sample (else the view stays where the user pans and zooms). Default on.
+    pub follow: bool,
+}
+
+impl Default for PlotView {
+    fn default() -> Self {
+        Self {
+            window_s: 10.0,
+            follow: true,
+        }
+    }
+}
+
+/// What a plot drew in the last frame (for tests and the status line).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PlotFrameStats {
+    /// Pixel columns the decimation used (the plot's width in physical pixels).
+    pub columns: usize,
+    /// Most points handed to egui_plot for one trace.
+    pub max_trace_points: usize,
+    /// Time window drawn [s].
+    pub window: Option<(f64, f64)>,
+}
+
+/// A stack of time plots over one store, with shared controls and linked time axes.
+#[derive(Debug)]
+pub struct PlotsPanel {
+    store: SharedStore,
+    /// The plots, top to bottom.
+    pub plots: Vec<PlotSpec>,
+    /// Window length and follow/pause.
+    pub view: PlotView,
+    stats: Vec<PlotFrameStats>,
+    link_id: egui::Id,
+}
+
+impl PlotsPanel {
+    /// A panel drawing `plots` from `store`.
+    pub fn new(store: SharedStore, plots: Vec<PlotSpec>) -> Self {
+        Self {
+            store,
+            plots,
+            view: PlotView::default(),
+            stats: Vec::new(),
+            link_id: egui::Id::unique("rig-plots-time"),
+        }
+    }
+
+    /// What each plot drew in the last frame.
+    pub fn frame_stats(&self) -> &[PlotFrameStats] {
+        &self.stats
+    }
+
+    /// The controls row: window length, follow / pause view, latest time.
+    pub fn controls_ui(&mut self, ui: &mut Ui) {
+        ui.horizontal(|ui| {
+            let label = ui.label("Window");
+            egui::ComboBox::from_id_salt("plot-window")
+                .selected_text(window_label(self.view.window_s))
+                .width(70.0)
+                .show_ui(ui, |ui| {
+                    for w in WINDOW_CHOICES_S {
+                        ui.selectable_value(&mut self.view.window_s, w, window_label(w));
+                    }
+                })
+                .response
+                .labelled_by(label.id);
+            let (label, hover) = if self.view.follow {
+                (
+                    "Pause view",
+                    "Stop following; drag and scroll the plots freely",
+                )
+            } else {
+                ("Follow", "Follow the latest samples again")
+            };
+            if ui.button(label).on_hover_text(hover).clicked() {
+                self.view.follow = !self.view.follow;
+            }
+            let s = self.store.read();
+            if let Some((_, t1)) = s.time_range_s() {
+                ui.separator();
+                ui.monospace(format!("t = {t1:.2} s"));
+                ui.weak(format!("{} samples/ch", s.len()));
+            }
+        });
+    }
+
+    /// Controls, then the plots filling the rest of `ui`, stacked with equal heights.
+    pub fn ui(&mut self, ui: &mut Ui) {
+        self.controls_ui(ui);
+        let n = self.plots.len().max(1);
+        let spacing = ui.spacing().item_spacing.y;
+        let h = ((ui.available_height() - spacing * (n as f32 - 1.0)) / n as f32).max(60.0);
+        self.stats
+            .resize(self.plots.len(), PlotFrameStats::default());
+        let latest_s = self.store.read().time_range_s().map(|(_, t1)| t1);
+        for i in 0..self.plots.len() {
+            self.stats[i] = self.plot_ui(ui, i, h, latest_s);
+        }
+    }
+
+    fn plot_ui(
+        &mut self,
+        ui: &mut Ui,
+        index: usize,
+        height: f32,
+        latest_s: Option<f64>,
+    ) -> PlotFrameStats {
+        let spec = &self.plots[index];
+        let store = &self.store;
+        let view = self.view;
+        let ppp = ui.ctx().pixels_per_point();
+
+        // Names and units for the legend and the hover readout.
+        let (names, units): (Vec<String>, Vec<String>) = {
+            let s = store.read();
+            spec.traces
+                .iter()
+                .map(|t| {
+                    let ch = s.channel(t.channel);
+                    let name = t
+                        .name
+                        .clone()
+                        .or_else(|| ch.map(|c| c.name.clone()))
+                        .unwrap_or_else(|| format!("ch{}", t.channel.0));
+                    (name, ch.map(|c| c.unit.clone()).unwrap_or_default())
+                })
+                .unzip()
+        };
+        let readout_names = names.clone();
+        let readout_units = units.clone();
+
+        let mut plot = Plot::new(&spec.title)
+            .height(height)
+            .legend(Legend::default().position(Corner::LeftTop))
+            .x_axis_label("t [s]")
+            .y_axis_label(spec.y_label.clone())
+            .link_axis(self.link_id, [true, false])
+            .link_cursor(self.link_id, [true, false])
+            .allow_drag([!view.follow, true])
+            .allow_zoom([!view.follow, true])
+            .allow_scroll([!view.follow, false])
+            .label_formatter(move |hover| {
+                let (name, p): (&str, PlotPoint) = match hover {
+                    egui_plot::HoverPosition::NearDataPoint {
+                        plot_name,
+                        position,
+                        ..
+                    } => (plot_name, *position),
+                    egui_plot::HoverPosition::Elsewhere { position } => ("", *position),
+                };
+                let unit = readout_names
+                    .iter()
+                    .position(|n| n == name)
+                    .and_then(|i| readout_units.get(i))
+                    .map(String::as_str)
+                    .unwrap_or("");
+                Some(if name.is_empty() {
+                    format!("t = {:.3} s", p.x)
+                } else {
+                    format!("{name} = {:.4} {unit}\nt = {:.3} s", p.y, p.x)
+                })
+            });
+        if view.follow {
+            plot = plot.auto_bounds([false, true]);
+        }
+
+        let rails = spec.rails;
+        let traces = spec.traces.clone();
+        let response = plot.show(ui, |plot_ui| {
+            let window = if view.follow {
+                let end = latest_s.unwrap_or(view.window_s);
+                let w = TimeWindow::ending_at(end, view.window_s);
+                plot_ui.set_auto_bounds([false, true]);
+                plot_ui.set_plot_bounds_x(w.start_s..=w.end_s);
+                w
+            } else {
+                let b = plot_ui.plot_bounds();
+                TimeWindow::new(b.min()[0], b.max()[0])
+            };
+            let width_px = plot_ui.transform().frame().width() * ppp;
+            let columns = (width_px.round() as usize).clamp(16, 8192);
+            let chans: Vec<ChannelId> = traces.iter().map(|t| t.channel).collect();
+            let lines = {
+                let s = store.read();
+                s.query_many(&chans, window, columns).unwrap_or_default()
+            };
+            let mut max_points = 0;
+            for ((trace, name), pts) in traces.iter().zip(&names).zip(lines) {
+                max_points = max_points.max(pts.len());
+                let mut line = Line::new(name.clone(), pts).width(1.5);
+                if let Some(c) = trace.color {
+                    line = line.color(c);
+                }
+                plot_ui.line(line);
+            }
+            if let Some(r) = rails {
+                let c = Color32::from_rgba_unmultiplied(0xe5, 0x48, 0x4d, 170);
+                for y in [r, -r] {
+                    plot_ui.hline(
+                        HLine::new(
+                            format!(
+                                "rails ±{r} {}",
+                                units.first().map(String::as_str).unwrap_or("")
+                            ),
+                            y,
+                        )
+                        .color(c)
+                        .style(LineStyle::dashed_loose())
+                        .width(1.0),
+                    );
+                }
+            }
+            PlotFrameStats {
+                columns,
+                max_trace_points: max_points,
+                window: Some((window.start_s, window.end_s)),
+            }
+        });
+        // Dragging or zooming the time axis while following pauses the view, as in PlotJuggler.
+        if view.follow && response.response.dragged() && response.response.drag_delta().x != 0.0 {
+            self.view.follow = false;
+        }
+        if view.follow {
+            ui.ctx().request_repaint();
+        }
+        response.inner
+    }
+}
+
+fn window_label(w: f64) -> String {
+    if w >= 60.0 {
+        format!("{:.0} min", w / 60.0)
+    } else {
+        format!("{w:.0} s")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::store::{ChannelSpec, StoreConfig};
+    use egui_kittest::Harness;
+    use egui_kittest::kittest::Queryable;
+
+    fn demo_store(seconds: f64) -> SharedStore {
+        let store = SharedStore::new(StoreConfig::new(vec![
+            ChannelSpec::new("x1", "mm"),
+            ChannelSpec::new("r1", "mm"),
+            ChannelSpec::new("u1", "V"),
+        ]));
+        let mut w = store.writer();
+        let n = (seconds * 400.0) as usize;
+        for k in 0..n {
+            let t = k as f64 / 400.0;
+            let x = 2.0 * (std::f64::consts::TAU * 0.5 * t).sin()
+                + 0.3 * (std::f64::consts::TAU * 7.0 * t).sin();
+            let r = 2.0 * (std::f64::consts::TAU * 0.5 * t).sin().signum();
+            let u = (12.0 * (std::f64::consts::TAU * 0.25 * t).sin()).clamp(-9.0, 9.0);
+            w.push(t, &[x, r, u]).expect("row");
+        }
+        w.flush();
+        store
+    }
+
+    fn panel(store: SharedStore) -> PlotsPanel {
+        PlotsPanel::new(
+            store,
+            vec![
+                PlotSpec::new("M1 position", "x [mm]")
+                    .trace(ChannelId(0))
+                    .trace(ChannelId(1)),
+                PlotSpec::new("M1 voltage", "u [V]")
+                    .trace(ChannelId(2))
+                    .rails(9.0),
+            ],
+        )
+    }
+
+    #[test]
+    fn plot_panel_snapshot() {
+        let mut p = panel(demo_store(12.0));
+        let mut harness = Harness::builder()
+            .with_size([700.0, 420.0])
+            .wgpu()
+            .build_ui_state(
+                |ui, p: &mut PlotsPanel| {
+                    p.ui(ui);
+                },
+                p,
+            );
+        harness.run_steps(3);
+        let stats = harness.state().frame_stats().to_vec();
+        assert_eq!(stats.len(), 2);
+        for s in &stats {
+            assert!(s.columns > 300, "{s:?}");
+            assert!(s.max_trace_points <= 2 * s.columns + 2, "{s:?}");
+            let (t0, t1) = s.window.expect("window");
+            assert!(
+                (t1 - 12.0).abs() < 0.01 && (t1 - t0 - 10.0).abs() < 1e-9,
+                "{s:?}"
+            );
+        }
+        harness.snapshot("plot_panel");
+        p = harness.into_state();
+        assert!(p.view.follow);
+    }
+
+    #[test]
+    fn an_hour_hands_no_more_points_than_pixels() {
+        let mut p = panel(demo_store(3600.0));
+        p.view.window_s = 3600.0;
+        let mut harness = Harness::builder().with_size([900.0, 400.0]).build_ui_state(
+            |ui, p: &mut PlotsPanel| {
+                p.ui(ui);
+            },
+            p,
+        );
+        harness.run_steps(2);
+        for s in harness.state().frame_stats() {
+            assert!(s.max_trace_points <= 2 * s.columns + 2, "{s:?}");
+            assert!(s.max_trace_points > s.columns / 2, "{s:?}");
+        }
+    }
+
+    #[test]
+    fn pause_button_stops_following() {
+        let p = panel(demo_store(3.0));
+        let mut harness = Harness::builder().with_size([700.0, 400.0]).build_ui_state(
+            |ui, p: &mut PlotsPanel| {
+                p.ui(ui);
+            },
+            p,
+        );
+        harness.run_steps(1);
+        harness.get_by_label("Pause view").click();
+        harness.run_steps(2);
+        assert!(!harness.state().view.follow);
+        harness.get_by_label("Follow").click();
+        harness.run_steps(1);
+        assert!(harness.state().view.follow);
+    }
+}
