@@ -83,7 +83,7 @@ pub fn synthetic_sample(t_s: f64, geo: &RigGeometry) -> ([f64; 8], RigPose) {
         0.05 * (TAU * 11.0 * t_s).sin() * (-(t_s % 8.0)).exp() + 0.01 * (TAU * 37.0 * t_s).sin();
     let tick = 38.0
         + 6.0 * (TAU * 0.5 * t_s).sin().abs()
-        + if (t_s * 400.0) as u64 % 997 == 0 {
+        + if ((t_s * 400.0) as u64).is_multiple_of(997) {
             60.0
         } else {
             0.0

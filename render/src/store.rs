@@ -525,16 +525,17 @@ impl SampleStore {
         let need_new = self.chunks.back().is_none_or(|c| c.t_s.len() == CHUNK_ROWS);
         if need_new {
             // Drop the oldest chunk when the rest still holds `max_rows`.
-            if let Some(front) = self.chunks.front()
-                && self.chunks.len() > 1
-                && self.rows - front.t_s.len() >= self.max_rows
+            if self.chunks.len() > 1
+                && self
+                    .chunks
+                    .front()
+                    .is_some_and(|f| self.rows - f.t_s.len() >= self.max_rows)
+                && let Some(mut old) = self.chunks.pop_front()
             {
-                if let Some(mut old) = self.chunks.pop_front() {
-                    self.rows -= old.t_s.len();
-                    self.dropped_rows += old.t_s.len() as u64;
-                    old.clear();
-                    self.spare = Some(old);
-                }
+                self.rows -= old.t_s.len();
+                self.dropped_rows += old.t_s.len() as u64;
+                old.clear();
+                self.spare = Some(old);
             }
             let n = self.channels.len();
             let chunk = self.spare.take().unwrap_or_else(|| Chunk::new(n));

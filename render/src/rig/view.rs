@@ -349,7 +349,7 @@ impl RigView {
         let grey = Color32::from_gray(170);
         let mut x = rect.left() + 8.0;
         let y = rect.bottom() - 14.0;
-        let mut text = |x: &mut f32, s: &str| {
+        let text = |x: &mut f32, s: &str| {
             let r = painter.text(
                 egui::pos2(*x, y),
                 egui::Align2::LEFT_CENTER,
