@@ -219,6 +219,8 @@ impl PlotsPanel {
             .legend(Legend::default().position(Corner::LeftTop))
             .x_axis_label("t [s]")
             .y_axis_label(spec.y_label.clone())
+            .x_grid_spacer(grid_1_5_10())
+            .y_grid_spacer(grid_1_5_10())
             .link_axis(self.link_id, [true, false])
             .link_cursor(self.link_id, [true, false])
             .allow_drag([!view.follow, true])
@@ -310,6 +312,21 @@ impl PlotsPanel {
         }
         response.inner
     }
+}
+
+/// Grid lines at 1-5-10 steps (egui_plot's default has powers of ten only, which leaves a ±9 V
+/// axis with a single label at 0): the finest level is half a power of ten when that is still
+/// coarser than egui_plot's minimum spacing, and every level divides the next.
+fn grid_1_5_10() -> impl Fn(egui_plot::GridInput) -> Vec<egui_plot::GridMark> {
+    egui_plot::uniform_grid_spacer(|input| {
+        let base = input.base_step_size.abs().max(f64::MIN_POSITIVE);
+        let p = 10f64.powf(base.log10().ceil());
+        if p / 2.0 >= base {
+            [p / 2.0, p, 5.0 * p]
+        } else {
+            [p, 5.0 * p, 10.0 * p]
+        }
+    })
 }
 
 fn window_label(w: f64) -> String {
