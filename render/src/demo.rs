@@ -338,3 +338,54 @@ pub fn run_headless(
     }
     Ok(paths)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use egui_kittest::Harness;
+    use egui_kittest::wgpu::{WgpuTestRenderer, create_render_state, default_wgpu_setup};
+
+    /// The demo layout with 12 s of deterministic synthetic data (no thread, no clock).
+    #[test]
+    fn demo_app_layout_snapshot() {
+        let store = demo_store();
+        let geo = RigGeometry::default();
+        let mut pose = RigPose::default();
+        {
+            let mut w = store.writer();
+            for k in 0..(12 * 400) {
+                let t = k as f64 / DEMO_RATE_HZ;
+                let (row, p) = synthetic_sample(t, &geo);
+                w.push(t, &row).expect("row");
+                pose = p;
+            }
+        }
+        let app = DemoApp::new(store, Arc::new(Mutex::new(pose)));
+        let rs = create_render_state(
+            default_wgpu_setup(),
+            eframe::egui_wgpu::RendererOptions::PREDICTABLE,
+        );
+        RigViewGpu::install(&rs);
+        let mut h = Harness::builder()
+            .with_size([1280.0, 800.0])
+            .renderer(WgpuTestRenderer::from_render_state(rs))
+            .build_ui_state(|ui, app: &mut DemoApp| app.ui(ui), app);
+        h.run_steps(3);
+        // The CPU-time readout changes from run to run: mask it.
+        let status = h.ctx.content_rect();
+        h.mask(egui::Rect::from_min_max(
+            egui::pos2(status.left(), status.bottom() - 26.0),
+            status.right_bottom(),
+        ));
+        h.snapshot("demo_app");
+    }
+
+    #[test]
+    fn no_display_message_points_to_headless() {
+        let msg = DemoError::NoDisplay.to_string();
+        assert!(
+            msg.contains("--headless") && msg.contains("DISPLAY"),
+            "{msg}"
+        );
+    }
+}

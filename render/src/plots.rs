@@ -78,7 +78,8 @@ pub const WINDOW_CHOICES_S: [f64; 10] = [
 ];
 
 /// The view state shared by all plots of a panel (persist it with the app's settings).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
 pub struct PlotView {
     /// Length of the time window shown when following [s]. Default 10.
     pub window_s: f64,

@@ -83,7 +83,8 @@ impl Default for RigGeometry {
 }
 
 /// How the rig is drawn.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
 pub struct RigViewOptions {
     /// Drawn displacement = factor × real displacement (millimetres are small on screen); the end
     /// stops and the pinion angles are scaled with it so contacts and meshing stay consistent.
@@ -100,7 +101,8 @@ impl Default for RigViewOptions {
 }
 
 /// An orbit camera around a target point.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
 pub struct OrbitCamera {
     /// The point looked at [m].
     pub target_m: [f64; 3],

@@ -281,8 +281,8 @@ pub fn label_anchors(
     let hz = geo.mass_size_m[2] as f32 * 0.5;
     let cr = geo.coil_radius_m as f32;
     [
-        ("M1", [-hx - 0.012, 0.0, l.mass_z_m[0]]),
-        ("M2", [-hx - 0.012, 0.0, l.mass_z_m[1]]),
+        ("M1", [-hx - 0.03, 0.0, l.mass_z_m[0]]),
+        ("M2", [-hx - 0.03, 0.0, l.mass_z_m[1]]),
         ("K1", [-cr - 0.01, 0.0, (l.mass_z_m[0] - hz) * 0.5]),
         (
             "K2",
