@@ -5,7 +5,8 @@
 //!
 //! - `query/8ch_1h_window_1200px`: one frame's queries, 8 channels over the whole hour at 1200
 //!   pixel columns; `query/8ch_10s_window_1200px` the same over the last 10 s.
-//! - `ui_frame/plots_8ch_1h`: a UI frame of the plot panel (4 plots, 8 traces, 1 h window) with
+//! - `ui_frame/plots_8ch_1h` (and `_10s`): a UI frame of the plot panel (4 plots, 8 traces, 1 h
+//!   or 10 s window) with
 //!   egui's tessellation, no GPU: the CPU cost the 8 ms target is about.
 //! - `rig/scene_build`: building the rig mesh of one pose (done in the paint callback).
 
@@ -74,10 +75,9 @@ fn benches(c: &mut Criterion) {
         let s = shared.read();
         b.iter(|| black_box(s.query_many(&chans, TimeWindow::ending_at(end, 10.0), 1200)));
     });
-    g.bench_function("8ch_1h_window_1200px_raw_scan_baseline", |b| {
-        // What the pyramids save: the same extremes by scanning every raw sample of one channel.
+    g.bench_function("1ch_1h_window_1200px", |b| {
         let s = shared.read();
-        b.iter(|| black_box(s.column_extrema(ChannelId(0), TimeWindow::new(0.0, end), 1)));
+        b.iter(|| black_box(s.query_many(&chans[..1], TimeWindow::new(0.0, end), 1200)));
     });
     g.finish();
 
@@ -118,6 +118,13 @@ fn benches(c: &mut Criterion) {
         frame(&mut panel);
     }
     c.bench_function("ui_frame/plots_8ch_1h", |b| {
+        b.iter(|| black_box(frame(&mut panel).len()))
+    });
+    panel.view.window_s = 10.0;
+    for _ in 0..3 {
+        frame(&mut panel);
+    }
+    c.bench_function("ui_frame/plots_8ch_10s", |b| {
         b.iter(|| black_box(frame(&mut panel).len()))
     });
     println!(

@@ -178,6 +178,8 @@ pub struct DemoApp {
     plots: PlotsPanel,
     _signal: Option<SignalThread>,
     frame_cpu_ms: f64,
+    /// Show the CPU time of `ui()` in the status line (off in snapshot tests). Default on.
+    pub show_ui_time: bool,
 }
 
 impl DemoApp {
@@ -190,6 +192,7 @@ impl DemoApp {
             rig: RigView::new("demo rig"),
             _signal: None,
             frame_cpu_ms: 0.0,
+            show_ui_time: true,
         }
     }
 
@@ -224,8 +227,10 @@ impl DemoApp {
                 ui.separator();
                 ui.monospace(format!("store {:.1} MB", s.memory_bytes() as f64 / 1e6));
                 ui.separator();
-                ui.monospace(format!("ui {:.2} ms", self.frame_cpu_ms));
-                ui.separator();
+                if self.show_ui_time {
+                    ui.monospace(format!("ui {:.2} ms", self.frame_cpu_ms));
+                    ui.separator();
+                }
                 let flag = |ui: &mut egui::Ui, on: bool, text: &str, c: Color32| {
                     let color = if on { c } else { Color32::from_gray(90) };
                     ui.colored_label(color, text);
@@ -360,7 +365,8 @@ mod tests {
                 pose = p;
             }
         }
-        let app = DemoApp::new(store, Arc::new(Mutex::new(pose)));
+        let mut app = DemoApp::new(store, Arc::new(Mutex::new(pose)));
+        app.show_ui_time = false;
         let rs = create_render_state(
             default_wgpu_setup(),
             eframe::egui_wgpu::RendererOptions::PREDICTABLE,
@@ -371,12 +377,6 @@ mod tests {
             .renderer(WgpuTestRenderer::from_render_state(rs))
             .build_ui_state(|ui, app: &mut DemoApp| app.ui(ui), app);
         h.run_steps(3);
-        // The CPU-time readout changes from run to run: mask it.
-        let status = h.ctx.content_rect();
-        h.mask(egui::Rect::from_min_max(
-            egui::pos2(status.left(), status.bottom() - 26.0),
-            status.right_bottom(),
-        ));
         h.snapshot("demo_app");
     }
 

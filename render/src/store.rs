@@ -172,39 +172,28 @@ pub struct Sample {
 /// of only NaN has NaN extremes.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ColumnExtrema {
-    /// The smallest sample (the earliest of equal ones).
+    /// The smallest sample (one of them if several are equal).
     pub min: Sample,
-    /// The largest sample (the earliest of equal ones).
+    /// The largest sample (one of them if several are equal).
     pub max: Sample,
     /// Raw samples in the column.
     pub samples: usize,
 }
 
-/// Running extreme: value and row index. `None`-like start is handled by the caller.
+/// "No sample" row index of an [`Ext`].
+const NONE: usize = usize::MAX;
+
+/// Running extreme: value and row index ([`NONE`] while no non-NaN sample was seen).
 #[derive(Debug, Clone, Copy)]
 struct Ext {
     v: f64,
     i: usize,
 }
 
-#[inline]
-fn pick_min(a: Ext, b: Ext) -> Ext {
-    if b.v < a.v || (b.v == a.v && b.i < a.i) || (a.v.is_nan() && !b.v.is_nan()) {
-        b
-    } else {
-        a
-    }
-}
-
-#[inline]
-fn pick_max(a: Ext, b: Ext) -> Ext {
-    if b.v > a.v || (b.v == a.v && b.i < a.i) || (a.v.is_nan() && !b.v.is_nan()) {
-        b
-    } else {
-        a
-    }
-}
-
+/// Running min and max. The empty value (+∞ / −∞, no index) is the identity of [`Acc::merge`],
+/// and NaN never wins a comparison, so NaN samples count as missing without extra branches. The
+/// merges are written so that they compile to conditional moves: the query walks are bound by
+/// memory latency, and mispredicted branches on random data would flush the loads in flight.
 #[derive(Debug, Clone, Copy)]
 struct Acc {
     min: Ext,
@@ -212,22 +201,45 @@ struct Acc {
 }
 
 impl Acc {
+    const EMPTY: Acc = Acc {
+        min: Ext {
+            v: f64::INFINITY,
+            i: NONE,
+        },
+        max: Ext {
+            v: f64::NEG_INFINITY,
+            i: NONE,
+        },
+    };
+
+    #[inline(always)]
     fn merge(self, o: Acc) -> Acc {
+        let lt = o.min.v < self.min.v;
+        let gt = o.max.v > self.max.v;
         Acc {
-            min: pick_min(self.min, o.min),
-            max: pick_max(self.max, o.max),
+            min: Ext {
+                v: if lt { o.min.v } else { self.min.v },
+                i: if lt { o.min.i } else { self.min.i },
+            },
+            max: Ext {
+                v: if gt { o.max.v } else { self.max.v },
+                i: if gt { o.max.i } else { self.max.i },
+            },
         }
+    }
+
+    #[inline(always)]
+    fn add(&mut self, v: f64, i: usize) {
+        let lt = v < self.min.v;
+        let gt = v > self.max.v;
+        self.min.v = if lt { v } else { self.min.v };
+        self.min.i = if lt { i } else { self.min.i };
+        self.max.v = if gt { v } else { self.max.v };
+        self.max.i = if gt { i } else { self.max.i };
     }
 }
 
-fn merge_opt(a: Option<Acc>, b: Acc) -> Option<Acc> {
-    Some(match a {
-        Some(a) => a.merge(b),
-        None => b,
-    })
-}
-
-/// A pyramid bucket: min and max with their row offsets in the chunk.
+/// A pyramid bucket: min and max with their row offsets in the chunk (`u32::MAX`: all NaN).
 #[derive(Debug, Clone, Copy)]
 struct Bucket {
     min: f64,
@@ -237,25 +249,34 @@ struct Bucket {
 }
 
 impl Bucket {
+    #[inline(always)]
     fn acc(&self, base: usize) -> Acc {
+        let idx = |o: u32| {
+            if o == u32::MAX {
+                NONE
+            } else {
+                base + o as usize
+            }
+        };
         Acc {
             min: Ext {
                 v: self.min,
-                i: base + self.imin as usize,
+                i: idx(self.imin),
             },
             max: Ext {
                 v: self.max,
-                i: base + self.imax as usize,
+                i: idx(self.imax),
             },
         }
     }
 
-    fn from_acc(a: Acc, base: usize) -> Bucket {
+    fn from_acc(a: Acc) -> Bucket {
+        let off = |i: usize| if i == NONE { u32::MAX } else { i as u32 };
         Bucket {
             min: a.min.v,
             max: a.max.v,
-            imin: (a.min.i - base) as u32,
-            imax: (a.max.i - base) as u32,
+            imin: off(a.min.i),
+            imax: off(a.max.i),
         }
     }
 }
@@ -290,38 +311,29 @@ impl ChannelChunk {
         if !n.is_multiple_of(BASE_BUCKET_ROWS) {
             return;
         }
-        let start = n - BASE_BUCKET_ROWS;
-        let acc = scan(&self.values, start, n, 0).unwrap_or(Acc {
-            min: Ext { v, i: n - 1 },
-            max: Ext { v, i: n - 1 },
-        });
-        self.levels[0].push(Bucket::from_acc(acc, 0));
+        let acc = scan(&self.values, n - BASE_BUCKET_ROWS, n, 0);
+        self.levels[0].push(Bucket::from_acc(acc));
         let mut l = 0;
         while l + 1 < LEVELS && self.levels[l].len().is_multiple_of(2) {
             let k = self.levels[l].len();
             let a = self.levels[l][k - 2]
                 .acc(0)
                 .merge(self.levels[l][k - 1].acc(0));
-            self.levels[l + 1].push(Bucket::from_acc(a, 0));
+            self.levels[l + 1].push(Bucket::from_acc(a));
             l += 1;
         }
     }
 
     /// Extrema of rows `[lo, hi)` of this chunk; row indices offset by `base`.
-    fn range(&self, lo: usize, hi: usize, base: usize) -> Option<Acc> {
-        if hi <= lo {
-            return None;
-        }
+    fn range(&self, lo: usize, hi: usize, base: usize) -> Acc {
         let b = BASE_BUCKET_ROWS;
         let lo_al = lo.div_ceil(b) * b;
         let hi_al = (hi / b) * b;
         if lo_al >= hi_al {
             return scan(&self.values, lo, hi, base);
         }
-        let mut acc = scan(&self.values, lo, lo_al, base);
-        if let Some(t) = scan(&self.values, hi_al, hi, base) {
-            acc = merge_opt(acc, t);
-        }
+        let mut acc =
+            scan(&self.values, lo, lo_al, base).merge(scan(&self.values, hi_al, hi, base));
         // Buckets [bl, bh) of level l: a segment-tree walk upward.
         let (mut bl, mut bh) = (lo_al / b, hi_al / b);
         let mut l = 0;
@@ -329,16 +341,16 @@ impl ChannelChunk {
             let lvl = &self.levels[l];
             if l + 1 == LEVELS {
                 for bk in &lvl[bl..bh] {
-                    acc = merge_opt(acc, bk.acc(base));
+                    acc = acc.merge(bk.acc(base));
                 }
                 break;
             }
             if bl % 2 == 1 {
-                acc = merge_opt(acc, lvl[bl].acc(base));
+                acc = acc.merge(lvl[bl].acc(base));
                 bl += 1;
             }
             if bh % 2 == 1 {
-                acc = merge_opt(acc, lvl[bh - 1].acc(base));
+                acc = acc.merge(lvl[bh - 1].acc(base));
                 bh -= 1;
             }
             bl /= 2;
@@ -351,24 +363,12 @@ impl ChannelChunk {
 
 /// Brute-force extrema of `values[lo..hi]`, row indices offset by `base`.
 #[inline]
-fn scan(values: &[f64], lo: usize, hi: usize, base: usize) -> Option<Acc> {
-    if hi <= lo {
-        return None;
+fn scan(values: &[f64], lo: usize, hi: usize, base: usize) -> Acc {
+    let mut acc = Acc::EMPTY;
+    for (k, &v) in values[lo..hi.max(lo)].iter().enumerate() {
+        acc.add(v, base + lo + k);
     }
-    let mut mn = Ext {
-        v: values[lo],
-        i: base + lo,
-    };
-    let mut mx = mn;
-    for (k, &v) in values[lo + 1..hi].iter().enumerate() {
-        let e = Ext {
-            v,
-            i: base + lo + 1 + k,
-        };
-        mn = pick_min(mn, e);
-        mx = pick_max(mx, e);
-    }
-    Some(Acc { min: mn, max: mx })
+    acc
 }
 
 #[derive(Debug)]
@@ -560,6 +560,88 @@ impl SampleStore {
         self.chunks[i / CHUNK_ROWS].channels[ch].values[i % CHUNK_ROWS]
     }
 
+    /// [`Self::lower_bound`] of each of the sorted `edges`: the first by bisection, the others
+    /// by a guess from the mean sample rate and a galloping search around it (a couple of
+    /// lookups per edge for evenly sampled data, instead of ~20 cache-missing bisection steps).
+    fn bounds_of(&self, edges: &[f64]) -> Vec<usize> {
+        let mut out = Vec::with_capacity(edges.len());
+        let Some((t0, t1)) = self.time_range_s() else {
+            out.resize(edges.len(), 0);
+            return out;
+        };
+        let rate = if t1 > t0 {
+            (self.rows - 1) as f64 / (t1 - t0)
+        } else {
+            0.0
+        };
+        let mut prev: Option<(f64, usize)> = None;
+        for &e in edges {
+            let b = match prev {
+                Some((pe, pb)) if e >= pe && rate > 0.0 => {
+                    let step = ((e - pe) * rate).round();
+                    let guess = if step.is_finite() && step < self.rows as f64 {
+                        pb + step as usize
+                    } else {
+                        self.rows
+                    };
+                    self.lower_bound_near(e, guess.min(self.rows), pb)
+                }
+                _ => self.lower_bound(e),
+            };
+            out.push(b);
+            prev = Some((e, b));
+        }
+        out
+    }
+
+    /// [`Self::lower_bound`] given that it is at least `floor`, searching outward from `guess`.
+    fn lower_bound_near(&self, t_s: f64, guess: usize, floor: usize) -> usize {
+        let before = |i: usize| self.t_at(i) < t_s;
+        // Bracket the answer in [lo, hi].
+        let (mut lo, mut hi);
+        if guess < self.rows && before(guess) {
+            lo = guess + 1;
+            let mut step = 1;
+            loop {
+                hi = lo.saturating_add(step - 1);
+                if hi >= self.rows {
+                    hi = self.rows;
+                    break;
+                }
+                if !before(hi) {
+                    break;
+                }
+                lo = hi + 1;
+                step *= 2;
+            }
+        } else {
+            hi = guess;
+            let mut step = 1;
+            loop {
+                if hi <= floor + step {
+                    lo = floor;
+                    break;
+                }
+                let probe = hi - step;
+                if before(probe) {
+                    lo = probe + 1;
+                    break;
+                }
+                hi = probe;
+                step *= 2;
+            }
+        }
+        while lo < hi {
+            let mid = lo + (hi - lo) / 2;
+            if before(mid) {
+                lo = mid + 1;
+            } else {
+                hi = mid;
+            }
+        }
+        lo
+    }
+
     /// Number of rows with time `< t_s` (rows are sorted by time).
     fn lower_bound(&self, t_s: f64) -> usize {
         // First the chunk, then the row inside it.
@@ -572,20 +654,32 @@ impl SampleStore {
         }
     }
 
-    /// Extrema of channel `ch` over rows `[lo, hi)`.
+    /// Extrema of channel `ch` over rows `[lo, hi)`; `None` for no rows. A range of only NaN
+    /// gives its first row (NaN) as both extremes.
     fn range(&self, ch: usize, lo: usize, hi: usize) -> Option<Acc> {
-        let mut acc = None;
+        if hi <= lo {
+            return None;
+        }
+        let mut acc = Acc::EMPTY;
         let mut i = lo;
         while i < hi {
             let k = i / CHUNK_ROWS;
             let chunk_end = ((k + 1) * CHUNK_ROWS).min(hi);
             let base = k * CHUNK_ROWS;
-            if let Some(a) = self.chunks[k].channels[ch].range(i - base, chunk_end - base, base) {
-                acc = merge_opt(acc, a);
-            }
+            acc = acc.merge(self.chunks[k].channels[ch].range(i - base, chunk_end - base, base));
             i = chunk_end;
         }
-        acc
+        if acc.min.i == NONE || acc.max.i == NONE {
+            let first = Ext {
+                v: self.v_at(ch, lo),
+                i: lo,
+            };
+            acc = Acc {
+                min: first,
+                max: first,
+            };
+        }
+        Some(acc)
     }
 
     fn sample(&self, ch: usize, e: Ext) -> Sample {
@@ -604,7 +698,7 @@ impl SampleStore {
         columns: usize,
     ) -> Result<Vec<Option<ColumnExtrema>>, StoreError> {
         let edges = column_edges_s(window, columns);
-        let bounds: Vec<usize> = edges.iter().map(|&e| self.lower_bound(e)).collect();
+        let bounds = self.bounds_of(&edges);
         self.column_extrema_at(ch, &bounds)
     }
 
@@ -652,7 +746,7 @@ impl SampleStore {
         columns: usize,
     ) -> Result<Vec<Vec<[f64; 2]>>, StoreError> {
         let edges = column_edges_s(window, columns);
-        let bounds: Vec<usize> = edges.iter().map(|&e| self.lower_bound(e)).collect();
+        let bounds = self.bounds_of(&edges);
         chs.iter()
             .map(|&ch| {
                 let mut out = Vec::with_capacity(2 * columns + 2);
@@ -671,7 +765,7 @@ impl SampleStore {
         out: &mut Vec<[f64; 2]>,
     ) -> Result<(), StoreError> {
         let edges = column_edges_s(window, columns);
-        let bounds: Vec<usize> = edges.iter().map(|&e| self.lower_bound(e)).collect();
+        let bounds = self.bounds_of(&edges);
         out.clear();
         self.line_from_bounds(ch, &bounds, out)
     }
@@ -688,9 +782,12 @@ impl SampleStore {
         let (Some(&first), Some(&last)) = (bounds.first(), bounds.last()) else {
             return Ok(());
         };
-        let pt = |i: usize| [self.t_at(i), self.v_at(ch.0, i)];
+        // First the extremes' row indices and values (pyramid walks only), then their times in
+        // one tight loop: those loads miss the cache, and a loop of independent loads overlaps
+        // them instead of stalling each column's walk.
+        let mut picks: Vec<(usize, f64)> = Vec::with_capacity(2 * bounds.len() + 2);
         if first > 0 {
-            out.push(pt(first - 1));
+            picks.push((first - 1, self.v_at(ch.0, first - 1)));
         }
         for w in bounds.windows(2) {
             if let Some(a) = self.range(ch.0, w[0], w[1]) {
@@ -699,15 +796,16 @@ impl SampleStore {
                 } else {
                     (a.max, a.min)
                 };
-                out.push(pt(e0.i));
+                picks.push((e0.i, e0.v));
                 if e1.i != e0.i {
-                    out.push(pt(e1.i));
+                    picks.push((e1.i, e1.v));
                 }
             }
         }
         if last < self.rows {
-            out.push(pt(last));
+            picks.push((last, self.v_at(ch.0, last)));
         }
+        out.extend(picks.iter().map(|&(i, v)| [self.t_at(i), v]));
         Ok(())
     }
 }
@@ -1057,6 +1155,14 @@ mod tests {
             .expect("ch");
         let e = ex[0].expect("samples");
         assert_eq!((e.min.value, e.max.value), (-1.0, 5.0));
+        // A column of only NaN still has a point (NaN), so gaps stay visible.
+        let s = store_with(&[0.0, 1.0, 2.0, 3.0], &[1.0, f64::NAN, f64::NAN, 2.0]);
+        let ex = s
+            .column_extrema(ChannelId(0), TimeWindow::new(0.0, 4.0), 4)
+            .expect("ch");
+        let nan = ex[1].expect("a sample");
+        assert!(nan.min.value.is_nan() && nan.max.value.is_nan());
+        assert_eq!(ex[3].map(|e| e.max.value), Some(2.0));
     }
 
     #[test]
