@@ -111,8 +111,13 @@ pub struct SignalThread {
 }
 
 impl SignalThread {
-    /// Starts at t = 0, paced against the wall clock.
-    pub fn start(mut writer: StoreWriter, pose: Arc<Mutex<RigPose>>, geo: RigGeometry) -> Self {
+    /// Starts at t = `start_s` (rounded to a tick), paced against the wall clock.
+    pub fn start(
+        mut writer: StoreWriter,
+        pose: Arc<Mutex<RigPose>>,
+        geo: RigGeometry,
+        start_s: f64,
+    ) -> Self {
         let stop = Arc::new(AtomicBool::new(false));
         let stop2 = stop.clone();
         let handle = std::thread::Builder::new()
@@ -120,7 +125,8 @@ impl SignalThread {
             .spawn(move || {
                 let start = Instant::now();
                 let dt = 1.0 / DEMO_RATE_HZ;
-                let mut k: u64 = 0;
+                let k0 = (start_s.max(0.0) * DEMO_RATE_HZ).round() as u64;
+                let mut k = k0;
                 while !stop2.load(Ordering::Relaxed) {
                     let t = k as f64 * dt;
                     let (row, p) = synthetic_sample(t, &geo);
@@ -131,7 +137,7 @@ impl SignalThread {
                         *slot = p;
                     }
                     k += 1;
-                    let due = start + Duration::from_secs_f64(k as f64 * dt);
+                    let due = start + Duration::from_secs_f64((k - k0) as f64 * dt);
                     if let Some(wait) = due.checked_duration_since(Instant::now()) {
                         std::thread::sleep(wait);
                     }
@@ -196,12 +202,28 @@ impl DemoApp {
         }
     }
 
-    /// The app with its synthetic signal thread running.
-    pub fn with_signal() -> Self {
+    /// The app with its synthetic signal thread running, after `prefill_s` seconds of signal
+    /// written at once (e.g. 3600 to see an hour of data at once).
+    pub fn with_signal(prefill_s: f64) -> Self {
         let store = demo_store();
         let pose = Arc::new(Mutex::new(RigPose::default()));
         let mut app = Self::new(store.clone(), pose.clone());
-        app._signal = Some(SignalThread::start(store.writer(), pose, app.rig.geometry));
+        let geo = app.rig.geometry;
+        let n = (prefill_s.max(0.0) * DEMO_RATE_HZ).round() as u64;
+        {
+            let mut s = store.write();
+            for k in 0..n {
+                let t = k as f64 / DEMO_RATE_HZ;
+                // Rows are generated in time order, so the push cannot fail.
+                let _ = s.push(t, &synthetic_sample(t, &geo).0);
+            }
+        }
+        app._signal = Some(SignalThread::start(
+            store.writer(),
+            pose,
+            geo,
+            n as f64 / DEMO_RATE_HZ,
+        ));
         app
     }
 
@@ -287,9 +309,27 @@ pub fn demo_store() -> SharedStore {
     ))
 }
 
+/// Options of [`run`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DemoOptions {
+    /// Seconds of synthetic signal written before the window opens. Default 0.
+    pub prefill_s: f64,
+    /// Initial plot window [s]. Default 10.
+    pub window_s: f64,
+}
+
+impl Default for DemoOptions {
+    fn default() -> Self {
+        Self {
+            prefill_s: 0.0,
+            window_s: 10.0,
+        }
+    }
+}
+
 /// Opens the demo window. Without a display it returns [`DemoError::NoDisplay`] (whose message
 /// points to `--headless`) instead of letting winit fail.
-pub fn run() -> Result<(), DemoError> {
+pub fn run(opts: DemoOptions) -> Result<(), DemoError> {
     if !display_available() {
         return Err(DemoError::NoDisplay);
     }
@@ -308,37 +348,72 @@ pub fn run() -> Result<(), DemoError> {
                 Some(rs) => RigViewGpu::install(rs),
                 None => return Err("the wgpu renderer is not available".into()),
             }
-            Ok(Box::new(DemoApp::with_signal()))
+            let mut app = DemoApp::with_signal(opts.prefill_s);
+            app.plots.view.window_s = opts.window_s;
+            Ok(Box::new(app))
         }),
     )
     .map_err(|e| DemoError::Window(e.to_string()))
 }
 
-/// Renders `frames` frames of the synthetic rig (25 frames per second of signal time) to
-/// `out_dir/rig_NNNN.png` at `width` × `height` px, without a window.
+/// Renders `frames` frames (25 per second of signal time) without a window to
+/// `out_dir/viewer_NNNN.png`: the whole viewer (rig view, plots, status line) at `width` ×
+/// `height` px, or with `rig_only` just the 3D rig to `out_dir/rig_NNNN.png`.
 pub fn run_headless(
     frames: usize,
     out_dir: &Path,
     width: u32,
     height: u32,
+    rig_only: bool,
 ) -> Result<Vec<PathBuf>, DemoError> {
     std::fs::create_dir_all(out_dir).map_err(|source| DemoError::Io {
         path: out_dir.display().to_string(),
         source,
     })?;
-    let mut rig = HeadlessRig::new()?;
-    let mut scene = RigScene::default();
-    let mut paths = Vec::with_capacity(frames);
-    for f in 0..frames {
-        let t = f as f64 / 25.0;
-        scene.pose = synthetic_sample(t, &scene.geometry).1;
-        let img = rig.render(&scene, width, height)?;
-        let path = out_dir.join(format!("rig_{f:04}.png"));
-        img.save_with_format(&path, image::ImageFormat::Png)
+    let save = |img: &image::RgbaImage, path: &Path| {
+        img.save_with_format(path, image::ImageFormat::Png)
             .map_err(|source| RenderError::Png {
                 path: path.display().to_string(),
                 source,
-            })?;
+            })
+    };
+    let mut paths = Vec::with_capacity(frames);
+    if rig_only {
+        let mut rig = HeadlessRig::new()?;
+        let mut scene = RigScene::default();
+        for f in 0..frames {
+            let t = f as f64 / 25.0;
+            scene.pose = synthetic_sample(t, &scene.geometry).1;
+            let path = out_dir.join(format!("rig_{f:04}.png"));
+            save(&rig.render(&scene, width, height)?, &path)?;
+            paths.push(path);
+        }
+        return Ok(paths);
+    }
+    let store = demo_store();
+    let pose = Arc::new(Mutex::new(RigPose::default()));
+    let mut app = DemoApp::new(store.clone(), pose.clone());
+    app.show_ui_time = false;
+    let geo = app.rig.geometry;
+    let mut off = crate::offscreen::UiOffscreen::new()?;
+    let mut writer = store.writer();
+    let mut k: u64 = 0;
+    for f in 0..frames {
+        let t_frame = f as f64 / 25.0;
+        while (k as f64) / DEMO_RATE_HZ <= t_frame {
+            let t = k as f64 / DEMO_RATE_HZ;
+            let (row, p) = synthetic_sample(t, &geo);
+            // Rows are generated in time order, so the push cannot fail.
+            let _ = writer.push(t, &row);
+            if let Ok(mut slot) = pose.lock() {
+                *slot = p;
+            }
+            k += 1;
+        }
+        writer.flush();
+        let img = off.render([width as f32, height as f32], 1.0, 2, |ui| app.ui(ui))?;
+        let path = out_dir.join(format!("viewer_{f:04}.png"));
+        save(&img, &path)?;
         paths.push(path);
     }
     Ok(paths)

@@ -4,9 +4,11 @@
 //!   thread through a non-blocking [`store::StoreWriter`], queried by the UI at pixel resolution.
 //! - [`plots`]: egui_plot time plots that draw from the store through the decimation.
 //! - [`rig`]: the 3D rig drawn with wgpu (an egui paint callback) and rendered headless to PNG.
+//! - [`offscreen`]: any egui UI (the whole viewer) rendered to an image without a window.
 //! - [`demo`]: a demo app shell with synthetic signals (`cargo run -p render --example demo`).
 
 pub mod demo;
+pub mod offscreen;
 pub mod plots;
 pub mod rig;
 pub mod store;
