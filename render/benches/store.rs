@@ -8,6 +8,8 @@
 //! - `ui_frame/plots_8ch_1h` (and `_10s`): a UI frame of the plot panel (4 plots, 8 traces, 1 h
 //!   or 10 s window) with
 //!   egui's tessellation, no GPU: the CPU cost the 8 ms target is about.
+//! - `ui_frame/demo_app_1h`: the demo's whole layout (rig widget, 3 plots, status line) over the
+//!   hour, 1 h window (the rig's mesh build runs in the paint callback: see the next one).
 //! - `rig/scene_build`: building the rig mesh of one pose (done in the paint callback).
 
 use criterion::{Criterion, criterion_group, criterion_main};
@@ -135,6 +137,25 @@ fn benches(c: &mut Criterion) {
             .map(|s| s.columns)
             .collect::<Vec<_>>()
     );
+
+    // The whole demo layout (rig view widget + 3 plots + status line) over the same hour; the
+    // demo's 8 channels are 8 of the store's, so only the plots' channel mapping differs.
+    let mut app = render::demo::DemoApp::new(
+        shared.clone(),
+        std::sync::Arc::new(std::sync::Mutex::new(RigPose::default())),
+    );
+    app.show_ui_time = false;
+    app.plots.view.window_s = 3600.0;
+    let app_frame = |app: &mut render::demo::DemoApp| {
+        let out = ctx.run_ui(input(), |ui| app.ui(ui));
+        ctx.tessellate(out.shapes, out.pixels_per_point)
+    };
+    for _ in 0..3 {
+        app_frame(&mut app);
+    }
+    c.bench_function("ui_frame/demo_app_1h", |b| {
+        b.iter(|| black_box(app_frame(&mut app).len()))
+    });
 
     let geo = RigGeometry::default();
     let opts = RigViewOptions::default();

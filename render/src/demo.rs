@@ -180,8 +180,10 @@ pub fn demo_plots() -> Vec<PlotSpec> {
 pub struct DemoApp {
     store: SharedStore,
     pose: Arc<Mutex<RigPose>>,
-    rig: RigView,
-    plots: PlotsPanel,
+    /// The rig view panel.
+    pub rig: RigView,
+    /// The plots panel.
+    pub plots: PlotsPanel,
     _signal: Option<SignalThread>,
     frame_cpu_ms: f64,
     /// Show the CPU time of `ui()` in the status line (off in snapshot tests). Default on.
