@@ -156,6 +156,7 @@ fn benches(c: &mut Criterion) {
     c.bench_function("ui_frame/demo_app_1h", |b| {
         b.iter(|| black_box(app_frame(&mut app).len()))
     });
+    println!("demo plots: {:?}", app.plots.frame_stats());
 
     let geo = RigGeometry::default();
     let opts = RigViewOptions::default();
