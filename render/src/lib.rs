@@ -1,5 +1,16 @@
-//! # render
+//! The viewer of the rig (DESIGN.md §9).
 //!
-//! The viewer (issue 5) and headless rendering: PNG plots of runs ([`report`]).
+//! - [`store`]: a bounded time-series store with per-channel min/max pyramids, filled by the loop
+//!   thread through a non-blocking [`store::StoreWriter`], queried by the UI at pixel resolution.
+//! - [`plots`]: egui_plot time plots that draw from the store through the decimation.
+//! - [`rig`]: the 3D rig drawn with wgpu (an egui paint callback) and rendered headless to PNG.
+//! - [`offscreen`]: any egui UI (the whole viewer) rendered to an image without a window.
+//! - [`report`]: PNG plots of runs (plotters): tracking, control with rails, estimates, Fig. 2/9.
+//! - [`demo`]: a demo app shell with synthetic signals (`cargo run -p render --example demo`).
 
+pub mod demo;
+pub mod offscreen;
+pub mod plots;
 pub mod report;
+pub mod rig;
+pub mod store;
