@@ -9,7 +9,7 @@
 //! The loop owns no clock and no thread. A [`Clock`] may be passed to measure the law's compute
 //! time; simulated runs pass [`NoClock`] so that their traces stay bit-identical.
 
-use crate::io::{AXES, Axes, Command, RigIo, RigIoError, Sample, TrueState};
+use crate::io::{AXES, Axes, Command, LinkInfo, RigIo, RigIoError, Sample, TrueState};
 use crate::law::{ControlLaw, LawDiagnostics};
 use crate::signal::{Signal, SignalError, SignalSource};
 
@@ -95,6 +95,10 @@ pub struct TickRecord<'a> {
     pub compute_s: f64,
     /// The law itself, read-only, for recorders that analyse it (e.g. z-plane poles).
     pub law: &'a dyn ControlLaw,
+    /// The link's health, for a rig behind a serial link.
+    pub link: Option<LinkInfo>,
+    /// The shadow twin's predicted positions [m], when one runs beside a physical rig.
+    pub shadow_m: Option<Axes>,
 }
 
 /// Takes every tick of a run.
@@ -245,6 +249,8 @@ impl ControlLoop {
             truth: io.true_state(),
             compute_s,
             law: &*law,
+            link: io.link(),
+            shadow_m: io.shadow_m(),
         };
         recorder
             .record(&rec)

@@ -80,6 +80,61 @@ pub struct TrueState {
     pub disturbance_n: Axes,
 }
 
+/// The state of the link to a physical rig.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum LinkHealth {
+    /// No port open.
+    #[default]
+    Disconnected,
+    /// Port open, handshake under way.
+    Handshaking,
+    /// Samples arrive.
+    Up,
+    /// No sample within the stale limit (20 ms).
+    Stale,
+}
+
+impl LinkHealth {
+    /// A code for traces: 0 disconnected, 1 handshaking, 2 up, 3 stale.
+    pub fn code(self) -> u8 {
+        match self {
+            LinkHealth::Disconnected => 0,
+            LinkHealth::Handshaking => 1,
+            LinkHealth::Up => 2,
+            LinkHealth::Stale => 3,
+        }
+    }
+
+    /// A word for the status line.
+    pub fn text(self) -> &'static str {
+        match self {
+            LinkHealth::Disconnected => "disconnected",
+            LinkHealth::Handshaking => "handshaking",
+            LinkHealth::Up => "up",
+            LinkHealth::Stale => "STALE",
+        }
+    }
+}
+
+/// The link's health at one tick, for traces and the status line (physical rigs only).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct LinkInfo {
+    /// The link's state.
+    pub health: LinkHealth,
+    /// Round trip measured by the rig for the command that started at this tick [µs], if any.
+    pub rtt_us: Option<u32>,
+    /// Arrival jitter of this sample against the rig's tick interval [µs].
+    pub jitter_us: u32,
+    /// Frames rejected so far (CRC, length, COBS, unknown type).
+    pub frame_errors: u64,
+    /// Samples lost on the link so far.
+    pub samples_lost: u64,
+    /// Reconnections so far.
+    pub reconnects: u64,
+    /// Missed deadlines so far (late answers, skipped samples, rig ticks without a fresh command).
+    pub missed_deadlines: u64,
+}
+
 /// Errors a rig can report to the loop. The loop stops the law on any of them.
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum RigIoError {
@@ -122,6 +177,17 @@ pub trait RigIo {
     fn true_state(&self) -> Option<TrueState> {
         None
     }
+
+    /// The link's health, for a rig behind a serial link. `None` for simulated plants.
+    fn link(&self) -> Option<LinkInfo> {
+        None
+    }
+
+    /// The positions [m] a shadow twin (a simulator run in lockstep on the applied voltages)
+    /// predicts for the last sample. `None` without a twin.
+    fn shadow_m(&self) -> Option<Axes> {
+        None
+    }
 }
 
 impl<T: RigIo + ?Sized> RigIo for Box<T> {
@@ -133,5 +199,11 @@ impl<T: RigIo + ?Sized> RigIo for Box<T> {
     }
     fn true_state(&self) -> Option<TrueState> {
         (**self).true_state()
+    }
+    fn link(&self) -> Option<LinkInfo> {
+        (**self).link()
+    }
+    fn shadow_m(&self) -> Option<Axes> {
+        (**self).shadow_m()
     }
 }

@@ -148,6 +148,10 @@ impl RigIo for ArxPlant {
 }
 
 impl SimPlant for ArxPlant {
+    fn set_external_hold(&mut self, on: bool) {
+        self.core.external_hold = on;
+    }
+
     fn kind(&self) -> PlantKind {
         PlantKind::Arx
     }

@@ -36,6 +36,7 @@ pub mod experiment;
 pub mod golden;
 pub mod identify;
 pub mod linear;
+pub mod mirror;
 pub mod params;
 pub mod plant;
 pub mod rapier;

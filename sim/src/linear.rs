@@ -155,6 +155,10 @@ impl RigIo for LinearPlant {
 }
 
 impl SimPlant for LinearPlant {
+    fn set_external_hold(&mut self, on: bool) {
+        self.core.external_hold = on;
+    }
+
     fn kind(&self) -> PlantKind {
         PlantKind::Linear
     }

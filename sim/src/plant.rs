@@ -123,6 +123,13 @@ pub trait SimPlant: RigIo + Send {
 
     /// The pose for drawing.
     fn pose(&self) -> Pose;
+
+    /// Hands the command hold to the caller: from now on each exchange applies the command it is
+    /// given over the tick it runs, and steps at every call (also the first). For a rig-side
+    /// state machine that already holds commands for a tick (the emulator) and for a shadow twin
+    /// fed the voltages a physical rig reports as applied. Off by default (the `controller::io`
+    /// contract).
+    fn set_external_hold(&mut self, on: bool);
 }
 
 fn check_axis(axis: usize) -> Result<(), ConfigError> {
@@ -151,6 +158,9 @@ pub(crate) struct Core {
     noise: MeasurementNoise,
     /// The last sample, for the end-stop flags.
     pub status: RigStatus,
+    /// The caller holds commands itself (a rig-side state machine on the rig's clock): each
+    /// exchange applies its own command over the tick it runs, instead of the previous one.
+    pub external_hold: bool,
 }
 
 /// What [`Core::begin`] asks the plant to do.
@@ -178,6 +188,7 @@ impl Core {
                 armed: true,
                 ..RigStatus::default()
             },
+            external_hold: false,
         }
     }
 
@@ -196,6 +207,11 @@ impl Core {
     /// handed over at call k − 1.
     pub fn begin(&mut self, command: &Command) -> Begin {
         let next = self.dac.apply_axes(&command.volts);
+        if self.external_hold {
+            self.started = true;
+            self.held_v = next;
+            return Begin::Step(next);
+        }
         if !self.started {
             self.started = true;
             self.held_v = next;

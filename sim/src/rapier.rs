@@ -850,6 +850,10 @@ impl RigIo for RapierPlant {
 }
 
 impl SimPlant for RapierPlant {
+    fn set_external_hold(&mut self, on: bool) {
+        self.core.external_hold = on;
+    }
+
     fn kind(&self) -> PlantKind {
         PlantKind::Rapier
     }

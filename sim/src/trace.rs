@@ -505,6 +505,8 @@ mod tests {
                 truth: None,
                 compute_s: 0.0,
                 law: &law,
+                link: None,
+                shadow_m: None,
             };
             w.record(&rec).unwrap();
         }

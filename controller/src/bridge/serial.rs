@@ -981,6 +981,25 @@ impl RigIo for SerialRig {
         self.info.map_or(0.0025, |i| i.dt_s)
     }
 
+    fn link(&self) -> Option<crate::io::LinkInfo> {
+        use crate::io::LinkHealth;
+        let last = self.stats.last;
+        Some(crate::io::LinkInfo {
+            health: match self.state {
+                LinkState::Disconnected => LinkHealth::Disconnected,
+                LinkState::Handshaking => LinkHealth::Handshaking,
+                LinkState::Up => LinkHealth::Up,
+                LinkState::Stale => LinkHealth::Stale,
+            },
+            rtt_us: last.rtt_us,
+            jitter_us: last.arrival_jitter_us,
+            frame_errors: self.decode_totals().errors(),
+            samples_lost: self.stats.samples_lost,
+            reconnects: self.stats.reconnects,
+            missed_deadlines: self.stats.missed_deadlines(),
+        })
+    }
+
     fn exchange(&mut self, command: &Command) -> Result<Sample, RigIoError> {
         self.pump();
         if self.state == LinkState::Handshaking

@@ -1,0 +1,199 @@
+//! The shadow twin: a simulated plant run in lockstep beside a physical rig, on the voltages the
+//! rig reports as applied, so that measured and simulated outputs can be compared tick by tick
+//! (their residual tells how good the model is).
+
+use crate::plant::SimPlant;
+use controller::io::{AXES, Axes, Command, LinkInfo, RigIo, RigIoError, Sample, TrueState};
+
+/// A rig with a shadow twin. It is a [`RigIo`] itself: the loop talks to the rig, and each
+/// sample also steps the twin over the same interval with the voltages the rig applied.
+pub struct MirroredRig<R: RigIo> {
+    rig: R,
+    twin: Box<dyn SimPlant>,
+    twin_y_m: Axes,
+    twin_ok: bool,
+}
+
+impl<R: RigIo> MirroredRig<R> {
+    /// Wraps `rig`; `twin` is reset to rest and switched to external hold.
+    pub fn new(rig: R, mut twin: Box<dyn SimPlant>) -> Self {
+        twin.reset_to_rest();
+        twin.set_external_hold(true);
+        MirroredRig {
+            rig,
+            twin,
+            twin_y_m: [0.0; AXES],
+            twin_ok: true,
+        }
+    }
+
+    /// The rig.
+    pub fn rig(&self) -> &R {
+        &self.rig
+    }
+
+    /// The rig, mutably (re-arming, reconnecting).
+    pub fn rig_mut(&mut self) -> &mut R {
+        &mut self.rig
+    }
+
+    /// The twin.
+    pub fn twin(&self) -> &dyn SimPlant {
+        &*self.twin
+    }
+
+    /// Puts the twin back to rest (e.g. after the rig was re-homed).
+    pub fn reset_twin(&mut self) {
+        self.twin.reset_to_rest();
+        self.twin_y_m = [0.0; AXES];
+        self.twin_ok = true;
+    }
+}
+
+impl<R: RigIo> RigIo for MirroredRig<R> {
+    fn dt_s(&self) -> f64 {
+        self.rig.dt_s()
+    }
+
+    fn exchange(&mut self, command: &Command) -> Result<Sample, RigIoError> {
+        let s = self.rig.exchange(command)?;
+        if s.tick > 0 && self.twin_ok {
+            // The twin's own failure (a diverging simulation) never stops the real rig.
+            match self.twin.exchange(&Command { volts: s.applied_v }) {
+                Ok(t) => self.twin_y_m = t.y_m,
+                Err(_) => self.twin_ok = false,
+            }
+        }
+        Ok(s)
+    }
+
+    fn true_state(&self) -> Option<TrueState> {
+        self.rig.true_state()
+    }
+
+    fn link(&self) -> Option<LinkInfo> {
+        self.rig.link()
+    }
+
+    fn shadow_m(&self) -> Option<Axes> {
+        self.twin_ok.then_some(self.twin_y_m)
+    }
+}
+
+/// A simulated plant as the rig emulator's plant ([`controller::bridge::EmulatedPlant`]): the
+/// rig side holds the commands on its own clock, so the plant runs with external hold; encoder
+/// counts come from the plant's own encoders (same resolution as the rig side's).
+pub struct EmulatedSim {
+    plant: Box<dyn SimPlant>,
+    m_per_count: f64,
+    counts: [i32; AXES],
+}
+
+impl EmulatedSim {
+    /// Wraps `plant` (reset to rest, external hold); `m_per_count` is the rig side's resolution.
+    pub fn new(mut plant: Box<dyn SimPlant>, m_per_count: f64) -> Self {
+        plant.reset_to_rest();
+        plant.set_external_hold(true);
+        EmulatedSim {
+            plant,
+            m_per_count,
+            counts: [0; AXES],
+        }
+    }
+
+    /// The plant.
+    pub fn plant(&self) -> &dyn SimPlant {
+        &*self.plant
+    }
+}
+
+impl controller::bridge::EmulatedPlant for EmulatedSim {
+    fn counts(&self) -> [i32; 2] {
+        self.counts
+    }
+
+    fn step(&mut self, volts: [f64; 2], _dt_s: f64) {
+        if let Ok(s) = self.plant.exchange(&Command { volts }) {
+            for i in 0..AXES {
+                let c = (s.y_m[i] / self.m_per_count).round();
+                self.counts[i] = c.clamp(f64::from(i32::MIN), f64::from(i32::MAX)) as i32;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::{PlantConfig, PlantKind, SensorConfig};
+    use crate::params::RigParams;
+    use controller::bridge::EmulatedPlant;
+
+    fn linear(external: bool) -> Box<dyn SimPlant> {
+        let p = RigParams::paper().unwrap();
+        let cfg = PlantConfig::new(PlantKind::Linear).with_sensors(SensorConfig::IDEAL);
+        let mut plant = cfg.build(&p).unwrap();
+        plant.set_external_hold(external);
+        plant
+    }
+
+    #[test]
+    fn external_hold_removes_one_tick_of_delay_and_nothing_else() {
+        // The same voltage sequence: through the normal contract (command k applied at k+1) and
+        // through external hold fed one tick later, the trajectories must be identical.
+        let volts = |k: usize| {
+            [
+                3.0 * ((k as f64) * 0.05).sin(),
+                -2.0 * ((k as f64) * 0.03).cos(),
+            ]
+        };
+        let mut normal = linear(false);
+        let mut ext = linear(true);
+        let first = normal.exchange(&Command { volts: volts(0) }).unwrap();
+        assert_eq!(first.tick, 0);
+        for k in 1..400 {
+            let a = normal.exchange(&Command { volts: volts(k) }).unwrap();
+            // Normal: over [k-1, k] it applied volts(k-1). External: give volts(k-1) now.
+            let b = ext
+                .exchange(&Command {
+                    volts: volts(k - 1),
+                })
+                .unwrap();
+            assert_eq!(a.y_m, b.y_m, "tick {k}");
+            assert_eq!(a.applied_v, b.applied_v);
+        }
+    }
+
+    #[test]
+    fn the_twin_follows_a_rig_that_is_the_same_model() {
+        // A "physical" rig that is itself the linear plant: the twin's prediction is exact.
+        let rig = linear(false);
+        let mut m = MirroredRig::new(rig, linear(false));
+        for k in 0..400 {
+            let v = [2.0 * ((k as f64) * 0.1).sin(), 1.0];
+            let s = m.exchange(&Command { volts: v }).unwrap();
+            let twin = m.shadow_m().unwrap();
+            for i in 0..AXES {
+                assert!(
+                    (s.y_m[i] - twin[i]).abs() < 1e-12,
+                    "tick {k}: {:?} vs {twin:?}",
+                    s.y_m
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn emulated_sim_counts_follow_the_plant() {
+        let p = RigParams::paper().unwrap();
+        let cfg = PlantConfig::new(PlantKind::Linear);
+        let m_per_count = 2.0 * std::f64::consts::PI * 0.01 / 1600.0;
+        let mut e = EmulatedSim::new(cfg.build(&p).unwrap(), m_per_count);
+        assert_eq!(e.counts(), [0, 0]);
+        for _ in 0..200 {
+            e.step([5.0, 0.0], 0.0025);
+        }
+        // +5 V on motor 1 pushes M1 up: thousands of micrometres, tens of counts.
+        assert!(e.counts()[0] > 20, "{:?}", e.counts());
+    }
+}
