@@ -34,6 +34,8 @@ enum Command {
     Sweep(cmd::sweep::SweepArgs),
     /// Print the performance figures (end-to-end scenario time, sweep speed-up).
     Bench(cmd::bench::BenchArgs),
+    /// Emulate the rig on a pseudo-terminal: the rapier rig behind the bridge protocol at 400 Hz.
+    Emulate(cmd::emulate::EmulateArgs),
 }
 
 fn main() -> ExitCode {
@@ -47,6 +49,7 @@ fn main() -> ExitCode {
         Command::Regress(a) => cmd::regress::run(&a),
         Command::Sweep(a) => cmd::sweep::run(&a),
         Command::Bench(a) => cmd::bench::run(&a),
+        Command::Emulate(a) => cmd::emulate::run(&a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

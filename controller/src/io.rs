@@ -190,6 +190,24 @@ pub trait RigIo {
     }
 }
 
+impl<T: RigIo + ?Sized> RigIo for &mut T {
+    fn dt_s(&self) -> f64 {
+        (**self).dt_s()
+    }
+    fn exchange(&mut self, command: &Command) -> Result<Sample, RigIoError> {
+        (**self).exchange(command)
+    }
+    fn true_state(&self) -> Option<TrueState> {
+        (**self).true_state()
+    }
+    fn link(&self) -> Option<LinkInfo> {
+        (**self).link()
+    }
+    fn shadow_m(&self) -> Option<Axes> {
+        (**self).shadow_m()
+    }
+}
+
 impl<T: RigIo + ?Sized> RigIo for Box<T> {
     fn dt_s(&self) -> f64 {
         (**self).dt_s()

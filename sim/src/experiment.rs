@@ -4,6 +4,7 @@
 //! wall time of the run is reported beside the metrics, never inside them.
 
 use crate::identify::{Identified, identify};
+use crate::mirror::MirroredRig;
 use crate::scenario::{LawSection, LoadedScenario};
 use crate::trace::{TraceLayout, TraceWriter};
 use controller::control_loop::{ControlLoop, NoClock, Recorder, References, TickRecord};
@@ -157,20 +158,40 @@ pub fn axis_metrics(cols: &Columns, window: Window, rail_v: f64, dt_s: f64) -> M
     m
 }
 
-/// Runs one simulated loop of `loaded` with `law_override` (the uncontrolled baseline) or the
-/// scenario's own law, recording the metric columns and optionally a trace file.
+/// Runs one simulated loop of `loaded` (or its uncontrolled baseline), recording the metric
+/// columns and optionally a trace file.
 fn simulate(
     loaded: &LoadedScenario,
     uncontrolled: bool,
     trace_path: Option<&Path>,
-    mut progress: Option<&mut (dyn FnMut(u64, u64) + Send)>,
+    progress: Option<&mut (dyn FnMut(u64, u64) + Send)>,
 ) -> Result<(Columns, u64, Option<String>), RunError> {
-    let sc = &loaded.scenario;
-    let mut plant = sc
+    let mut plant = loaded
+        .scenario
         .plant
         .build_with_model(&loaded.params, loaded.plant_model.clone())
         .map_err(|e| RunError::Plant(e.to_string()))?;
-    let dt = plant.dt_s();
+    drive(
+        loaded,
+        &mut *plant,
+        uncontrolled,
+        trace_path,
+        false,
+        progress,
+    )
+}
+
+/// Runs the scenario's loop against any rig for its duration.
+fn drive(
+    loaded: &LoadedScenario,
+    io: &mut dyn RigIo,
+    uncontrolled: bool,
+    trace_path: Option<&Path>,
+    rig_columns: bool,
+    mut progress: Option<&mut (dyn FnMut(u64, u64) + Send)>,
+) -> Result<(Columns, u64, Option<String>), RunError> {
+    let sc = &loaded.scenario;
+    let dt = io.dt_s();
     let mut law = if uncontrolled {
         let mut l = loaded.clone();
         l.scenario.law = LawSection::None;
@@ -184,10 +205,13 @@ fn simulate(
     let mut cols = Columns::default();
     let mut writer = match trace_path {
         Some(p) => {
-            let layout = match &loaded.model {
+            let mut layout = match &loaded.model {
                 Some(m) if !uncontrolled => TraceLayout::for_arx(m.outputs(), m.na(), m.nb(), dt),
                 _ => TraceLayout::without_model(dt),
             };
+            if rig_columns {
+                layout = layout.with_rig_columns();
+            }
             Some(
                 TraceWriter::create(p, layout)
                     .map_err(|e| RunError::Output {
@@ -207,14 +231,14 @@ fn simulate(
             trace: writer.as_mut(),
         };
         for k in 0..total {
-            if let Err(e) = lp.step(&mut *plant, &mut *law, &mut refs, &mut tee, &mut NoClock) {
+            if let Err(e) = lp.step(io, &mut *law, &mut refs, &mut tee, &mut NoClock) {
                 stopped = Some(e.to_string());
                 break;
             }
-            if let Some(p) = progress.as_deref_mut() {
-                if (k + 1) % PROGRESS_EVERY_TICKS == 0 || k + 1 == total {
-                    p(k + 1, total);
-                }
+            if let Some(p) = progress.as_deref_mut()
+                && ((k + 1) % PROGRESS_EVERY_TICKS == 0 || k + 1 == total)
+            {
+                p(k + 1, total);
             }
         }
     }
@@ -227,13 +251,67 @@ fn simulate(
     Ok((cols, lp.ticks(), stopped))
 }
 
+/// Runs a scenario against a physical rig (or the emulator) already connected as `rig`, with the
+/// scenario's `[plant]` as its shadow twin in lockstep. The trace gains the link and twin
+/// columns. There is no uncontrolled baseline (the rig cannot run twice at once); a rig error
+/// (stale link, fault, disconnect) stops the law, and the trace written so far is kept.
+pub fn run_with_rig(
+    loaded: &LoadedScenario,
+    rig: &mut dyn RigIo,
+    opts: RunOptions<'_>,
+) -> Result<RunOutput, RunError> {
+    let start = Instant::now();
+    let sc = &loaded.scenario;
+    let out = opts.out_dir.clone();
+    if let Some(d) = &out {
+        std::fs::create_dir_all(d).map_err(out_err(d))?;
+    }
+    // The twin cannot know the rig's disturbances (a wheel's phase, a shaker's noise): it runs
+    // without them, so the residual shows what the model does not explain.
+    let mut twin_cfg = sc.plant.clone();
+    twin_cfg.disturbance = Default::default();
+    let twin = twin_cfg
+        .build_with_model(&loaded.params, loaded.plant_model.clone())
+        .map_err(|e| RunError::Plant(format!("shadow twin: {e}")))?;
+    let mut mirrored = MirroredRig::new(rig, twin);
+    let trace_path = out
+        .as_ref()
+        .filter(|_| sc.outputs.trace)
+        .map(|d| d.join("trace.csv"));
+    let (cols, ticks, stopped) = drive(
+        loaded,
+        &mut mirrored,
+        false,
+        trace_path.as_deref(),
+        true,
+        opts.progress,
+    )?;
+    let dt = mirrored.dt_s();
+    let metrics = axis_metrics(&cols, sc.metrics.window, sc.law.u_max_v(), dt);
+    let output = RunOutput {
+        name: sc.name.clone(),
+        metrics,
+        ticks,
+        stopped,
+        trace: trace_path,
+        baseline_trace: None,
+        identified: None,
+        wall_s: start.elapsed().as_secs_f64(),
+    };
+    if let Some(d) = &out {
+        write_outputs(loaded, &output, d)?;
+    }
+    Ok(output)
+}
+
 /// Runs a loaded scenario.
 pub fn run(loaded: &LoadedScenario, opts: RunOptions<'_>) -> Result<RunOutput, RunError> {
     let start = Instant::now();
     let sc = &loaded.scenario;
     if sc.serial.is_some() {
         return Err(RunError::Plant(
-            "this scenario drives a serial rig ([serial]); the headless simulator cannot run it"
+            "this scenario drives a serial rig ([serial]): connect it and use run_with_rig \
+             (`rig run` does)"
                 .into(),
         ));
     }

@@ -41,6 +41,19 @@ use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
+/// The link columns: state (0 disconnected, 1 handshaking, 2 up, 3 stale), the rig-measured
+/// round trip [µs] (empty on ticks that started no command), arrival jitter [µs], and cumulative
+/// frame errors, samples lost, reconnections and missed deadlines.
+pub const LINK_COLUMNS: [&str; 7] = [
+    "link_state",
+    "rtt_us",
+    "jitter_us",
+    "frame_errors",
+    "samples_lost",
+    "reconnects",
+    "missed_deadlines",
+];
+
 /// Rows between flushes: 100 ticks = 0.25 s at 400 Hz.
 pub const FLUSH_EVERY_TICKS: u64 = 100;
 
@@ -53,6 +66,10 @@ pub struct TraceLayout {
     pub model_pole_pairs: usize,
     /// Tick period [s], to turn z-plane poles into hertz.
     pub dt_s: f64,
+    /// Link columns (a physical rig over the serial bridge).
+    pub link: bool,
+    /// Shadow-twin columns (a simulator run in lockstep beside a physical rig).
+    pub twin: bool,
 }
 
 impl TraceLayout {
@@ -62,6 +79,8 @@ impl TraceLayout {
             theta_names: Vec::new(),
             model_pole_pairs: 0,
             dt_s,
+            link: false,
+            twin: false,
         }
     }
 
@@ -71,7 +90,17 @@ impl TraceLayout {
             theta_names: theta_names(m, na, nb),
             model_pole_pairs: (m * na) / 2,
             dt_s,
+            link: false,
+            twin: false,
         }
+    }
+
+    /// The same layout with the link and shadow-twin columns of a physical rig.
+    #[must_use]
+    pub fn with_rig_columns(mut self) -> Self {
+        self.link = true;
+        self.twin = true;
+        self
     }
 
     /// All column names, in order.
@@ -113,6 +142,15 @@ impl TraceLayout {
         }
         for s in ["compute_us", "missed", "fault"] {
             c.push(s.into());
+        }
+        if self.link {
+            for s in LINK_COLUMNS {
+                c.push(s.into());
+            }
+        }
+        if self.twin {
+            per_axis(&mut c, &|i| format!("y{i}_twin_m"));
+            per_axis(&mut c, &|i| format!("y{i}_residual_m"));
         }
         c
     }
@@ -317,6 +355,29 @@ impl TraceWriter {
         r.push(fmt(rec.compute_s * 1e6));
         r.push(s.status.missed_commands.to_string());
         r.push(s.status.fault_code.to_string());
+        if self.layout.link {
+            match &rec.link {
+                Some(l) => {
+                    r.push(l.health.code().to_string());
+                    r.push(l.rtt_us.map_or(String::new(), |v| v.to_string()));
+                    r.push(l.jitter_us.to_string());
+                    r.push(l.frame_errors.to_string());
+                    r.push(l.samples_lost.to_string());
+                    r.push(l.reconnects.to_string());
+                    r.push(l.missed_deadlines.to_string());
+                }
+                None => r.extend(std::iter::repeat_n(String::new(), LINK_COLUMNS.len())),
+            }
+        }
+        if self.layout.twin {
+            match &rec.shadow_m {
+                Some(t) => {
+                    r.extend(t.iter().map(|v| fmt(*v)));
+                    r.extend((0..AXES).map(|i| fmt(s.y_m[i] - t[i])));
+                }
+                None => r.extend(std::iter::repeat_n(String::new(), 2 * AXES)),
+            }
+        }
         debug_assert_eq!(r.len(), self.ncols);
     }
 }

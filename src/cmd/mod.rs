@@ -2,6 +2,7 @@
 
 pub mod bench;
 pub mod design;
+pub mod emulate;
 pub mod identify;
 pub mod paper;
 pub mod regress;

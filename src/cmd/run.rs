@@ -65,13 +65,27 @@ pub fn run_one(
     let total = (sc.duration_s / sim::TICK_S).round() as u64 + 1;
     let pb = progress_bar(total, &sc.name, quiet);
     let mut report = |done: u64, _total: u64| pb.set_position(done);
-    let out = experiment::run(
-        loaded,
-        RunOptions {
-            out_dir: Some(dir.to_path_buf()),
-            progress: Some(&mut report),
-        },
-    )
+    let opts = RunOptions {
+        out_dir: Some(dir.to_path_buf()),
+        progress: Some(&mut report),
+    };
+    let out = match &sc.serial {
+        None => experiment::run(loaded, opts),
+        Some(serial) => {
+            let mut rig = controller::bridge::SerialRig::connect(
+                serial.port.clone(),
+                controller::bridge::SerialConfig::default(),
+            )
+            .with_context(|| format!("connecting to the rig on {}", serial.port))?;
+            let out = experiment::run_with_rig(loaded, &mut rig, opts);
+            // Leave the rig disarmed at 0 V whatever happened.
+            let _ = rig.disarm();
+            if !quiet {
+                eprintln!("link: {}", rig.link_stats().report());
+            }
+            out
+        }
+    }
     .with_context(|| format!("running {}", loaded.path.display()))?;
     pb.finish_and_clear();
     if sc.outputs.plots && !no_plots {

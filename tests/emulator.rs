@@ -1,0 +1,185 @@
+//! The serial bridge end to end: `rig emulate` (the rapier rig behind the rig side of the
+//! protocol on a pty, at 400 Hz of wall clock) driven by `rig run` with `[serial]`.
+//!
+//! Wall-clock tests on a shared machine: a scheduling stall of 20 ms is a stale link by design,
+//! so the closed loop is retried up to three times, and every attempt's figures are printed.
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+
+fn rig() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_rig"))
+}
+
+fn assets() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("assets")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("rig-emu-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// The wall-clock tests run one at a time: two rigs at 400 Hz on two cores starve each other.
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+struct Emulator(Child);
+
+impl Drop for Emulator {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// Starts `rig emulate` and returns it with the path it printed.
+fn emulate(extra: &[&str], link: &Path) -> (Emulator, String) {
+    let mut child = rig()
+        .args(["emulate", "--quiet", "--link"])
+        .arg(link)
+        .args(extra)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .unwrap();
+    let out = child.stdout.take().unwrap();
+    let mut line = String::new();
+    BufReader::new(out).read_line(&mut line).unwrap();
+    (Emulator(child), line.trim().to_string())
+}
+
+fn serial_scenario(dir: &Path, port: &str, duration_s: f64) -> PathBuf {
+    let text =
+        std::fs::read_to_string(assets().join("scenarios/paper/05-vibration-suppression.toml"))
+            .unwrap()
+            .replace(
+                "name = \"paper-05-vibration-suppression\"",
+                "name = \"serial\"",
+            )
+            .replace("duration_s = 10.0", &format!("duration_s = {duration_s}"))
+            .replace("suppression = true", "suppression = false")
+            .replace(
+                "../../models/paper-rig.toml",
+                &assets().join("models/paper-rig.toml").display().to_string(),
+            );
+    let p = dir.join("serial.toml");
+    std::fs::write(&p, format!("{text}\n[serial]\nport = \"{port}\"\n")).unwrap();
+    p
+}
+
+fn column(trace: &str, name: &str) -> Vec<String> {
+    let mut lines = trace.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let i = header
+        .iter()
+        .position(|h| *h == name)
+        .unwrap_or_else(|| panic!("no column {name}"));
+    lines
+        .map(|l| l.split(',').nth(i).unwrap_or("").to_string())
+        .collect()
+}
+
+#[test]
+fn self_tuning_closes_the_loop_on_the_emulated_rig_for_10_s() {
+    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let t = tmp("loop");
+    let link = t.join("rig");
+    let (_emu, path) = emulate(&["--duration-s", "60"], &link);
+    assert_eq!(path, link.display().to_string());
+    let sc = serial_scenario(&t, &path, 10.0);
+    let mut passed = false;
+    for attempt in 1..=3 {
+        let out = rig()
+            .args(["run", "--no-plots", "--out"])
+            .arg(t.join(format!("o{attempt}")))
+            .arg(&sc)
+            .output()
+            .unwrap();
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        eprintln!("attempt {attempt}:\n{stdout}\n{stderr}");
+        let trace =
+            std::fs::read_to_string(t.join(format!("o{attempt}/serial/trace.csv"))).unwrap();
+        // Whatever happened, the trace holds the link and twin columns of every tick run.
+        let states = column(&trace, "link_state");
+        assert!(!states.is_empty());
+        assert!(
+            states.iter().all(|s| s == "2" || s == "3"),
+            "link state codes"
+        );
+        assert!(!column(&trace, "y1_residual_m")[10].is_empty());
+        if out.status.success() {
+            // 10 s at 400 Hz: ticks 0..=4000.
+            assert_eq!(trace.lines().count(), 1 + 4001);
+            let missed: u64 = column(&trace, "missed_deadlines")
+                .last()
+                .unwrap()
+                .parse()
+                .unwrap();
+            eprintln!("missed deadlines in 10 s: {missed}");
+            // The vibration under the 6 Hz wheels stays suppressed (sim: about 0.1-0.4 mm).
+            let m: serde_json::Value = serde_json::from_str(
+                &std::fs::read_to_string(t.join(format!("o{attempt}/serial/metrics.json")))
+                    .unwrap(),
+            )
+            .unwrap();
+            let a2 = m["metrics"]["m2.amplitude_m"].as_f64().unwrap();
+            assert!(a2 < 0.001, "M2 amplitude {a2} m under control");
+            passed = true;
+            break;
+        }
+        assert!(
+            stdout.contains("link stale") || stderr.contains("link stale"),
+            "only a stall may stop it: {stdout}{stderr}"
+        );
+        // Re-arm happens at the next connect (HELLO disarms, connect arms).
+    }
+    assert!(
+        passed,
+        "three attempts stopped by scheduling stalls on this machine"
+    );
+}
+
+#[test]
+fn a_stall_past_20_ms_stops_the_law_and_keeps_the_trace() {
+    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let t = tmp("stall");
+    let link = t.join("rig");
+    let (_emu, path) = emulate(
+        &[
+            "--duration-s",
+            "30",
+            "--stall-at-s",
+            "2.5",
+            "--stall-ms",
+            "80",
+        ],
+        &link,
+    );
+    let sc = serial_scenario(&t, &path, 20.0);
+    let out = rig()
+        .args(["run", "--quiet", "--no-plots", "--out"])
+        .arg(t.join("o"))
+        .arg(&sc)
+        .output()
+        .unwrap();
+    assert!(!out.status.success(), "the run must stop on the stall");
+    let e = String::from_utf8_lossy(&out.stderr);
+    let o = String::from_utf8_lossy(&out.stdout);
+    assert!(e.contains("failed") || o.contains("STOPPED"), "{o}{e}");
+    let trace = std::fs::read_to_string(t.join("o/serial/trace.csv")).unwrap();
+    let rows = trace.lines().count() - 1;
+    // It ran until the stall (about 2.5 s after the emulator started), not the full 20 s.
+    assert!(rows > 100 && rows < 8000, "{rows} rows");
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(t.join("o/serial/metrics.json")).unwrap())
+            .unwrap();
+    assert!(
+        m["stopped"].as_str().unwrap().contains("link stale"),
+        "{}",
+        m["stopped"]
+    );
+}
