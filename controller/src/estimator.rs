@@ -81,6 +81,58 @@ fn check(
     }
 }
 
+/// The state both recursive estimators carry: θ, P, a scratch vector P·Ψ and the last report.
+#[derive(Clone, Debug)]
+struct RecursiveState {
+    theta: DVector<f64>,
+    p: DMatrix<f64>,
+    ppsi: DVector<f64>,
+    diag: EstimatorDiagnostics,
+}
+
+impl RecursiveState {
+    /// θ(0) and P(0) = p0·I.
+    fn new(theta0: DVector<f64>, p0: f64) -> Self {
+        let n = theta0.len();
+        RecursiveState {
+            p: DMatrix::identity(n, n) * p0,
+            ppsi: DVector::zeros(n),
+            diag: EstimatorDiagnostics {
+                trace_p: p0 * n as f64,
+                ..Default::default()
+            },
+            theta: theta0,
+        }
+    }
+
+    fn set_theta(&mut self, theta: &DVector<f64>) {
+        if theta.len() == self.theta.len() && theta.iter().all(|v| v.is_finite()) {
+            self.theta.copy_from(theta);
+        }
+    }
+}
+
+/// The trait's accessors, the same for both recursive estimators.
+macro_rules! recursive_accessors {
+    () => {
+        fn theta(&self) -> &DVector<f64> {
+            &self.s.theta
+        }
+        fn p(&self) -> &DMatrix<f64> {
+            &self.s.p
+        }
+        fn reset(&mut self, theta0: &DVector<f64>, p0: f64) {
+            self.s = RecursiveState::new(theta0.clone(), p0);
+        }
+        fn set_theta(&mut self, theta: &DVector<f64>) {
+            self.s.set_theta(theta);
+        }
+        fn diagnostics(&self) -> EstimatorDiagnostics {
+            self.s.diag
+        }
+    };
+}
+
 /// Serializable choice of estimator and its parameters (scenario files, the viewer).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
@@ -192,10 +244,7 @@ impl EstimatorConfig {
 #[derive(Clone, Debug)]
 pub struct RlsForgetting {
     lambda: f64,
-    theta: DVector<f64>,
-    p: DMatrix<f64>,
-    ppsi: DVector<f64>,
-    diag: EstimatorDiagnostics,
+    s: RecursiveState,
 }
 
 impl RlsForgetting {
@@ -208,16 +257,9 @@ impl RlsForgetting {
             "must be in (0, 1]",
         )?;
         check("p0", p0, p0 > 0.0, "must be positive")?;
-        let n = theta0.len();
         Ok(RlsForgetting {
             lambda,
-            p: DMatrix::identity(n, n) * p0,
-            ppsi: DVector::zeros(n),
-            diag: EstimatorDiagnostics {
-                trace_p: p0 * n as f64,
-                ..Default::default()
-            },
-            theta: theta0,
+            s: RecursiveState::new(theta0, p0),
         })
     }
 
@@ -229,53 +271,31 @@ impl RlsForgetting {
 
 impl Estimator for RlsForgetting {
     fn update(&mut self, psi: &DVector<f64>, y: f64) -> EstimatorDiagnostics {
-        let e = y - self.theta.dot(psi);
-        self.p.mul_to(psi, &mut self.ppsi);
-        let denom = self.lambda + psi.dot(&self.ppsi);
-        let new_theta = &self.theta + &self.ppsi * (e / denom);
-        let mut new_p = self.p.clone();
-        new_p.ger(-1.0 / denom, &self.ppsi, &self.ppsi, 1.0);
+        let st = &mut self.s;
+        let e = y - st.theta.dot(psi);
+        st.p.mul_to(psi, &mut st.ppsi);
+        let denom = self.lambda + psi.dot(&st.ppsi);
+        let new_theta = &st.theta + &st.ppsi * (e / denom);
+        let mut new_p = st.p.clone();
+        new_p.ger(-1.0 / denom, &st.ppsi, &st.ppsi, 1.0);
         new_p /= self.lambda;
         let ok = e.is_finite()
             && denom.is_finite()
             && new_theta.iter().all(|v| v.is_finite())
             && new_p.iter().all(|v| v.is_finite());
         if ok {
-            self.theta = new_theta;
-            self.p = new_p;
+            st.theta = new_theta;
+            st.p = new_p;
         }
-        self.diag = EstimatorDiagnostics {
-            trace_p: self.p.trace(),
+        st.diag = EstimatorDiagnostics {
+            trace_p: st.p.trace(),
             prediction_error: if e.is_finite() { e } else { 0.0 },
             dead_zone_active: false,
             guarded: !ok,
         };
-        self.diag
+        st.diag
     }
-    fn theta(&self) -> &DVector<f64> {
-        &self.theta
-    }
-    fn p(&self) -> &DMatrix<f64> {
-        &self.p
-    }
-    fn reset(&mut self, theta0: &DVector<f64>, p0: f64) {
-        let n = theta0.len();
-        self.theta = theta0.clone();
-        self.p = DMatrix::identity(n, n) * p0;
-        self.ppsi = DVector::zeros(n);
-        self.diag = EstimatorDiagnostics {
-            trace_p: self.p.trace(),
-            ..Default::default()
-        };
-    }
-    fn set_theta(&mut self, theta: &DVector<f64>) {
-        if theta.len() == self.theta.len() && theta.iter().all(|v| v.is_finite()) {
-            self.theta.copy_from(theta);
-        }
-    }
-    fn diagnostics(&self) -> EstimatorDiagnostics {
-        self.diag
-    }
+    recursive_accessors!();
 }
 
 /// Parameters of [`ConstantTraceDeadZone`]; see its docs for the equations.
@@ -317,10 +337,7 @@ pub struct ConstantTraceParams {
 #[derive(Clone, Debug)]
 pub struct ConstantTraceDeadZone {
     params: ConstantTraceParams,
-    theta: DVector<f64>,
-    p: DMatrix<f64>,
-    ppsi: DVector<f64>,
-    diag: EstimatorDiagnostics,
+    s: RecursiveState,
 }
 
 impl ConstantTraceDeadZone {
@@ -356,16 +373,9 @@ impl ConstantTraceDeadZone {
             "must be zero or positive",
         )?;
         check("p0", p0, p0 > 0.0, "must be positive")?;
-        let n = theta0.len();
         Ok(ConstantTraceDeadZone {
             params,
-            p: DMatrix::identity(n, n) * p0,
-            ppsi: DVector::zeros(n),
-            diag: EstimatorDiagnostics {
-                trace_p: p0 * n as f64,
-                ..Default::default()
-            },
-            theta: theta0,
+            s: RecursiveState::new(theta0, p0),
         })
     }
 
@@ -384,16 +394,17 @@ impl Estimator for ConstantTraceDeadZone {
             delta,
             c_bar,
         } = self.params;
-        let e = y - self.theta.dot(psi);
+        let st = &mut self.s;
+        let e = y - st.theta.dot(psi);
         let frozen = e.abs() <= 2.0 * delta;
         let a = if frozen { 0.0 } else { a_bar };
-        self.p.mul_to(psi, &mut self.ppsi);
-        let denom = 1.0 + psi.dot(&self.ppsi) + c_bar * psi.dot(psi);
-        let mut new_theta = self.theta.clone();
-        let mut new_p = self.p.clone();
+        st.p.mul_to(psi, &mut st.ppsi);
+        let denom = 1.0 + psi.dot(&st.ppsi) + c_bar * psi.dot(psi);
+        let mut new_theta = st.theta.clone();
+        let mut new_p = st.p.clone();
         if a > 0.0 {
-            new_theta.axpy(a * e / denom, &self.ppsi, 1.0);
-            new_p.ger(-a / denom, &self.ppsi, &self.ppsi, 1.0);
+            new_theta.axpy(a * e / denom, &st.ppsi, 1.0);
+            new_p.ger(-a / denom, &st.ppsi, &st.ppsi, 1.0);
         }
         let tr = new_p.trace();
         let ok = e.is_finite()
@@ -406,41 +417,18 @@ impl Estimator for ConstantTraceDeadZone {
             for i in 0..new_p.nrows() {
                 new_p[(i, i)] += c2;
             }
-            self.theta = new_theta;
-            self.p = new_p;
+            st.theta = new_theta;
+            st.p = new_p;
         }
-        self.diag = EstimatorDiagnostics {
-            trace_p: self.p.trace(),
+        st.diag = EstimatorDiagnostics {
+            trace_p: st.p.trace(),
             prediction_error: if e.is_finite() { e } else { 0.0 },
             dead_zone_active: frozen,
             guarded: !ok,
         };
-        self.diag
+        st.diag
     }
-    fn theta(&self) -> &DVector<f64> {
-        &self.theta
-    }
-    fn p(&self) -> &DMatrix<f64> {
-        &self.p
-    }
-    fn reset(&mut self, theta0: &DVector<f64>, p0: f64) {
-        let n = theta0.len();
-        self.theta = theta0.clone();
-        self.p = DMatrix::identity(n, n) * p0;
-        self.ppsi = DVector::zeros(n);
-        self.diag = EstimatorDiagnostics {
-            trace_p: self.p.trace(),
-            ..Default::default()
-        };
-    }
-    fn set_theta(&mut self, theta: &DVector<f64>) {
-        if theta.len() == self.theta.len() && theta.iter().all(|v| v.is_finite()) {
-            self.theta.copy_from(theta);
-        }
-    }
-    fn diagnostics(&self) -> EstimatorDiagnostics {
-        self.diag
-    }
+    recursive_accessors!();
 }
 
 /// Offline least squares on recorded data: θᵢ = argmin Σₖ (yᵢ(k) − θᵢᵀΨ(k))², one output row at
