@@ -1,0 +1,66 @@
+//! Runs many self-tuning ticks (paper configuration) for instruction counting with callgrind:
+//! `valgrind --tool=callgrind target/release/examples/tick_profile redesign|frozen|solve N`.
+//! `redesign`: data the estimators keep learning from (every tick redesigns); `frozen`: data the
+//! model predicts exactly (the dead zone holds θ, no redesign); `solve`: the Diophantine solve
+//! alone. Instruction counts are repeatable where wall time on this shared machine is not.
+
+use controller::arx::ArxModel;
+use controller::design::{DesignSpec, Designer};
+use controller::io::Sample;
+use controller::law::{ControlLaw, SelfTuning, SelfTuningConfig};
+use controller::signal::Prbs;
+use std::hint::black_box;
+
+const TABLE1: &str = include_str!("../../assets/models/table1.toml");
+
+fn samples(model: &ArxModel, perturb: bool, n: usize) -> Vec<Sample> {
+    let mut plant = model.clone();
+    if perturb {
+        let mut theta = model.theta().clone();
+        theta[(0, 1)] *= 0.99;
+        theta[(1, 3)] *= 0.99;
+        plant.set_theta(theta).expect("finite");
+    }
+    let mut p1 = Prbs::new(2.0, 10, 1);
+    let mut p2 = Prbs::new(2.0, 10, 2);
+    let u: Vec<Vec<f64>> = (0..n).map(|_| vec![p1.next_value(), p2.next_value()]).collect();
+    let y = plant.simulate(&u);
+    (0..n)
+        .map(|k| Sample {
+            tick: k as u64,
+            t_s: k as f64 * 0.0025,
+            y_m: [y[k][0] * 1e-3, y[k][1] * 1e-3],
+            applied_v: if k > 0 { [u[k - 1][0], u[k - 1][1]] } else { [0.0; 2] },
+            status: Default::default(),
+        })
+        .collect()
+}
+
+fn main() {
+    let mut args = std::env::args().skip(1);
+    let mode = args.next().unwrap_or_else(|| "redesign".into());
+    let n: usize = args.next().and_then(|s| s.parse().ok()).unwrap_or(4000);
+    let model = ArxModel::from_toml_str(TABLE1, "table1").expect("table 1");
+    match mode.as_str() {
+        "solve" => {
+            let mut d = Designer::for_model(&model, DesignSpec::default()).expect("designer");
+            for _ in 0..n {
+                black_box(d.solve_theta(black_box(model.theta())).ok());
+            }
+        }
+        m => {
+            let data = samples(&model, m == "redesign", n);
+            let mut law = SelfTuning::new(model.clone(), SelfTuningConfig::default()).expect("law");
+            let mut redesigns = 0;
+            for s in &data {
+                black_box(law.step(black_box(s), &[0.0, 0.0]));
+                let e = law.diagnostics().estimator.unwrap_or_default();
+                if !e[0].dead_zone_active || !e[1].dead_zone_active {
+                    redesigns += 1;
+                }
+            }
+            let held = law.diagnostics().design.as_ref().map_or(0, |d| d.held_ticks);
+            eprintln!("{m}: {n} ticks, {redesigns} redesigns, {held} ticks holding the last good design");
+        }
+    }
+}
