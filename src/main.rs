@@ -34,6 +34,9 @@ enum Command {
     Sweep(cmd::sweep::SweepArgs),
     /// Print the performance figures (end-to-end scenario time, sweep speed-up).
     Bench(cmd::bench::BenchArgs),
+    /// The viewer: the rig moving, live traces and live tuning in a window (default: the paper's
+    /// vibration-suppression scenario); --replay a trace; --headless renders PNG frames.
+    View(cmd::view::ViewArgs),
 }
 
 fn main() -> ExitCode {
@@ -47,6 +50,7 @@ fn main() -> ExitCode {
         Command::Regress(a) => cmd::regress::run(&a),
         Command::Sweep(a) => cmd::sweep::run(&a),
         Command::Bench(a) => cmd::bench::run(&a),
+        Command::View(a) => cmd::view::run(&a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -66,6 +66,12 @@ pub trait Estimator: Send {
     fn set_theta(&mut self, theta: &DVector<f64>);
     /// The diagnostics of the last update.
     fn diagnostics(&self) -> EstimatorDiagnostics;
+    /// Takes new parameters of the same kind in place, keeping θ and P; returns false (changing
+    /// nothing) when `cfg` is another kind. P(0) is only used by [`Estimator::reset`].
+    fn retune(&mut self, cfg: &EstimatorConfig) -> Result<bool, EstimatorError> {
+        let _ = cfg;
+        Ok(false)
+    }
 }
 
 fn check(
@@ -276,6 +282,17 @@ impl Estimator for RlsForgetting {
     fn diagnostics(&self) -> EstimatorDiagnostics {
         self.diag
     }
+    fn retune(&mut self, cfg: &EstimatorConfig) -> Result<bool, EstimatorError> {
+        match *cfg {
+            EstimatorConfig::RlsForgetting { lambda, p0 } => {
+                // Validates both.
+                RlsForgetting::new(DVector::zeros(1), p0, lambda)?;
+                self.lambda = lambda;
+                Ok(true)
+            }
+            EstimatorConfig::ConstantTraceDeadZone { .. } => Ok(false),
+        }
+    }
 }
 
 /// Parameters of [`ConstantTraceDeadZone`]; see its docs for the equations.
@@ -440,6 +457,31 @@ impl Estimator for ConstantTraceDeadZone {
     }
     fn diagnostics(&self) -> EstimatorDiagnostics {
         self.diag
+    }
+    fn retune(&mut self, cfg: &EstimatorConfig) -> Result<bool, EstimatorError> {
+        match *cfg {
+            EstimatorConfig::ConstantTraceDeadZone {
+                c1,
+                c2,
+                a_bar,
+                delta,
+                c_bar,
+                p0,
+            } => {
+                let params = ConstantTraceParams {
+                    c1,
+                    c2,
+                    a_bar,
+                    delta,
+                    c_bar,
+                };
+                // Validates every parameter.
+                ConstantTraceDeadZone::new(DVector::zeros(1), p0, params)?;
+                self.params = params;
+                Ok(true)
+            }
+            EstimatorConfig::RlsForgetting { .. } => Ok(false),
+        }
     }
 }
 

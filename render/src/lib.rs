@@ -9,8 +9,10 @@
 //! - [`demo`]: a demo app shell with synthetic signals (`cargo run -p render --example demo`).
 
 pub mod demo;
+pub mod live;
 pub mod offscreen;
 pub mod plots;
 pub mod report;
 pub mod rig;
 pub mod store;
+pub mod viewer;

@@ -10,6 +10,9 @@ use egui_plot::{Corner, HLine, Legend, Line, LineStyle, Plot, PlotPoint};
 /// One trace of a plot: a store channel drawn in a colour.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TraceSpec {
+    /// Which of the panel's stores holds the channel (index into [`PlotsPanel::with_stores`]'s
+    /// list; 0 for a panel over one store).
+    pub store: usize,
     /// The channel.
     pub channel: ChannelId,
     /// Legend name; `None` = the channel's name.
@@ -46,6 +49,7 @@ impl PlotSpec {
     #[must_use]
     pub fn trace(mut self, channel: ChannelId) -> Self {
         self.traces.push(TraceSpec {
+            store: 0,
             channel,
             name: None,
             color: None,
@@ -57,9 +61,22 @@ impl PlotSpec {
     #[must_use]
     pub fn trace_colored(mut self, channel: ChannelId, color: Color32) -> Self {
         self.traces.push(TraceSpec {
+            store: 0,
             channel,
             name: None,
             color: Some(color),
+        });
+        self
+    }
+
+    /// Adds a trace of `channel` in the panel's store number `store`, with an optional colour.
+    #[must_use]
+    pub fn trace_in(mut self, store: usize, channel: ChannelId, color: Option<Color32>) -> Self {
+        self.traces.push(TraceSpec {
+            store,
+            channel,
+            name: None,
+            color,
         });
         self
     }
@@ -107,14 +124,18 @@ pub struct PlotFrameStats {
     pub window: Option<(f64, f64)>,
 }
 
-/// A stack of time plots over one store, with shared controls and linked time axes.
+/// A stack of time plots over one or more stores (on one time axis), with shared controls and
+/// linked time axes.
 #[derive(Debug)]
 pub struct PlotsPanel {
-    store: SharedStore,
+    stores: Vec<SharedStore>,
     /// The plots, top to bottom.
     pub plots: Vec<PlotSpec>,
     /// Window length and follow/pause.
     pub view: PlotView,
+    /// While following, end the window here instead of at the latest sample [s] (a replay's
+    /// time cursor). Default `None`.
+    pub cursor_s: Option<f64>,
     stats: Vec<PlotFrameStats>,
     link_id: egui::Id,
 }
@@ -122,13 +143,33 @@ pub struct PlotsPanel {
 impl PlotsPanel {
     /// A panel drawing `plots` from `store`.
     pub fn new(store: SharedStore, plots: Vec<PlotSpec>) -> Self {
+        Self::with_stores(vec![store], plots)
+    }
+
+    /// A panel over several stores sharing one time axis (the first one's latest sample is
+    /// "now"); each trace names its store by index.
+    pub fn with_stores(stores: Vec<SharedStore>, plots: Vec<PlotSpec>) -> Self {
         Self {
-            store,
+            stores,
             plots,
             view: PlotView::default(),
+            cursor_s: None,
             stats: Vec::new(),
             link_id: egui::Id::unique("rig-plots-time"),
         }
+    }
+
+    /// The latest sample time of the first store [s].
+    fn latest_s(&self) -> Option<f64> {
+        self.stores
+            .first()
+            .and_then(|s| s.read().time_range_s().map(|(_, t1)| t1))
+    }
+
+    fn earliest_s(&self) -> Option<f64> {
+        self.stores
+            .first()
+            .and_then(|s| s.read().time_range_s().map(|(t0, _)| t0))
     }
 
     /// What each plot drew in the last frame.
@@ -161,10 +202,11 @@ impl PlotsPanel {
             if ui.button(label).on_hover_text(hover).clicked() {
                 self.view.follow = !self.view.follow;
             }
-            let s = self.store.read();
-            if let Some((_, t1)) = s.time_range_s() {
+            if let Some(s) = self.stores.first().map(SharedStore::read)
+                && let Some((_, t1)) = s.time_range_s()
+            {
                 ui.separator();
-                ui.monospace(format!("t = {t1:.2} s"));
+                ui.monospace(format!("t = {:.2} s", self.cursor_s.unwrap_or(t1)));
                 ui.weak(format!("{} samples/ch", s.len()));
             }
         });
@@ -176,11 +218,24 @@ impl PlotsPanel {
         let n = self.plots.len().max(1);
         let spacing = ui.spacing().item_spacing.y;
         let h = ((ui.available_height() - spacing * (n as f32 - 1.0)) / n as f32).max(60.0);
+        self.plots_ui(ui, h);
+    }
+
+    /// The plots only (no controls row), each `height` points tall.
+    pub fn plots_ui(&mut self, ui: &mut Ui, height: f32) {
         self.stats
             .resize(self.plots.len(), PlotFrameStats::default());
-        let latest_s = self.store.read().time_range_s().map(|(_, t1)| t1);
+        // While the data is shorter than the window, the window starts at the first sample (as
+        // in PlotJuggler), so a fresh run fills the plot from the left.
+        let latest_s = self
+            .cursor_s
+            .or_else(|| self.latest_s())
+            .map(|t| match self.earliest_s() {
+                Some(t0) => t.max(t0 + self.view.window_s),
+                None => t,
+            });
         for i in 0..self.plots.len() {
-            self.stats[i] = self.plot_ui(ui, i, h, latest_s);
+            self.stats[i] = self.plot_ui(ui, i, height, latest_s);
         }
     }
 
@@ -192,17 +247,17 @@ impl PlotsPanel {
         latest_s: Option<f64>,
     ) -> PlotFrameStats {
         let spec = &self.plots[index];
-        let store = &self.store;
+        let stores = &self.stores;
         let view = self.view;
         let ppp = ui.ctx().pixels_per_point();
 
         // Names and units for the legend and the hover readout.
         let (names, units): (Vec<String>, Vec<String>) = {
-            let s = store.read();
+            let reads: Vec<_> = stores.iter().map(SharedStore::read).collect();
             spec.traces
                 .iter()
                 .map(|t| {
-                    let ch = s.channel(t.channel);
+                    let ch = reads.get(t.store).and_then(|s| s.channel(t.channel));
                     let name = t
                         .name
                         .clone()
@@ -217,7 +272,17 @@ impl PlotsPanel {
 
         let mut plot = Plot::new(&spec.title)
             .height(height)
-            .legend(Legend::default().position(Corner::LeftTop))
+            .legend(if spec.traces.len() > 4 {
+                // Many traces (θ): a small legend in the corner that hides the least.
+                Legend::default()
+                    .position(Corner::RightTop)
+                    .text_style(egui::TextStyle::Small)
+                    .follow_insertion_order(true)
+            } else {
+                Legend::default()
+                    .position(Corner::LeftTop)
+                    .follow_insertion_order(true)
+            })
             .x_axis_label("t [s]")
             .y_axis_label(spec.y_label.clone())
             .x_grid_spacer(grid_1_5_10())
@@ -253,6 +318,7 @@ impl PlotsPanel {
         }
 
         let rails = spec.rails;
+        let cursor = self.cursor_s;
         let traces = spec.traces.clone();
         let response = plot.show(ui, |plot_ui| {
             let window = if view.follow {
@@ -267,11 +333,24 @@ impl PlotsPanel {
             };
             let width_px = plot_ui.transform().frame().width() * ppp;
             let columns = (width_px.round() as usize).clamp(16, 8192);
-            let chans: Vec<ChannelId> = traces.iter().map(|t| t.channel).collect();
-            let lines = {
-                let s = store.read();
-                s.query_many(&chans, window, columns).unwrap_or_default()
-            };
+            // One query per store, for the traces it holds, in trace order.
+            let mut lines: Vec<Vec<[f64; 2]>> = vec![Vec::new(); traces.len()];
+            for (si, store) in stores.iter().enumerate() {
+                let idx: Vec<usize> = (0..traces.len())
+                    .filter(|&i| traces[i].store == si)
+                    .collect();
+                if idx.is_empty() {
+                    continue;
+                }
+                let chans: Vec<ChannelId> = idx.iter().map(|&i| traces[i].channel).collect();
+                let got = store
+                    .read()
+                    .query_many(&chans, window, columns)
+                    .unwrap_or_default();
+                for (i, pts) in idx.into_iter().zip(got) {
+                    lines[i] = pts;
+                }
+            }
             let mut max_points = 0;
             for ((trace, name), pts) in traces.iter().zip(&names).zip(lines) {
                 max_points = max_points.max(pts.len());
@@ -280,6 +359,13 @@ impl PlotsPanel {
                     line = line.color(c);
                 }
                 plot_ui.line(line);
+            }
+            if let Some(c) = cursor {
+                plot_ui.vline(
+                    egui_plot::VLine::new("cursor", c)
+                        .color(Color32::from_rgb(0xff, 0xd0, 0x4a))
+                        .width(1.0),
+                );
             }
             if let Some(r) = rails {
                 let c = Color32::from_rgba_unmultiplied(0xe5, 0x48, 0x4d, 170);

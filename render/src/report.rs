@@ -160,12 +160,11 @@ fn quantile_range(panel: &Panel, share: f64) -> Option<(f64, f64)> {
 }
 
 fn finite_range(panel: &Panel) -> (f64, f64) {
-    if let Some(share) = panel.robust_y {
-        if !panel.log_y {
-            if let Some(r) = quantile_range(panel, share) {
-                return r;
-            }
-        }
+    if let Some(share) = panel.robust_y
+        && !panel.log_y
+        && let Some(r) = quantile_range(panel, share)
+    {
+        return r;
     }
     let mut lo = f64::INFINITY;
     let mut hi = f64::NEG_INFINITY;
@@ -420,67 +419,67 @@ pub fn run_plots(
     )?;
     written.push(p);
 
-    if let (Some(tp1), Some(tp2)) = (trace.column("trP1"), trace.column("trP2")) {
-        if tp1.iter().any(|v| v.is_finite()) {
-            let mut panels = Vec::new();
-            for (row, names) in [
-                ("output 1", ["a11", "a12", "b11", "b12", "b21", "b22"]),
-                ("output 2", ["a41", "a42", "b31", "b32", "b41", "b42"]),
-            ] {
-                let mut a_series = Vec::new();
-                let mut b_series = Vec::new();
-                for (k, n) in names.iter().enumerate() {
-                    if let Some(c) = trace.column(n) {
-                        let s = series(n, t, c.to_vec(), PALETTE[k % PALETTE.len()], false);
-                        if n.starts_with('a') {
-                            a_series.push(s);
-                        } else {
-                            b_series.push(s);
-                        }
+    if let (Some(tp1), Some(tp2)) = (trace.column("trP1"), trace.column("trP2"))
+        && tp1.iter().any(|v| v.is_finite())
+    {
+        let mut panels = Vec::new();
+        for (row, names) in [
+            ("output 1", ["a11", "a12", "b11", "b12", "b21", "b22"]),
+            ("output 2", ["a41", "a42", "b31", "b32", "b41", "b42"]),
+        ] {
+            let mut a_series = Vec::new();
+            let mut b_series = Vec::new();
+            for (k, n) in names.iter().enumerate() {
+                if let Some(c) = trace.column(n) {
+                    let s = series(n, t, c.to_vec(), PALETTE[k % PALETTE.len()], false);
+                    if n.starts_with('a') {
+                        a_series.push(s);
+                    } else {
+                        b_series.push(s);
                     }
                 }
-                if !a_series.is_empty() {
-                    panels.push(Panel {
-                        title: format!("estimates, {row}: diagonal a's"),
-                        y_label: "a [-]".into(),
-                        series: a_series,
-                        hlines: vec![],
-                        log_y: false,
-                        robust_y: Some(0.99),
-                    });
-                }
-                if !b_series.is_empty() {
-                    panels.push(Panel {
-                        title: format!("estimates, {row}: b's"),
-                        y_label: "b [mm/V]".into(),
-                        series: b_series,
-                        hlines: vec![],
-                        log_y: false,
-                        robust_y: Some(0.99),
-                    });
-                }
             }
-            panels.push(Panel {
-                title: "trace of P per estimator".into(),
-                y_label: "tr P [-]".into(),
-                series: vec![
-                    series("tr P1", t, tp1.to_vec(), PALETTE[0], false),
-                    series("tr P2", t, tp2.to_vec(), PALETTE[1], true),
-                ],
-                hlines: vec![],
-                log_y: true,
-                robust_y: None,
-            });
-            let p = dir.join("estimates.png");
-            draw_figure(
-                &Figure {
-                    title: format!("{title}: parameter estimates"),
-                    panels,
-                },
-                &p,
-            )?;
-            written.push(p);
+            if !a_series.is_empty() {
+                panels.push(Panel {
+                    title: format!("estimates, {row}: diagonal a's"),
+                    y_label: "a [-]".into(),
+                    series: a_series,
+                    hlines: vec![],
+                    log_y: false,
+                    robust_y: Some(0.99),
+                });
+            }
+            if !b_series.is_empty() {
+                panels.push(Panel {
+                    title: format!("estimates, {row}: b's"),
+                    y_label: "b [mm/V]".into(),
+                    series: b_series,
+                    hlines: vec![],
+                    log_y: false,
+                    robust_y: Some(0.99),
+                });
+            }
         }
+        panels.push(Panel {
+            title: "trace of P per estimator".into(),
+            y_label: "tr P [-]".into(),
+            series: vec![
+                series("tr P1", t, tp1.to_vec(), PALETTE[0], false),
+                series("tr P2", t, tp2.to_vec(), PALETTE[1], true),
+            ],
+            hlines: vec![],
+            log_y: true,
+            robust_y: None,
+        });
+        let p = dir.join("estimates.png");
+        draw_figure(
+            &Figure {
+                title: format!("{title}: parameter estimates"),
+                panels,
+            },
+            &p,
+        )?;
+        written.push(p);
     }
     Ok(written)
 }

@@ -7,3 +7,4 @@ pub mod paper;
 pub mod regress;
 pub mod run;
 pub mod sweep;
+pub mod view;

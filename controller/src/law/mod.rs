@@ -73,6 +73,13 @@ pub trait ControlLaw: Send {
     fn design_report(&self) -> Option<crate::design::DesignReport> {
         None
     }
+
+    /// The law as [`std::any::Any`], so that a holder of a `Box<dyn ControlLaw>` can reach the
+    /// concrete law's setters (the viewer's live tuning keeps the law's state when only its
+    /// parameters change). `None` for laws that do not offer it.
+    fn as_any_mut(&mut self) -> Option<&mut dyn std::any::Any> {
+        None
+    }
 }
 
 /// No control: zero volts on every axis, always. The uncontrolled baseline of the paper's Fig. 9.
@@ -92,6 +99,9 @@ impl ControlLaw for ZeroLaw {
         &self.diag
     }
     fn reset(&mut self) {}
+    fn as_any_mut(&mut self) -> Option<&mut dyn std::any::Any> {
+        Some(self)
+    }
 }
 
 /// Clamps each axis to ±`u_max_v`, reporting which saturated.

@@ -36,6 +36,18 @@ impl OpenLoop {
         self.u_max_v = u_max_v;
         self
     }
+
+    /// Changes the rail [V] of a running law (non-positive or non-finite values are ignored).
+    pub fn set_u_max_v(&mut self, u_max_v: f64) {
+        if u_max_v > 0.0 && u_max_v.is_finite() {
+            self.u_max_v = u_max_v;
+        }
+    }
+
+    /// The voltage signals [V].
+    pub fn signals(&self) -> &[Signal; AXES] {
+        &self.specs
+    }
 }
 
 impl ControlLaw for OpenLoop {
@@ -56,6 +68,10 @@ impl ControlLaw for OpenLoop {
 
     fn diagnostics(&self) -> &LawDiagnostics {
         &self.diag
+    }
+
+    fn as_any_mut(&mut self) -> Option<&mut dyn std::any::Any> {
+        Some(self)
     }
 
     fn reset(&mut self) {

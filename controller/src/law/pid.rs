@@ -168,6 +168,19 @@ impl Pid {
         self
     }
 
+    /// Changes the rail [V] of a running law, keeping the state (non-positive or non-finite
+    /// values are ignored).
+    pub fn set_u_max_v(&mut self, u_max_v: f64) {
+        if u_max_v > 0.0 && u_max_v.is_finite() {
+            self.u_max_v = u_max_v;
+        }
+    }
+
+    /// The rail [V].
+    pub fn u_max_v(&self) -> f64 {
+        self.u_max_v
+    }
+
     /// The per-axis controllers.
     pub fn axes(&self) -> &[PidAxis] {
         &self.axes
@@ -201,6 +214,10 @@ impl ControlLaw for Pid {
 
     fn diagnostics(&self) -> &LawDiagnostics {
         &self.diag
+    }
+
+    fn as_any_mut(&mut self) -> Option<&mut dyn std::any::Any> {
+        Some(self)
     }
 
     fn reset(&mut self) {

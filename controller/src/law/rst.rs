@@ -235,6 +235,36 @@ impl FixedRst {
     pub fn coefficients(&self) -> &RstCoefficients {
         &self.rst
     }
+
+    /// The design specification.
+    pub fn spec(&self) -> &DesignSpec {
+        &self.spec
+    }
+
+    /// Redesigns for new desired poles or delay, keeping the controller state (the history depth
+    /// follows R's degree). On an error the law keeps its current design.
+    pub fn set_design(&mut self, spec: DesignSpec) -> Result<(), DesignError> {
+        let rst = Designer::for_model(&self.model, spec.clone())?.solve(&self.model)?;
+        self.controller.set_coefficients(&rst);
+        if let Some(d) = self.diag.design.as_mut() {
+            d.condition = Some(rst.condition);
+        }
+        self.rst = rst;
+        self.spec = spec;
+        Ok(())
+    }
+
+    /// Changes the rail [V] of a running law (non-positive or non-finite values are ignored).
+    pub fn set_u_max_v(&mut self, u_max_v: f64) {
+        if u_max_v > 0.0 && u_max_v.is_finite() {
+            self.u_max_v = u_max_v;
+        }
+    }
+
+    /// Turns anti-windup conditioning on or off in a running law.
+    pub fn set_conditioning(&mut self, on: bool) {
+        self.controller.set_conditioning(on);
+    }
 }
 
 impl ControlLaw for FixedRst {
@@ -269,6 +299,10 @@ impl ControlLaw for FixedRst {
 
     fn reset(&mut self) {
         self.controller.reset();
+    }
+
+    fn as_any_mut(&mut self) -> Option<&mut dyn std::any::Any> {
+        Some(self)
     }
 
     fn design_report(&self) -> Option<DesignReport> {

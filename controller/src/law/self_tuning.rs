@@ -172,6 +172,25 @@ impl SelfTuning {
         Ok(())
     }
 
+    /// Changes the estimator's parameters. When the kind stays the same (λ, or C1, C2, ā, δ, c̄)
+    /// every estimator is retuned in place and keeps its θ and P (a new P(0) applies at the next
+    /// [`Self::reset_estimator`]); a change of kind falls back to [`Self::set_estimator`], which
+    /// restarts the estimators from θ(0) and P(0). Invalid parameters change nothing.
+    pub fn retune_estimator(&mut self, cfg: EstimatorConfig) -> Result<(), SelfTuningError> {
+        // Check every parameter before touching any estimator.
+        cfg.build(&self.model0.theta_row(0))?;
+        let mut in_place = true;
+        for e in &mut self.estimators {
+            in_place &= e.retune(&cfg)?;
+        }
+        if in_place {
+            self.config.estimator = cfg;
+            Ok(())
+        } else {
+            self.set_estimator(cfg)
+        }
+    }
+
     /// Replaces the estimate with `model` (same shape), keeping each estimator's P; the controller
     /// is redesigned at the next tick. A model that gives no design leaves the last good
     /// controller in place, flagged as held.
@@ -345,6 +364,10 @@ impl ControlLaw for SelfTuning {
             self.rst = rst;
         }
         self.diag = initial_diagnostics(&self.model0, &self.config, &self.rst);
+    }
+
+    fn as_any_mut(&mut self) -> Option<&mut dyn std::any::Any> {
+        Some(self)
     }
 
     fn design_report(&self) -> Option<DesignReport> {

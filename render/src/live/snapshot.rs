@@ -1,0 +1,147 @@
+//! What the loop thread publishes for the UI besides the sample stores: the pose to draw, the run
+//! state, timing, the z-plane analysis and the settings it runs. The UI copies it once per frame.
+
+use super::command::Speed;
+use super::tuning::Tuning;
+use crate::rig::RigPose;
+use controller::design::DesignReport;
+use controller::law::DesignStatus;
+use nalgebra::Complex;
+use std::sync::Arc;
+
+/// The state of the link to the rig.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub enum LinkStatus {
+    /// A simulated plant: no link.
+    #[default]
+    Simulated,
+    /// A serial rig (filled in by the serial source): the port, and whether samples arrive.
+    Serial {
+        /// The port, e.g. `/dev/ttyUSB0`.
+        port: String,
+        /// Samples arrive on time.
+        ok: bool,
+        /// Commands the rig missed (cumulative, from the rig's status).
+        missed_commands: u32,
+        /// A short description of the last problem, if any.
+        detail: Option<String>,
+    },
+    /// A recorded trace (replay).
+    Replay,
+}
+
+impl LinkStatus {
+    /// A short text for the status line.
+    pub fn label(&self) -> String {
+        match self {
+            LinkStatus::Simulated => "link: simulated".into(),
+            LinkStatus::Replay => "link: replay".into(),
+            LinkStatus::Serial {
+                port,
+                ok,
+                missed_commands,
+                detail,
+            } => {
+                let state = if *ok { "ok" } else { "LOST" };
+                let mut s = format!("link {port}: {state}, {missed_commands} missed");
+                if let Some(d) = detail {
+                    s.push_str(": ");
+                    s.push_str(d);
+                }
+                s
+            }
+        }
+    }
+}
+
+/// A z-plane picture of the law's design: plain points, no polynomial types.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ZPlaneData {
+    /// Session time it was computed at [s].
+    pub t_s: f64,
+    /// The desired closed-loop poles (2 per axis).
+    pub desired: Vec<Complex<f64>>,
+    /// The achieved closed-loop poles of the controller in use on the current estimate.
+    pub closed_loop: Vec<Complex<f64>>,
+    /// The controller's own poles (roots of det R).
+    pub controller: Vec<Complex<f64>>,
+    /// The (estimated) model's open-loop poles.
+    pub model_poles: Vec<Complex<f64>>,
+    /// The (estimated) model's transmission zeros.
+    pub model_zeros: Vec<Complex<f64>>,
+    /// The 1-norm condition number of the last good Diophantine solve.
+    pub condition: Option<f64>,
+    /// The last redesign failed and the last good controller is held.
+    pub held: bool,
+    /// Ticks on which the redesign failed since the law started.
+    pub held_ticks: u64,
+    /// Why the last redesign failed.
+    pub error: Option<String>,
+}
+
+impl ZPlaneData {
+    /// From a design report and the law's design status.
+    pub fn from_report(t_s: f64, r: &DesignReport, status: Option<&DesignStatus>) -> Self {
+        ZPlaneData {
+            t_s,
+            desired: r.desired_poles.clone(),
+            closed_loop: r.closed_loop_poles.clone(),
+            controller: r.controller_poles.clone(),
+            model_poles: r.model_poles.clone(),
+            model_zeros: r.model_zeros.clone(),
+            condition: status.and_then(|s| s.condition).or(Some(r.rst.condition)),
+            held: status.is_some_and(|s| s.held),
+            held_ticks: status.map_or(0, |s| s.held_ticks),
+            error: status.and_then(|s| s.error.as_ref().map(|e| e.to_string())),
+        }
+    }
+}
+
+/// Timing of the loop, as the status line shows it.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LoopTiming {
+    /// Virtual seconds per wall second over the last half second (0 while paused).
+    pub real_time_factor: f64,
+    /// Mean time of a whole tick (plant, law, recording, store) over the last half second [µs].
+    pub tick_us: f64,
+    /// Longest tick in the last half second [µs].
+    pub tick_max_us: f64,
+    /// Mean law compute time per tick over the last half second [µs].
+    pub law_us: f64,
+    /// Ticks that started more than one tick period after their due time (paced speeds only),
+    /// since the last reset.
+    pub missed_deadlines: u64,
+}
+
+/// Everything the UI reads from the loop thread besides the stores.
+#[derive(Debug, Clone, Default)]
+pub struct LiveSnapshot {
+    /// Ticks since the last reset.
+    pub tick: u64,
+    /// Session time [s] (ticks × 2.5 ms).
+    pub t_s: f64,
+    /// The pose to draw.
+    pub pose: RigPose,
+    /// The loop is paused.
+    pub paused: bool,
+    /// The pacing.
+    pub speed: Speed,
+    /// The e-stop is engaged.
+    pub estop: bool,
+    /// The running law's name (`self_tuning`, `pid`, …).
+    pub law_name: &'static str,
+    /// The settings the loop runs.
+    pub tuning: Option<Arc<Tuning>>,
+    /// The latest z-plane analysis (about 20 per second), `None` for laws without a design.
+    pub zplane: Option<Arc<ZPlaneData>>,
+    /// Timing.
+    pub timing: LoopTiming,
+    /// The link.
+    pub link: LinkStatus,
+    /// The trace being recorded and its rows so far.
+    pub recording: Option<(std::path::PathBuf, u64)>,
+    /// The loop stopped on this error (it is paused until reset).
+    pub stopped: Option<String>,
+    /// Rail of the running law [V].
+    pub rail_v: f64,
+}

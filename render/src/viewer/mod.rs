@@ -1,0 +1,757 @@
+//! `rig view`: the viewer app. A thin shell ([`ViewerApp`]) routes to small panels, one per file:
+//!
+//! | panel | file | what |
+//! |---|---|---|
+//! | [`rig_panel::RigPanel`] | `rig_panel.rs` | the rig in 3D, lamps, exaggeration, camera |
+//! | [`traces::TracesPanel`] | `traces.rs` | the live plots (through the min/max decimation) |
+//! | [`zplane::ZPlanePanel`] | `zplane.rs` | poles, zeros, condition number, held flag |
+//! | [`tuning::TuningPanel`] | `tuning.rs` | law and parameters, references, disturbances |
+//! | [`run_controls::RunControls`] | `run_controls.rs` | run / pause / step / speed / reset / e-stop / record / save |
+//! | [`status::StatusLine`] | `status.rs` | real-time factor, tick time, missed deadlines, link |
+//! | [`scrubber::Scrubber`] | `scrubber.rs` | the replay's time scrubber |
+//!
+//! The shell owns no experiment state: live, the [`crate::live::LoopHandle`] runs the loop on its
+//! own thread; in a replay, [`crate::live::Replay`] holds the trace. Persisted settings
+//! ([`ViewerSettings`], eframe storage) are kept apart from runtime caches (the snapshot copied
+//! each frame, plot statistics, messages).
+
+pub mod headless;
+pub mod rig_panel;
+pub mod run_controls;
+pub mod scrubber;
+pub mod status;
+pub mod traces;
+pub mod tuning;
+pub mod window;
+pub mod zplane;
+
+use crate::live::{LinkStatus, LiveSnapshot, LoopEvent, LoopHandle, Replay, Speed, ZPlaneData};
+use crate::plots::PlotView;
+use crate::rig::RenderError;
+use eframe::egui::{self, Color32, Ui};
+use rig_panel::{RigPanel, RigPanelSettings, geometry_from_params};
+use run_controls::{RunControls, RunPaths};
+use scrubber::Scrubber;
+use serde::{Deserialize, Serialize};
+use sim::scenario::LoadedScenario;
+use status::StatusLine;
+use std::sync::Arc;
+use std::time::Instant;
+use traces::{PlotGroup, TracesPanel, default_groups};
+use tuning::TuningPanel;
+use zplane::{ZPlaneOptions, ZPlanePanel};
+
+/// The eframe storage key of [`ViewerSettings`].
+pub const SETTINGS_KEY: &str = "rig-view/settings";
+
+/// Errors of the viewer commands.
+#[derive(Debug, thiserror::Error)]
+pub enum ViewerError {
+    /// Neither `DISPLAY` nor `WAYLAND_DISPLAY` is set.
+    #[error(
+        "no display: neither DISPLAY nor WAYLAND_DISPLAY is set, so the viewer window cannot open.\n\
+         Render the viewer to PNG frames instead: rig view SCENARIO --headless --frames N --out DIR\n\
+         (or run the window under a virtual X server: xvfb-run -a rig view)"
+    )]
+    NoDisplay,
+    /// The window or its GPU surface could not be created.
+    #[error(
+        "could not open the viewer window: {0}\n\
+         Render to PNG frames without a window instead: rig view SCENARIO --headless --frames N --out DIR"
+    )]
+    Window(String),
+    /// The loop could not start.
+    #[error(transparent)]
+    Start(#[from] crate::live::StartError),
+    /// The trace could not be replayed.
+    #[error(transparent)]
+    Replay(#[from] crate::live::replay::ReplayError),
+    /// Offscreen rendering failed.
+    #[error(transparent)]
+    Render(#[from] RenderError),
+    /// The loop thread failed.
+    #[error("the loop: {0}")]
+    Loop(String),
+    /// A file could not be written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file or folder.
+        path: String,
+        /// The cause.
+        source: std::io::Error,
+    },
+}
+
+/// The settings and layout that persist between runs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct ViewerSettings {
+    /// Plot window and follow / pause view.
+    pub plot_view: PlotView,
+    /// The plots shown, in order.
+    pub plots: Vec<PlotGroup>,
+    /// Camera and exaggeration.
+    pub rig: RigPanelSettings,
+    /// z-plane options.
+    pub zplane: ZPlaneOptions,
+    /// Pacing of live runs. Default 1×.
+    pub speed: Speed,
+    /// Record and save paths.
+    pub paths: RunPaths,
+    /// Panels shown.
+    pub show_rig: bool,
+    /// The z-plane panel is shown.
+    pub show_zplane: bool,
+    /// The tuning panel is shown.
+    pub show_tuning: bool,
+}
+
+impl Default for ViewerSettings {
+    fn default() -> Self {
+        Self {
+            plot_view: PlotView::default(),
+            plots: default_groups(),
+            rig: RigPanelSettings::default(),
+            zplane: ZPlaneOptions::default(),
+            speed: Speed::RealTime,
+            paths: RunPaths::default(),
+            show_rig: true,
+            show_zplane: true,
+            show_tuning: true,
+        }
+    }
+}
+
+struct LiveMode {
+    handle: LoopHandle,
+    run: RunControls,
+    tuning: TuningPanel,
+}
+
+struct ReplayMode {
+    replay: Replay,
+    scrub: Scrubber,
+    last_frame: Option<Instant>,
+    zplane_row: Option<usize>,
+}
+
+enum Mode {
+    Live(Box<LiveMode>),
+    Replay(Box<ReplayMode>),
+}
+
+/// The viewer: the shell that lays out the panels and routes the loop's state to them.
+pub struct ViewerApp {
+    mode: Mode,
+    title: String,
+    subtitle: String,
+    /// The 3D rig.
+    pub rig: RigPanel,
+    /// The plots.
+    pub traces: TracesPanel,
+    /// The z-plane.
+    pub zplane: ZPlanePanel,
+    /// The status line.
+    pub status: StatusLine,
+    show_rig: bool,
+    show_zplane: bool,
+    show_tuning: bool,
+    ui_ms: f64,
+    snapshot: LiveSnapshot,
+}
+
+impl std::fmt::Debug for ViewerApp {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ViewerApp")
+            .field("title", &self.title)
+            .finish_non_exhaustive()
+    }
+}
+
+impl ViewerApp {
+    fn with_mode(
+        mode: Mode,
+        stores: crate::live::ViewerStores,
+        geometry: crate::rig::RigGeometry,
+        settings: ViewerSettings,
+        title: String,
+        subtitle: String,
+    ) -> Self {
+        let mut traces = TracesPanel::new(stores, settings.plots.clone());
+        traces.plots.view = settings.plot_view;
+        Self {
+            mode,
+            title,
+            subtitle,
+            rig: RigPanel::new(settings.rig, geometry),
+            traces,
+            zplane: ZPlanePanel {
+                options: settings.zplane,
+                ..Default::default()
+            },
+            status: StatusLine::new(),
+            show_rig: settings.show_rig,
+            show_zplane: settings.show_zplane,
+            show_tuning: settings.show_tuning,
+            ui_ms: 0.0,
+            snapshot: LiveSnapshot::default(),
+        }
+    }
+
+    /// The viewer of a running loop. `fallback_model` is the θ(0) offered when switching to a law
+    /// that needs a model (the scenario's own model is kept when it has one).
+    pub fn live(
+        handle: LoopHandle,
+        loaded: &LoadedScenario,
+        settings: ViewerSettings,
+        fallback_model: String,
+    ) -> Self {
+        let commands = handle.commands();
+        let snap = handle.snapshot();
+        let tuning = snap
+            .tuning
+            .as_deref()
+            .cloned()
+            .unwrap_or_else(|| crate::live::Tuning::from_scenario(&loaded.scenario));
+        let sc = &loaded.scenario;
+        let run = RunControls::new(commands.clone(), sc.name.clone(), settings.paths.clone());
+        let tuning = TuningPanel::new(tuning, Some(commands), fallback_model);
+        let stores = handle.stores().clone();
+        let mode = Mode::Live(Box::new(LiveMode {
+            handle,
+            run,
+            tuning,
+        }));
+        Self::with_mode(
+            mode,
+            stores,
+            geometry_from_params(&loaded.params),
+            settings,
+            sc.name.clone(),
+            sc.description.clone(),
+        )
+    }
+
+    /// The viewer of a recorded trace, with a time scrubber.
+    pub fn replay(replay: Replay, settings: ViewerSettings) -> Self {
+        let stores = replay.stores.clone();
+        let name = replay.path.file_name().map_or_else(
+            || replay.path.display().to_string(),
+            |n| n.to_string_lossy().to_string(),
+        );
+        let subtitle = match &replay.scenario {
+            Some(p) => format!("scenario {}", p.display()),
+            None => "no scenario beside the trace: model poles only in the z-plane".into(),
+        };
+        let geometry = replay
+            .scenario
+            .as_ref()
+            .and_then(|p| LoadedScenario::load(p).ok())
+            .map_or_else(crate::rig::RigGeometry::default, |l| {
+                geometry_from_params(&l.params)
+            });
+        let scrub = Scrubber::new(replay.span_s);
+        let mut app = Self::with_mode(
+            Mode::Replay(Box::new(ReplayMode {
+                replay,
+                scrub,
+                last_frame: None,
+                zplane_row: None,
+            })),
+            stores,
+            geometry,
+            settings,
+            format!("Replay · {name}"),
+            subtitle,
+        );
+        app.show_tuning = false;
+        app
+    }
+
+    /// The settings to persist.
+    pub fn settings(&self) -> ViewerSettings {
+        let (speed, paths) = match &self.mode {
+            Mode::Live(l) => (l.run.snapshot.speed, l.run.paths.clone()),
+            Mode::Replay(_) => (Speed::RealTime, RunPaths::default()),
+        };
+        ViewerSettings {
+            plot_view: self.traces.plots.view,
+            plots: self.traces.shown.clone(),
+            rig: self.rig.settings(),
+            zplane: self.zplane.options,
+            speed,
+            paths,
+            show_rig: self.show_rig,
+            show_zplane: self.show_zplane,
+            show_tuning: self.show_tuning,
+        }
+    }
+
+    /// Hide the wall-clock figures (real-time factor, tick and UI times) so that frames are
+    /// deterministic (snapshot tests, headless frames).
+    pub fn set_deterministic(&mut self, on: bool) {
+        self.status.show_timing = !on;
+        self.status.ui_ms = None;
+        self.ui_ms = if on { -1.0 } else { 0.0 };
+    }
+
+    /// The loop handle (live mode).
+    pub fn handle(&self) -> Option<&LoopHandle> {
+        match &self.mode {
+            Mode::Live(l) => Some(&l.handle),
+            Mode::Replay(_) => None,
+        }
+    }
+
+    /// The tuning panel (live mode).
+    pub fn tuning_panel(&mut self) -> Option<&mut TuningPanel> {
+        match &mut self.mode {
+            Mode::Live(l) => Some(&mut l.tuning),
+            Mode::Replay(_) => None,
+        }
+    }
+
+    /// The replay's scrubber (replay mode).
+    pub fn scrubber(&mut self) -> Option<&mut Scrubber> {
+        match &mut self.mode {
+            Mode::Replay(r) => Some(&mut r.scrub),
+            Mode::Live(_) => None,
+        }
+    }
+
+    /// The snapshot the last frame showed.
+    pub fn snapshot(&self) -> &LiveSnapshot {
+        &self.snapshot
+    }
+
+    /// Reads the loop's events and state (or the replay at its cursor) into the panels.
+    fn pump(&mut self) {
+        match &mut self.mode {
+            Mode::Live(l) => {
+                let mut resync = false;
+                while let Some(e) = l.handle.try_event() {
+                    match e {
+                        LoopEvent::Applied(s) => self.status.push(s, false),
+                        LoopEvent::Rejected(s) => {
+                            self.status.push(s, true);
+                            resync = true;
+                        }
+                        LoopEvent::RecordingStarted(p) => {
+                            self.status
+                                .push(format!("recording to {}", p.display()), false);
+                        }
+                        LoopEvent::RecordingStopped { path, rows } => self
+                            .status
+                            .push(format!("recorded {rows} rows to {}", path.display()), false),
+                        LoopEvent::Saved(p) => self.status.push(
+                            format!("saved {}: `rig run {}` runs it", p.display(), p.display()),
+                            false,
+                        ),
+                        LoopEvent::Stopped(e) => self.status.push(e, true),
+                        LoopEvent::Stepped { .. } => {}
+                    }
+                }
+                let snap = l.handle.snapshot();
+                if resync && let Some(t) = &snap.tuning {
+                    l.tuning.resync(t);
+                }
+                let st = l.handle.stores();
+                let rows = st.signals.read().len();
+                let bytes = st.signals.read().memory_bytes() + st.diag.read().memory_bytes();
+                self.status.store = (rows, bytes);
+                l.run.snapshot = snap.clone();
+                self.zplane.no_design_reason = Some(format!(
+                    "the {} law has no pole-placement design",
+                    snap.tuning
+                        .as_deref()
+                        .map_or("current", |t| crate::live::LawKind::of(&t.law).label())
+                ));
+                self.zplane.data = snap.zplane.clone();
+                self.snapshot = snap;
+            }
+            Mode::Replay(r) => {
+                let now = Instant::now();
+                if let Some(t) = r.last_frame {
+                    r.scrub.advance((now - t).as_secs_f64());
+                }
+                r.last_frame = Some(now);
+                let t = r.scrub.cursor_s;
+                let row = r.replay.row_at(t);
+                if r.zplane_row != Some(row) {
+                    r.zplane_row = Some(row);
+                    self.zplane.data = r.replay.zplane_at(t).map(Arc::new);
+                    self.zplane.no_design_reason = Some("the trace has no θ at this time".into());
+                }
+                self.traces.plots.cursor_s = Some(t);
+                self.status.replay = Some((t, r.replay.span_s.1));
+                let rows = r.replay.stores.signals.read().len();
+                let bytes = r.replay.stores.signals.read().memory_bytes()
+                    + r.replay.stores.diag.read().memory_bytes();
+                self.status.store = (rows, bytes);
+                self.snapshot = LiveSnapshot {
+                    t_s: t,
+                    pose: r.replay.pose_at(t),
+                    paused: !r.scrub.playing,
+                    link: LinkStatus::Replay,
+                    rail_v: r.replay.rail_v(),
+                    zplane: self.zplane.data.clone(),
+                    ..Default::default()
+                };
+            }
+        }
+        self.rig.pose = self.snapshot.pose;
+        self.traces.set_rail_v(self.snapshot.rail_v);
+        self.status.snapshot = self.snapshot.clone();
+    }
+
+    fn top_ui(&mut self, ui: &mut Ui) {
+        ui.horizontal(|ui| {
+            ui.strong(&self.title);
+            ui.weak(&self.subtitle).on_hover_text(&self.subtitle);
+        });
+        ui.horizontal(|ui| {
+            ui.menu_button("View", |ui| {
+                ui.checkbox(&mut self.show_rig, "Rig (3D)");
+                ui.checkbox(&mut self.show_zplane, "z-plane");
+                if matches!(self.mode, Mode::Live(_)) {
+                    ui.checkbox(&mut self.show_tuning, "Tuning");
+                }
+            });
+            ui.separator();
+            if let Mode::Live(l) = &mut self.mode {
+                l.run.ui(ui);
+            }
+        });
+    }
+
+    /// The whole viewer (also what kittest and the offscreen renderer drive).
+    pub fn ui(&mut self, ui: &mut Ui) {
+        let started = Instant::now();
+        self.pump();
+        if let Mode::Live(l) = &self.mode {
+            l.run.keys(ui.ctx());
+        }
+        egui::Panel::top("viewer top").show(ui, |ui| self.top_ui(ui));
+        egui::Panel::bottom("viewer status").show(ui, |ui| self.status.ui(ui));
+        if let Mode::Replay(r) = &mut self.mode {
+            egui::Panel::bottom("viewer scrubber").show(ui, |ui| r.scrub.ui(ui));
+        }
+        if self.show_tuning
+            && let Mode::Live(l) = &mut self.mode
+        {
+            egui::Panel::right("viewer tuning")
+                .resizable(true)
+                .default_size(330.0)
+                .show(ui, |ui| {
+                    ui.strong("Tuning");
+                    l.tuning.ui(ui);
+                });
+        }
+        if self.show_rig || self.show_zplane {
+            egui::Panel::left("viewer left")
+                .resizable(true)
+                .default_size(400.0)
+                .show(ui, |ui| {
+                    if self.show_zplane && self.show_rig {
+                        egui::Panel::bottom("viewer zplane")
+                            .resizable(true)
+                            .default_size(300.0)
+                            .show(ui, |ui| self.zplane.ui(ui));
+                    } else if self.show_zplane {
+                        self.zplane.ui(ui);
+                    }
+                    if self.show_rig {
+                        self.rig.ui(ui);
+                    }
+                });
+        }
+        egui::CentralPanel::default().show(ui, |ui| self.traces.ui(ui));
+        let active = match &self.mode {
+            Mode::Live(_) => !self.snapshot.paused,
+            Mode::Replay(r) => r.scrub.playing,
+        };
+        if active {
+            ui.ctx().request_repaint();
+        } else {
+            ui.ctx()
+                .request_repaint_after(std::time::Duration::from_millis(100));
+        }
+        if self.ui_ms >= 0.0 {
+            let ms = started.elapsed().as_secs_f64() * 1e3;
+            self.ui_ms = if self.ui_ms == 0.0 {
+                ms
+            } else {
+                0.9 * self.ui_ms + 0.1 * ms
+            };
+            self.status.ui_ms = Some(self.ui_ms);
+        }
+    }
+
+    /// The latest z-plane data shown.
+    pub fn zplane_data(&self) -> Option<Arc<ZPlaneData>> {
+        self.zplane.data.clone()
+    }
+}
+
+impl eframe::App for ViewerApp {
+    fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
+        ViewerApp::ui(self, ui);
+    }
+
+    fn save(&mut self, storage: &mut dyn eframe::Storage) {
+        eframe::set_value(storage, SETTINGS_KEY, &self.settings());
+    }
+
+    fn clear_color(&self, _visuals: &egui::Visuals) -> [f32; 4] {
+        Color32::from_gray(18).to_normalized_gamma_f32()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::live::{LawKind, LoopCommand, LoopConfig};
+    use crate::rig::RigViewGpu;
+    use eframe::egui::accesskit::Role;
+    use egui_kittest::Harness;
+    use egui_kittest::kittest::Queryable;
+    use egui_kittest::wgpu::{WgpuTestRenderer, create_render_state, default_wgpu_setup};
+    use std::time::Duration;
+
+    const WAIT: Duration = Duration::from_secs(120);
+
+    pub(crate) fn paper_scenario() -> LoadedScenario {
+        let p = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../assets/scenarios/paper/05-vibration-suppression.toml"
+        );
+        let p = std::fs::canonicalize(p).expect("the paper scenario");
+        LoadedScenario::load(&p).expect("loads")
+    }
+
+    /// A paused live viewer over the paper scenario, with the wgpu renderer (the rig view draws).
+    fn live_harness<'a>() -> Harness<'a, ViewerApp> {
+        let loaded = paper_scenario();
+        let mut cfg = LoopConfig::new(loaded.clone());
+        cfg.start_paused = true;
+        cfg.speed = Speed::Max;
+        let handle = LoopHandle::spawn(cfg).expect("the loop starts");
+        let mut app = ViewerApp::live(
+            handle,
+            &loaded,
+            ViewerSettings::default(),
+            "builtin:table1".into(),
+        );
+        app.set_deterministic(true);
+        let rs = create_render_state(
+            default_wgpu_setup(),
+            eframe::egui_wgpu::RendererOptions::PREDICTABLE,
+        );
+        RigViewGpu::install(&rs);
+        Harness::builder()
+            .with_size([1280.0, 800.0])
+            .renderer(WgpuTestRenderer::from_render_state(rs))
+            .build_ui_state(|ui, app: &mut ViewerApp| app.ui(ui), app)
+    }
+
+    fn step(h: &mut Harness<'_, ViewerApp>, ticks: u64) -> u64 {
+        let (tick, _) = h
+            .state()
+            .handle()
+            .expect("live")
+            .step_blocking(ticks, WAIT)
+            .expect("the ticks run");
+        h.run_steps(2);
+        tick
+    }
+
+    fn last_u(h: &Harness<'_, ViewerApp>, n: usize) -> Vec<[f64; 2]> {
+        let st = h.state().handle().expect("live").stores().clone();
+        let s = st.signals.read();
+        let (t0, t1) = s.time_range_s().expect("samples");
+        let w = crate::store::TimeWindow::new((t1 - n as f64 * 0.0025 + 1e-9).max(t0), t1 + 1e-9);
+        let lines = s.query_many(&st.sig.u, w, 100_000).expect("query");
+        lines[0]
+            .iter()
+            .zip(&lines[1])
+            .map(|(a, b)| [a[1], b[1]])
+            .collect()
+    }
+
+    /// Waits (stepping the UI) until `f` holds for the loop's snapshot.
+    fn until(h: &mut Harness<'_, ViewerApp>, f: impl Fn(&LiveSnapshot) -> bool) -> bool {
+        for _ in 0..200 {
+            h.run_steps(1);
+            if f(&h.state().handle().expect("live").snapshot()) {
+                return true;
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        false
+    }
+
+    #[test]
+    fn the_estop_zeroes_the_output_from_the_next_ticks_on() {
+        let mut h = live_harness();
+        h.run_steps(2);
+        step(&mut h, 800);
+        let before = last_u(&h, 20);
+        assert!(
+            before.iter().any(|u| u[0].abs() > 0.1),
+            "the law drives the motors before: {before:?}"
+        );
+        h.get_by_label("E-STOP").click();
+        h.run_steps(1);
+        assert!(until(&mut h, |s| s.estop), "the loop received the e-stop");
+        step(&mut h, 40);
+        // The zero command is handed over at the next exchange and shows as the applied voltage
+        // one sample later: everything after the first two ticks is 0 V.
+        let after = last_u(&h, 38);
+        assert!(after.len() >= 30, "{after:?}");
+        assert!(
+            after.iter().all(|u| u[0] == 0.0 && u[1] == 0.0),
+            "0 V under the e-stop: {after:?}"
+        );
+        assert!(h.query_by_label("E-STOPPED · Release").is_some());
+        h.snapshot("viewer_estop");
+
+        // Released: the law drives again.
+        h.get_by_label("E-STOPPED · Release").click();
+        h.run_steps(1);
+        assert!(until(&mut h, |s| !s.estop));
+        step(&mut h, 40);
+        assert!(last_u(&h, 20).iter().any(|u| u[0] != 0.0));
+    }
+
+    #[test]
+    fn escape_engages_the_estop() {
+        let mut h = live_harness();
+        h.run_steps(2);
+        h.key_press(egui::Key::Escape);
+        h.run_steps(1);
+        assert!(until(&mut h, |s| s.estop));
+    }
+
+    #[test]
+    fn choosing_a_law_in_the_panel_switches_the_loops_law() {
+        let mut h = live_harness();
+        h.run_steps(2);
+        assert_eq!(
+            h.state().handle().expect("live").snapshot().law_name,
+            "self_tuning"
+        );
+        h.get_by_label("Law").click();
+        h.run_steps(2);
+        h.get_by_label(LawKind::Pid.label()).click();
+        h.run_steps(2);
+        assert!(
+            until(&mut h, |s| s.law_name == "pid"),
+            "the loop thread runs the PID"
+        );
+        // The PID has no design: the z-plane says so; the loop still ticks.
+        step(&mut h, 50);
+        assert!(h.state().zplane_data().is_none());
+        assert!(
+            h.query_by_label_contains("no pole-placement design")
+                .is_some()
+        );
+        // A slider change arrives and applies: ζ of M1 moves the desired poles.
+        h.get_by_label("Law").click();
+        h.run_steps(2);
+        h.get_by_label(LawKind::FixedRst.label()).click();
+        h.run_steps(2);
+        assert!(until(&mut h, |s| s.law_name == "fixed_rst"));
+        h.get_by_role_and_label(Role::Slider, "ζ M1")
+            .set_value_accesskit(0.9);
+        h.run_steps(2);
+        step(&mut h, 1);
+        let z = h.state().zplane_data().expect("a design");
+        let want = (-0.9f64 * 200.0 * 0.0025).exp();
+        assert!(
+            z.desired.iter().any(|p| (p.norm() - want).abs() < 1e-9),
+            "{:?}",
+            z.desired
+        );
+    }
+
+    #[test]
+    fn a_recording_replays_in_the_same_panels() {
+        let dir = std::env::temp_dir().join(format!("rig-view-rec-{}", std::process::id()));
+        let trace = dir.join("run.csv");
+        let loaded = paper_scenario();
+        let mut cfg = LoopConfig::new(loaded.clone());
+        cfg.start_paused = true;
+        let handle = LoopHandle::spawn(cfg).expect("starts");
+        handle
+            .commands()
+            .send(LoopCommand::StartRecording(trace.clone()));
+        let (tick, events) = handle.step_blocking(400, WAIT).expect("steps");
+        assert_eq!(tick, 400);
+        assert!(
+            events.contains(&LoopEvent::RecordingStarted(trace.clone())),
+            "{events:?}"
+        );
+        handle.commands().send(LoopCommand::StopRecording);
+        let stopped = (0..100).find_map(|_| match handle.wait_event(WAIT) {
+            Some(LoopEvent::RecordingStopped { rows, .. }) => Some(rows),
+            _ => None,
+        });
+        assert_eq!(stopped, Some(400));
+        let live_y1: Vec<f64> = {
+            let st = handle.stores();
+            let s = st.signals.read();
+            s.query(
+                st.sig.y[0],
+                crate::store::TimeWindow::new(0.0, 1.0),
+                100_000,
+            )
+            .expect("query")
+            .iter()
+            .map(|p| p[1])
+            .collect()
+        };
+        drop(handle);
+
+        let replay = Replay::open(&trace).expect("the recording opens");
+        assert_eq!(
+            replay.scenario.as_deref(),
+            Some(crate::live::runner::scenario_beside(&trace).as_path())
+        );
+        assert_eq!(replay.stores.signals.read().len(), 400);
+        let z = replay
+            .zplane_at(0.5)
+            .expect("θ and the design from the scenario beside");
+        assert_eq!(z.desired.len(), 4);
+        let replay_y1: Vec<f64> = {
+            let st = &replay.stores;
+            let s = st.signals.read();
+            s.query(
+                st.sig.y[0],
+                crate::store::TimeWindow::new(0.0, 1.0),
+                100_000,
+            )
+            .expect("query")
+            .iter()
+            .map(|p| p[1])
+            .collect()
+        };
+        assert_eq!(
+            live_y1, replay_y1,
+            "the replay shows what the live run showed"
+        );
+
+        let mut app = ViewerApp::replay(replay, ViewerSettings::default());
+        app.set_deterministic(true);
+        let mut h = Harness::builder()
+            .with_size([1280.0, 800.0])
+            .build_ui_state(|ui, app: &mut ViewerApp| app.ui(ui), app);
+        h.run_steps(2);
+        assert!(h.query_by_label_contains("replay t").is_some());
+        h.get_by_role_and_label(Role::Slider, "Replay time [s]")
+            .set_value_accesskit(0.25);
+        h.run_steps(2);
+        let snap = h.state().snapshot().clone();
+        assert!((snap.t_s - 0.25).abs() < 1e-9, "{}", snap.t_s);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}

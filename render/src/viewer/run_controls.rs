@@ -1,0 +1,218 @@
+//! Run controls: play / pause, single-tick step, speed, reset, the emergency stop, recording a
+//! trace and saving the settings as a scenario.
+//!
+//! Keys (when no text field has the keyboard): Esc engages the e-stop (only the button releases
+//! it), Space plays / pauses, `.` steps one tick while paused.
+
+use crate::live::{Commands, LiveSnapshot, LoopCommand, Speed};
+use eframe::egui::{self, Color32, Key, RichText, Ui};
+use std::path::PathBuf;
+
+/// The e-stop button's red.
+pub const ESTOP_RED: Color32 = Color32::from_rgb(0xd6, 0x2f, 0x2f);
+
+/// Paths used by the record and save buttons (persisted with the settings).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
+pub struct RunPaths {
+    /// Folder for recorded traces. Default `recordings`.
+    pub record_dir: String,
+    /// Where "Save scenario" writes. Empty: `<record_dir>/<scenario>-tuned.toml`.
+    pub save_path: String,
+}
+
+impl Default for RunPaths {
+    fn default() -> Self {
+        Self {
+            record_dir: "recordings".into(),
+            save_path: String::new(),
+        }
+    }
+}
+
+/// The controls.
+#[derive(Debug)]
+pub struct RunControls {
+    commands: Commands,
+    /// The scenario's name (file names).
+    pub scenario_name: String,
+    /// Paths (persisted).
+    pub paths: RunPaths,
+    /// Ticks per press of "Step". Default 1.
+    pub step_ticks: u64,
+    /// The state shown (set by the shell each frame).
+    pub snapshot: LiveSnapshot,
+}
+
+impl RunControls {
+    /// Controls sending to `commands`.
+    pub fn new(commands: Commands, scenario_name: String, paths: RunPaths) -> Self {
+        Self {
+            commands,
+            scenario_name,
+            paths,
+            step_ticks: 1,
+            snapshot: LiveSnapshot::default(),
+        }
+    }
+
+    fn send(&self, c: LoopCommand) {
+        self.commands.send(c);
+    }
+
+    /// The next recording's file: `<record_dir>/<scenario>-<unix seconds>.csv`.
+    pub fn next_recording_path(&self) -> PathBuf {
+        let secs = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_secs());
+        PathBuf::from(&self.paths.record_dir).join(format!("{}-{secs}.csv", self.scenario_name))
+    }
+
+    /// Where "Save scenario" writes.
+    pub fn save_path(&self) -> PathBuf {
+        if self.paths.save_path.trim().is_empty() {
+            PathBuf::from(&self.paths.record_dir).join(format!("{}-tuned.toml", self.scenario_name))
+        } else {
+            PathBuf::from(self.paths.save_path.trim())
+        }
+    }
+
+    /// Handles the keyboard shortcuts. Esc always engages the e-stop, even while typing.
+    pub fn keys(&self, ctx: &egui::Context) {
+        if ctx.input_mut(|i| i.consume_key(egui::Modifiers::NONE, Key::Escape)) {
+            self.send(LoopCommand::EStop(true));
+        }
+        if ctx.egui_wants_keyboard_input() {
+            return;
+        }
+        if ctx.input_mut(|i| i.consume_key(egui::Modifiers::NONE, Key::Space)) {
+            self.send(LoopCommand::Pause(!self.snapshot.paused));
+        }
+        if self.snapshot.paused
+            && ctx.input_mut(|i| i.consume_key(egui::Modifiers::NONE, Key::Period))
+        {
+            self.send(LoopCommand::Step(self.step_ticks));
+        }
+    }
+
+    /// The controls, in a horizontal row.
+    pub fn ui(&mut self, ui: &mut Ui) {
+        let s = self.snapshot.clone();
+        ui.horizontal(|ui| {
+            let (label, hover) = if s.paused {
+                ("Run", "Run the loop (Space)")
+            } else {
+                ("Pause", "Pause the loop (Space)")
+            };
+            if ui.button(label).on_hover_text(hover).clicked() {
+                self.send(LoopCommand::Pause(!s.paused));
+            }
+            if ui
+                .add_enabled(s.paused, egui::Button::new("Step"))
+                .on_hover_text("Run one tick (2.5 ms) while paused ('.')")
+                .clicked()
+            {
+                self.send(LoopCommand::Step(self.step_ticks));
+            }
+            ui.separator();
+            ui.label("Speed");
+            for sp in Speed::ALL {
+                if ui
+                    .selectable_label(s.speed == sp, sp.label())
+                    .on_hover_text(match sp {
+                        Speed::Tenth => "0.1× real time",
+                        Speed::RealTime => "Real time (400 ticks/s)",
+                        Speed::Max => "As fast as possible",
+                    })
+                    .clicked()
+                {
+                    self.send(LoopCommand::SetSpeed(sp));
+                }
+            }
+            ui.separator();
+            if ui
+                .button("Reset")
+                .on_hover_text(
+                    "Start over at t = 0: rig at rest, law rebuilt with the current settings, \
+                     plots cleared",
+                )
+                .clicked()
+            {
+                self.send(LoopCommand::Reset);
+            }
+            ui.separator();
+            if s.estop {
+                let b = egui::Button::new(
+                    RichText::new("E-STOPPED · Release")
+                        .color(Color32::WHITE)
+                        .strong(),
+                )
+                .fill(ESTOP_RED);
+                if ui
+                    .add(b)
+                    .on_hover_text("The rig gets 0 V. Click to release.")
+                    .clicked()
+                {
+                    self.send(LoopCommand::EStop(false));
+                }
+            } else {
+                let b = egui::Button::new(RichText::new("E-STOP").color(Color32::WHITE).strong())
+                    .fill(Color32::from_rgb(0x8a, 0x1c, 0x1c));
+                if ui
+                    .add(b)
+                    .on_hover_text("Emergency stop: 0 V from the next tick until released (Esc)")
+                    .clicked()
+                {
+                    self.send(LoopCommand::EStop(true));
+                }
+            }
+            ui.separator();
+            match &s.recording {
+                Some((path, rows)) => {
+                    let b = egui::Button::new(RichText::new("Stop recording").color(ESTOP_RED));
+                    if ui
+                        .add(b)
+                        .on_hover_text(format!("Recording {} ({rows} rows)", path.display()))
+                        .clicked()
+                    {
+                        self.send(LoopCommand::StopRecording);
+                    }
+                }
+                None => {
+                    ui.menu_button("Record", |ui| {
+                        ui.horizontal(|ui| {
+                            let l = ui.label("Folder");
+                            ui.text_edit_singleline(&mut self.paths.record_dir)
+                                .labelled_by(l.id);
+                        });
+                        let path = self.next_recording_path();
+                        ui.weak(path.display().to_string());
+                        if ui.button("Start recording").clicked() {
+                            self.send(LoopCommand::StartRecording(path));
+                            ui.close();
+                        }
+                    })
+                    .response
+                    .on_hover_text("Record a trace CSV (the `rig run` format)");
+                }
+            }
+            ui.menu_button("Save scenario", |ui| {
+                ui.horizontal(|ui| {
+                    let l = ui.label("File");
+                    let hint = self.save_path().display().to_string();
+                    ui.add(
+                        egui::TextEdit::singleline(&mut self.paths.save_path)
+                            .hint_text(hint)
+                            .desired_width(280.0),
+                    )
+                    .labelled_by(l.id);
+                });
+                ui.weak("The current law, references and disturbances; `rig run FILE` runs them from t = 0.");
+                if ui.button("Save").clicked() {
+                    self.send(LoopCommand::SaveScenario(self.save_path()));
+                    ui.close();
+                }
+            });
+        });
+    }
+}

@@ -1,0 +1,214 @@
+//! The viewer window (eframe + wgpu). Without a display it says so and points to `--headless`
+//! instead of letting winit fail. `--screenshot PATH --exit-after-s S` saves what the window shows
+//! (eframe's viewport screenshot, read back from the window's own surface) after S seconds and
+//! closes it, for the window test under Xvfb.
+
+use super::{SETTINGS_KEY, ViewerApp, ViewerError, ViewerSettings};
+use crate::live::{LoopCommand, LoopHandle, Replay};
+use crate::rig::RigViewGpu;
+use eframe::egui;
+use sim::scenario::LoadedScenario;
+use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+/// Seconds the window stays open after a screenshot was written (so that an outside screenshot
+/// of the X display can be taken meanwhile).
+pub const LINGER_AFTER_SCREENSHOT_S: f64 = 2.0;
+
+/// What the window shows.
+pub enum WindowContent {
+    /// A live run.
+    Live {
+        /// The running loop.
+        handle: Box<LoopHandle>,
+        /// Its scenario.
+        loaded: Box<LoadedScenario>,
+        /// θ(0) offered when switching laws.
+        fallback_model: String,
+        /// The speed was given on the command line (else the persisted one is used).
+        speed_from_cli: bool,
+    },
+    /// A recorded trace.
+    Replay(Box<Replay>),
+}
+
+/// Options of [`run`].
+#[derive(Debug, Clone, Default)]
+pub struct WindowOptions {
+    /// Initial window size [points]. Default 1280 × 800.
+    pub size_pt: Option<[f32; 2]>,
+    /// Save a screenshot of the window here after `exit_after_s` (then close).
+    pub screenshot: Option<PathBuf>,
+    /// Close the window after this many seconds (after the screenshot, if one is asked for).
+    pub exit_after_s: Option<f64>,
+    /// Ignore the persisted settings (they are still saved on exit).
+    pub reset_settings: bool,
+    /// Where eframe keeps its state (default: the platform's data folder, app id `rig-view`).
+    pub persistence_path: Option<PathBuf>,
+}
+
+/// Whether a window can open here: `DISPLAY` or `WAYLAND_DISPLAY` is set and not empty.
+pub fn display_available() -> bool {
+    crate::demo::display_available()
+}
+
+type Shot = Arc<Mutex<Option<Result<PathBuf, String>>>>;
+
+struct ExitPlan {
+    at_s: f64,
+    screenshot: Option<PathBuf>,
+    requested: bool,
+    result: Shot,
+    done_at: Option<Instant>,
+}
+
+struct WindowApp {
+    app: ViewerApp,
+    started: Instant,
+    plan: Option<ExitPlan>,
+}
+
+fn to_rgba(img: &egui::ColorImage) -> Option<image::RgbaImage> {
+    let [w, h] = img.size;
+    let mut raw = Vec::with_capacity(w * h * 4);
+    for p in &img.pixels {
+        let [r, g, b, _] = p.to_srgba_unmultiplied();
+        raw.extend_from_slice(&[r, g, b, 255]);
+    }
+    image::RgbaImage::from_raw(w as u32, h as u32, raw)
+}
+
+impl eframe::App for WindowApp {
+    fn ui(&mut self, ui: &mut egui::Ui, frame: &mut eframe::Frame) {
+        eframe::App::ui(&mut self.app, ui, frame);
+        let Some(plan) = self.plan.as_mut() else {
+            return;
+        };
+        let ctx = ui.ctx().clone();
+        ctx.request_repaint_after(Duration::from_millis(50));
+        if self.started.elapsed().as_secs_f64() < plan.at_s {
+            return;
+        }
+        match (&plan.screenshot, plan.requested) {
+            (Some(path), false) => {
+                plan.requested = true;
+                let path = path.clone();
+                let slot = plan.result.clone();
+                ctx.request_screenshot(move |img| {
+                    let r = to_rgba(&img)
+                        .ok_or_else(|| "the screenshot has no pixels".to_string())
+                        .and_then(|i| {
+                            super::headless::save_png(&i, &path).map_err(|e| e.to_string())
+                        })
+                        .map(|()| path.clone());
+                    if let Ok(mut s) = slot.lock() {
+                        *s = Some(r);
+                    }
+                });
+            }
+            (Some(_), true) => {
+                let finished = plan.result.lock().map(|s| s.is_some()).unwrap_or(true);
+                if finished && plan.done_at.is_none() {
+                    plan.done_at = Some(Instant::now());
+                    if let Ok(s) = plan.result.lock() {
+                        match s.as_ref() {
+                            Some(Ok(p)) => println!("screenshot: {}", p.display()),
+                            Some(Err(e)) => eprintln!("screenshot failed: {e}"),
+                            None => {}
+                        }
+                    }
+                }
+                if plan
+                    .done_at
+                    .is_some_and(|t| t.elapsed().as_secs_f64() >= LINGER_AFTER_SCREENSHOT_S)
+                {
+                    ctx.send_viewport_cmd(egui::ViewportCommand::Close);
+                }
+            }
+            (None, _) => ctx.send_viewport_cmd(egui::ViewportCommand::Close),
+        }
+    }
+
+    fn save(&mut self, storage: &mut dyn eframe::Storage) {
+        eframe::App::save(&mut self.app, storage);
+    }
+}
+
+/// Opens the viewer window and returns when it is closed.
+pub fn run(content: WindowContent, opts: WindowOptions) -> Result<(), ViewerError> {
+    if !display_available() {
+        return Err(ViewerError::NoDisplay);
+    }
+    let title = match &content {
+        WindowContent::Live { loaded, .. } => format!("rig view · {}", loaded.scenario.name),
+        WindowContent::Replay(r) => format!("rig view · replay {}", r.path.display()),
+    };
+    let options = eframe::NativeOptions {
+        viewport: egui::ViewportBuilder::default()
+            .with_inner_size(opts.size_pt.unwrap_or([1280.0, 800.0]))
+            .with_min_inner_size([640.0, 400.0])
+            .with_title(&title)
+            .with_app_id("rig-view"),
+        renderer: eframe::Renderer::Wgpu,
+        persistence_path: opts.persistence_path.clone(),
+        ..Default::default()
+    };
+    let shot: Shot = Arc::new(Mutex::new(None));
+    let plan = opts.exit_after_s.map(|s| ExitPlan {
+        at_s: s.max(0.0),
+        screenshot: opts.screenshot.clone(),
+        requested: false,
+        result: shot.clone(),
+        done_at: None,
+    });
+    let mut content = Some(content);
+    let reset = opts.reset_settings;
+    eframe::run_native(
+        "rig-view",
+        options,
+        Box::new(move |cc| {
+            match cc.wgpu_render_state.as_ref() {
+                Some(rs) => RigViewGpu::install(rs),
+                None => return Err("the wgpu renderer is not available".into()),
+            }
+            let settings: ViewerSettings = if reset {
+                ViewerSettings::default()
+            } else {
+                cc.storage
+                    .and_then(|s| eframe::get_value(s, SETTINGS_KEY))
+                    .unwrap_or_default()
+            };
+            let app = match content.take() {
+                Some(WindowContent::Live {
+                    handle,
+                    loaded,
+                    fallback_model,
+                    speed_from_cli,
+                }) => {
+                    if !speed_from_cli {
+                        handle
+                            .commands()
+                            .send(LoopCommand::SetSpeed(settings.speed));
+                    }
+                    ViewerApp::live(*handle, &loaded, settings, fallback_model)
+                }
+                Some(WindowContent::Replay(r)) => ViewerApp::replay(*r, settings),
+                None => return Err("the viewer was already created".into()),
+            };
+            Ok(Box::new(WindowApp {
+                app,
+                started: Instant::now(),
+                plan,
+            }))
+        }),
+    )
+    .map_err(|e| ViewerError::Window(e.to_string()))?;
+    match shot.lock().map(|s| s.clone()) {
+        Ok(Some(Err(e))) => Err(ViewerError::Window(format!("screenshot: {e}"))),
+        Ok(None) if opts.screenshot.is_some() => Err(ViewerError::Window(
+            "the window closed before the screenshot was taken".into(),
+        )),
+        _ => Ok(()),
+    }
+}

@@ -1,0 +1,298 @@
+//! The z-plane panel: the unit circle, the desired closed-loop poles, the achieved closed-loop
+//! poles, the estimated model's open-loop poles and zeros (live as the estimator moves), the
+//! controller's own poles, the Diophantine condition number and a flag when the last good
+//! controller is held.
+
+use crate::live::ZPlaneData;
+use eframe::egui::{Color32, RichText, Ui};
+use egui_plot::{Corner, Legend, Line, MarkerShape, Plot, PlotPoint, Points};
+use nalgebra::Complex;
+use serde::{Deserialize, Serialize};
+use std::sync::Arc;
+
+/// Marker colours.
+const DESIRED: Color32 = Color32::from_rgb(0xf2, 0xf2, 0xf2);
+const CLOSED: Color32 = Color32::from_rgb(0x4c, 0x9b, 0xe8);
+const MODEL: Color32 = Color32::from_rgb(0xff, 0x9f, 0x43);
+const CONTROLLER: Color32 = Color32::from_rgb(0xb7, 0x8c, 0xf0);
+const HELD: Color32 = Color32::from_rgb(0xe5, 0x48, 0x4d);
+
+/// What the z-plane panel shows (persisted).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct ZPlaneOptions {
+    /// Fit the view to the poles and z = 1 (at 400 Hz the rig's poles crowd near z = 1) instead
+    /// of the whole unit disc; the fitted view follows the poles. Default on.
+    pub zoom_near_one: bool,
+    /// Draw the controller's own poles (roots of det R; often outside the circle). Default off.
+    pub show_controller: bool,
+}
+
+impl Default for ZPlaneOptions {
+    fn default() -> Self {
+        Self {
+            zoom_near_one: true,
+            show_controller: false,
+        }
+    }
+}
+
+/// The panel.
+#[derive(Debug, Default)]
+pub struct ZPlanePanel {
+    /// Persisted options.
+    pub options: ZPlaneOptions,
+    /// The analysis to draw (set by the shell each frame).
+    pub data: Option<Arc<ZPlaneData>>,
+    /// The tick period [s], for pole frequencies in the hover readout. Default 2.5 ms.
+    pub dt_s: Option<f64>,
+    /// Why there is nothing to draw (the law has no design), set by the shell.
+    pub no_design_reason: Option<String>,
+}
+
+fn points(v: &[Complex<f64>]) -> Vec<[f64; 2]> {
+    v.iter()
+        .filter(|z| z.re.is_finite() && z.im.is_finite())
+        .map(|z| [z.re, z.im])
+        .collect()
+}
+
+fn max_abs(v: &[Complex<f64>]) -> f64 {
+    v.iter().map(|z| z.norm()).fold(0.0, f64::max)
+}
+
+impl ZPlanePanel {
+    /// Header (options and figures), then the plot in the rest of `ui`.
+    pub fn ui(&mut self, ui: &mut Ui) {
+        ui.horizontal(|ui| {
+            ui.strong("z-plane");
+            ui.checkbox(&mut self.options.zoom_near_one, "Fit poles")
+                .on_hover_text(
+                    "Follow the poles and z = 1 (zeros may fall outside); off: the whole unit \
+                     disc, free to pan and zoom",
+                );
+            ui.checkbox(&mut self.options.show_controller, "det R roots")
+                .on_hover_text("The controller's own poles (R⁻¹ is unstable if any |z| > 1)");
+        });
+        match self.data.clone() {
+            Some(d) => {
+                self.figures_ui(ui, &d);
+                self.plot_ui(ui, Some(&d));
+            }
+            None => {
+                ui.weak(
+                    self.no_design_reason
+                        .as_deref()
+                        .unwrap_or("no design to show"),
+                );
+                self.plot_ui(ui, None);
+            }
+        }
+    }
+
+    fn figures_ui(&self, ui: &mut Ui, d: &ZPlaneData) {
+        ui.horizontal_wrapped(|ui| {
+            match d.condition {
+                Some(c) => ui
+                    .monospace(format!("cond {c:.2e}"))
+                    .on_hover_text("1-norm condition number of the last good Diophantine solve"),
+                None => ui.monospace("cond –"),
+            };
+            ui.separator();
+            if d.held {
+                ui.label(
+                    RichText::new("HELD: last good controller")
+                        .color(Color32::WHITE)
+                        .background_color(HELD)
+                        .strong(),
+                )
+                .on_hover_text(d.error.as_deref().unwrap_or("the last redesign failed"));
+            } else {
+                ui.colored_label(Color32::from_rgb(0x3c, 0xc0, 0x86), "design ok");
+            }
+            if d.held_ticks > 0 {
+                ui.weak(format!("{} held ticks", d.held_ticks));
+            }
+            if !d.controller.is_empty() {
+                ui.separator();
+                let r = max_abs(&d.controller);
+                let text = format!("max |det R root| {r:.2}");
+                if r > 1.0 {
+                    ui.colored_label(MODEL, text).on_hover_text(
+                        "R⁻¹ is unstable: the loop relies on feedback to stay bounded",
+                    );
+                } else {
+                    ui.weak(text);
+                }
+            }
+        });
+    }
+
+    /// The box around the poles drawn and z = 1, padded [Re, Im].
+    fn fitted_bounds(&self, d: &ZPlaneData) -> ([f64; 2], [f64; 2]) {
+        let mut lo = [1.0f64, 0.0f64];
+        let mut hi = [1.0f64, 0.0f64];
+        let mut all: Vec<&Complex<f64>> = d
+            .desired
+            .iter()
+            .chain(&d.closed_loop)
+            .chain(&d.model_poles)
+            .collect();
+        if self.options.show_controller {
+            all.extend(&d.controller);
+        }
+        for z in all.into_iter().filter(|z| z.norm() < 3.0) {
+            lo = [lo[0].min(z.re), lo[1].min(z.im)];
+            hi = [hi[0].max(z.re), hi[1].max(z.im)];
+        }
+        let pad = 0.12 * (hi[0] - lo[0]).max(hi[1] - lo[1]).max(0.05);
+        ([lo[0] - pad, lo[1] - pad], [hi[0] + pad, hi[1] + pad])
+    }
+
+    fn plot_ui(&self, ui: &mut Ui, d: Option<&ZPlaneData>) {
+        let dt = self.dt_s.unwrap_or(0.0025);
+        // A different id per zoom, so each keeps its own bounds.
+        let name = if self.options.zoom_near_one {
+            "z-plane near 1"
+        } else {
+            "z-plane"
+        };
+        let mut plot = Plot::new(name)
+            .data_aspect(1.0)
+            .legend(Legend::default().position(Corner::LeftBottom))
+            .x_axis_label("Re z")
+            .y_axis_label("Im z")
+            .allow_scroll(false)
+            .label_formatter(move |hover| {
+                let p: PlotPoint = match hover {
+                    egui_plot::HoverPosition::NearDataPoint { position, .. }
+                    | egui_plot::HoverPosition::Elsewhere { position } => *position,
+                };
+                let z = Complex::new(p.x, p.y);
+                let f = z.arg().abs() / (std::f64::consts::TAU * dt);
+                Some(format!(
+                    "z = {:.4} {:+.4}i\n|z| = {:.4}, {f:.1} Hz",
+                    p.x,
+                    p.y,
+                    z.norm()
+                ))
+            });
+        let fit = if self.options.zoom_near_one {
+            d.map(|d| self.fitted_bounds(d))
+        } else {
+            None
+        };
+        if fit.is_some() {
+            plot = plot
+                .allow_drag(false)
+                .allow_zoom(false)
+                .allow_double_click_reset(false);
+        } else {
+            plot = plot
+                .default_x_bounds(-1.25, 1.25)
+                .default_y_bounds(-1.25, 1.25);
+        }
+        plot.show(ui, |p| {
+            if let Some((min, max)) = fit {
+                p.set_plot_bounds(egui_plot::PlotBounds::from_min_max(min, max));
+            }
+            let circle: Vec<[f64; 2]> = (0..=256)
+                .map(|k| {
+                    let a = std::f64::consts::TAU * k as f64 / 256.0;
+                    [a.cos(), a.sin()]
+                })
+                .collect();
+            p.line(
+                Line::new("unit circle", circle)
+                    .color(Color32::from_gray(120))
+                    .width(1.0),
+            );
+            let Some(d) = d else {
+                return;
+            };
+            let r = 6.0;
+            p.points(
+                Points::new("model zeros", points(&d.model_zeros))
+                    .shape(MarkerShape::Circle)
+                    .filled(false)
+                    .radius(r)
+                    .color(MODEL),
+            );
+            p.points(
+                Points::new("model poles", points(&d.model_poles))
+                    .shape(MarkerShape::Cross)
+                    .radius(r)
+                    .color(MODEL),
+            );
+            p.points(
+                Points::new("desired", points(&d.desired))
+                    .shape(MarkerShape::Diamond)
+                    .filled(false)
+                    .radius(r + 2.0)
+                    .color(DESIRED),
+            );
+            p.points(
+                Points::new("closed loop", points(&d.closed_loop))
+                    .shape(MarkerShape::Circle)
+                    .filled(true)
+                    .radius(r - 2.0)
+                    .color(if d.held { HELD } else { CLOSED }),
+            );
+            if self.options.show_controller {
+                p.points(
+                    Points::new("det R roots", points(&d.controller))
+                        .shape(MarkerShape::Plus)
+                        .radius(r)
+                        .color(CONTROLLER),
+                );
+            }
+        });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use controller::arx::ArxModel;
+    use controller::design::{DesignSpec, design};
+    use egui_kittest::Harness;
+    use egui_kittest::kittest::Queryable;
+
+    fn table1_data(held: bool) -> ZPlaneData {
+        let m = ArxModel::from_toml_str(sim::scenario::TABLE1_TOML, "t").expect("table 1");
+        let r = design(&m, &DesignSpec::default()).expect("design");
+        let mut d = ZPlaneData::from_report(1.0, &r, None);
+        d.held = held;
+        d.error = held.then(|| "ill-conditioned".to_string());
+        d
+    }
+
+    #[test]
+    fn shows_condition_and_the_held_flag() {
+        let panel = ZPlanePanel {
+            data: Some(Arc::new(table1_data(true))),
+            ..Default::default()
+        };
+        let mut h = Harness::builder()
+            .with_size([420.0, 420.0])
+            .build_ui_state(|ui, p: &mut ZPlanePanel| p.ui(ui), panel);
+        h.run_steps(2);
+        assert!(h.query_by_label_contains("HELD").is_some());
+        assert!(h.query_by_label_contains("cond").is_some());
+        h.state_mut().data = Some(Arc::new(table1_data(false)));
+        h.run_steps(2);
+        assert!(h.query_by_label_contains("HELD").is_none());
+        assert!(h.query_by_label("design ok").is_some());
+    }
+
+    #[test]
+    fn the_desired_poles_are_on_the_design() {
+        let d = table1_data(false);
+        // ζ = 0.7, ωn = 200 rad/s at 400 Hz: |z| = e^(−ζωnT) = e^(−0.35), twice per axis.
+        assert_eq!(d.desired.len(), 4);
+        for z in &d.desired {
+            assert!((z.norm() - (-0.35f64).exp()).abs() < 1e-9, "{z}");
+        }
+        assert!(!d.model_poles.is_empty() && !d.closed_loop.is_empty());
+    }
+}
