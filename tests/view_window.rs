@@ -1,0 +1,313 @@
+//! `rig view` for real: the window under a private Xvfb display (wgpu on Mesa's lavapipe), the
+//! no-display message, and the headless frames.
+//!
+//! The window test needs Xvfb and ImageMagick (`scripts/setup` installs them). When they are
+//! missing it fails under `scripts/test` (which sets `RIG_REQUIRE_WINDOW_TEST=1`) and otherwise
+//! skips with a loud message; it never skips when they are present.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+const RIG: &str = env!("CARGO_BIN_EXE_rig");
+
+fn out_dir(name: &str) -> PathBuf {
+    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).expect("test output folder");
+    d
+}
+
+fn have(tool: &str) -> bool {
+    Command::new("sh")
+        .args(["-c", &format!("command -v {tool}")])
+        .stdout(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success())
+}
+
+/// A private X server on a free display, stopped on drop.
+struct Xvfb {
+    child: Child,
+    display: String,
+}
+
+impl Xvfb {
+    fn start() -> Xvfb {
+        let mut d = 100 + std::process::id() % 400;
+        loop {
+            let taken = Path::new(&format!("/tmp/.X11-unix/X{d}")).exists()
+                || Path::new(&format!("/tmp/.X{d}-lock")).exists();
+            if !taken {
+                break;
+            }
+            d += 1;
+        }
+        let child = Command::new("Xvfb")
+            .args([
+                &format!(":{d}"),
+                "-screen",
+                "0",
+                "1280x800x24",
+                "-nolisten",
+                "tcp",
+            ])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("Xvfb starts");
+        let socket = PathBuf::from(format!("/tmp/.X11-unix/X{d}"));
+        let until = Instant::now() + Duration::from_secs(20);
+        while !socket.exists() {
+            assert!(Instant::now() < until, "Xvfb :{d} did not come up");
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        Xvfb {
+            child,
+            display: format!(":{d}"),
+        }
+    }
+}
+
+impl Drop for Xvfb {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn count(
+    img: &image::RgbImage,
+    x: std::ops::Range<u32>,
+    y: std::ops::Range<u32>,
+    f: impl Fn([u8; 3]) -> bool,
+) -> usize {
+    let mut n = 0;
+    for yy in y {
+        for xx in x.clone() {
+            if xx < img.width() && yy < img.height() && f(img.get_pixel(xx, yy).0) {
+                n += 1;
+            }
+        }
+    }
+    n
+}
+
+fn rgb(p: [u8; 3]) -> (i32, i32, i32) {
+    (i32::from(p[0]), i32::from(p[1]), i32::from(p[2]))
+}
+
+/// The rig's blue M1 (0x3d8fe0, lit) and green M2 (0x36b37e, lit).
+fn rig_blue(p: [u8; 3]) -> bool {
+    let (r, g, b) = rgb(p);
+    b > 150 && r < 110 && (90..190).contains(&g) && b > g + 30
+}
+fn rig_green(p: [u8; 3]) -> bool {
+    let (r, g, b) = rgb(p);
+    g > 120 && r < 110 && g > b + 20 && g > r + 50
+}
+/// The traces' M1 blue (0x4c9be8) and M2 green (0x3cc086).
+fn trace_blue(p: [u8; 3]) -> bool {
+    let (r, g, b) = rgb(p);
+    b > 170 && r < 130 && g > 110 && b > r + 60
+}
+fn trace_green(p: [u8; 3]) -> bool {
+    let (r, g, b) = rgb(p);
+    g > 150 && r < 120 && g > b + 30
+}
+
+/// Asserts that a 1280 × 800 picture of the viewer is not blank and shows the rig (left) and
+/// the plots (middle).
+fn assert_viewer(img: &image::RgbImage, what: &str) {
+    assert!(
+        img.width() >= 1200 && img.height() >= 760,
+        "{what}: {}×{}",
+        img.width(),
+        img.height()
+    );
+    let mut colours = std::collections::HashSet::new();
+    for p in img.pixels() {
+        colours.insert(p.0);
+    }
+    assert!(
+        colours.len() > 500,
+        "{what}: blank ({} colours)",
+        colours.len()
+    );
+    // The rig in the left panel, above the z-plane.
+    let blue = count(img, 0..400, 100..480, rig_blue);
+    let green = count(img, 0..400, 100..480, rig_green);
+    assert!(blue > 400, "{what}: M1 (blue) in the rig view: {blue} px");
+    assert!(
+        green > 400,
+        "{what}: M2 (green) in the rig view: {green} px"
+    );
+    // The traces in the central panel.
+    let tb = count(img, 420..940, 60..760, trace_blue);
+    let tg = count(img, 420..940, 60..760, trace_green);
+    assert!(tb > 1500, "{what}: M1 traces: {tb} px");
+    assert!(tg > 1500, "{what}: M2 traces: {tg} px");
+    // The e-stop button's red in the top bar.
+    let red = count(img, 300..1000, 0..60, |p| {
+        p[0] > 110 && p[1] < 60 && p[2] < 60
+    });
+    assert!(red > 100, "{what}: the E-STOP button: {red} px");
+}
+
+#[test]
+fn the_window_opens_and_shows_the_rig_and_the_plots() {
+    let missing: Vec<&str> = ["Xvfb", "import"]
+        .into_iter()
+        .filter(|t| !have(t))
+        .collect();
+    if !missing.is_empty() {
+        let msg = format!(
+            "the window test needs {} (scripts/setup installs xvfb and imagemagick)",
+            missing.join(" and ")
+        );
+        if std::env::var_os("RIG_REQUIRE_WINDOW_TEST").is_some() {
+            panic!("{msg}");
+        }
+        eprintln!("\n*** SKIPPED: {msg} ***\n");
+        return;
+    }
+    let dir = out_dir("view_window");
+    let state = dir.join("state");
+    let runtime = dir.join("runtime");
+    std::fs::create_dir_all(&runtime).expect("runtime dir");
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        let _ = std::fs::set_permissions(&runtime, std::fs::Permissions::from_mode(0o700));
+    }
+    let shot = dir.join("window.png");
+    let root = dir.join("x_root.png");
+    let x = Xvfb::start();
+    let mut app = Command::new(RIG)
+        .args([
+            "view",
+            "--reset-settings",
+            "--size",
+            "1280x800",
+            "--exit-after-s",
+            "8",
+        ])
+        .arg("--screenshot")
+        .arg(&shot)
+        .env("DISPLAY", &x.display)
+        .env_remove("WAYLAND_DISPLAY")
+        .env("XDG_DATA_HOME", &state)
+        .env("XDG_CONFIG_HOME", &state)
+        .env("XDG_RUNTIME_DIR", &runtime)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("rig view starts");
+    // The app writes its own screenshot after 8 s and stays 2 s more: take the X display's too.
+    let until = Instant::now() + Duration::from_secs(120);
+    while !shot.exists() {
+        if let Ok(Some(status)) = app.try_wait() {
+            let out = app.wait_with_output().expect("output");
+            panic!(
+                "rig view exited ({status}) before its screenshot:\n{}\n{}",
+                String::from_utf8_lossy(&out.stdout),
+                String::from_utf8_lossy(&out.stderr)
+            );
+        }
+        if Instant::now() > until {
+            let _ = app.kill();
+            panic!("no screenshot after 120 s");
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    let imported = Command::new("import")
+        .args(["-display", &x.display, "-window", "root"])
+        .arg(&root)
+        .status()
+        .expect("import runs");
+    let until = Instant::now() + Duration::from_secs(60);
+    let status = loop {
+        if let Some(s) = app.try_wait().expect("wait") {
+            break s;
+        }
+        if Instant::now() > until {
+            let _ = app.kill();
+            panic!("rig view did not close after its screenshot");
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    let out = app.wait_with_output().expect("output");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        status.success(),
+        "rig view failed ({status}):\n{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.contains("screenshot:"), "{stdout}");
+    let img = image::open(&shot).expect("the screenshot reads").to_rgb8();
+    assert_viewer(&img, "the window's own screenshot");
+    assert!(imported.success(), "import -window root failed");
+    let img = image::open(&root)
+        .expect("the X screenshot reads")
+        .to_rgb8();
+    assert_viewer(&img, "the X display (import -window root)");
+    // The settings were saved on exit (eframe storage).
+    let saved = walk(&state)
+        .into_iter()
+        .any(|p| p.to_string_lossy().contains("rig-view"));
+    assert!(saved, "eframe saved the settings under {}", state.display());
+    println!("screenshots: {} {}", shot.display(), root.display());
+}
+
+fn walk(d: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    if let Ok(rd) = std::fs::read_dir(d) {
+        for e in rd.flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                out.extend(walk(&p));
+            }
+            out.push(p);
+        }
+    }
+    out
+}
+
+#[test]
+fn without_a_display_it_says_so_and_points_to_headless() {
+    let out = Command::new(RIG)
+        .arg("view")
+        .env_remove("DISPLAY")
+        .env_remove("WAYLAND_DISPLAY")
+        .output()
+        .expect("runs");
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("no display") && err.contains("--headless"),
+        "{err}"
+    );
+    assert!(!err.contains("winit"), "no winit message: {err}");
+}
+
+#[test]
+fn headless_renders_viewer_frames() {
+    let dir = out_dir("view_headless");
+    let out = Command::new(RIG)
+        .args(["view", "--headless", "--frames", "2", "--out"])
+        .arg(&dir)
+        .env_remove("DISPLAY")
+        .env_remove("WAYLAND_DISPLAY")
+        .output()
+        .expect("runs");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for f in ["viewer_0000.png", "viewer_0001.png"] {
+        let img = image::open(dir.join(f)).expect(f).to_rgb8();
+        assert_viewer(&img, f);
+    }
+}
