@@ -34,7 +34,9 @@ struct Xvfb {
 
 impl Xvfb {
     fn start() -> Xvfb {
-        let mut d = 100 + std::process::id() % 400;
+        static NEXT: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
+        let k = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let mut d = 100 + std::process::id() % 400 + 7 * k;
         loop {
             let taken = Path::new(&format!("/tmp/.X11-unix/X{d}")).exists()
                 || Path::new(&format!("/tmp/.X{d}-lock")).exists();
@@ -118,7 +120,7 @@ fn trace_green(p: [u8; 3]) -> bool {
 
 /// Asserts that a 1280 × 800 picture of the viewer is not blank and shows the rig (left) and
 /// the plots (middle).
-fn assert_viewer(img: &image::RgbImage, what: &str) {
+fn assert_viewer(img: &image::RgbImage, what: &str, estop: bool) {
     assert!(
         img.width() >= 1200 && img.height() >= 760,
         "{what}: {}×{}",
@@ -147,31 +149,41 @@ fn assert_viewer(img: &image::RgbImage, what: &str) {
     let tg = count(img, 420..940, 60..760, trace_green);
     assert!(tb > 1500, "{what}: M1 traces: {tb} px");
     assert!(tg > 1500, "{what}: M2 traces: {tg} px");
-    // The e-stop button's red in the top bar.
-    let red = count(img, 300..1000, 0..60, |p| {
-        p[0] > 110 && p[1] < 60 && p[2] < 60
-    });
-    assert!(red > 100, "{what}: the E-STOP button: {red} px");
+    // The e-stop button's red in the top bar (live runs only).
+    if estop {
+        let red = count(img, 300..1000, 0..60, |p| {
+            p[0] > 110 && p[1] < 60 && p[2] < 60
+        });
+        assert!(red > 100, "{what}: the E-STOP button: {red} px");
+    }
 }
 
-#[test]
-fn the_window_opens_and_shows_the_rig_and_the_plots() {
+/// The window test's tools, or `None` after saying why it skips (it fails instead under
+/// `scripts/test`).
+fn window_tools() -> Option<()> {
     let missing: Vec<&str> = ["Xvfb", "import"]
         .into_iter()
         .filter(|t| !have(t))
         .collect();
-    if !missing.is_empty() {
-        let msg = format!(
-            "the window test needs {} (scripts/setup installs xvfb and imagemagick)",
-            missing.join(" and ")
-        );
-        if std::env::var_os("RIG_REQUIRE_WINDOW_TEST").is_some() {
-            panic!("{msg}");
-        }
-        eprintln!("\n*** SKIPPED: {msg} ***\n");
-        return;
+    if missing.is_empty() {
+        return Some(());
     }
-    let dir = out_dir("view_window");
+    let msg = format!(
+        "the window test needs {} (scripts/setup installs xvfb and imagemagick)",
+        missing.join(" and ")
+    );
+    if std::env::var_os("RIG_REQUIRE_WINDOW_TEST").is_some() {
+        panic!("{msg}");
+    }
+    eprintln!("\n*** SKIPPED: {msg} ***\n");
+    None
+}
+
+/// Runs `rig view ARGS --screenshot … --exit-after-s S` on a private display; returns the
+/// window's own screenshot, the X display's (`import -window root`, taken while the window
+/// lingers after its screenshot) and the folder holding eframe's saved state.
+fn run_window(name: &str, args: &[&str], exit_after_s: u32) -> (PathBuf, PathBuf, PathBuf) {
+    let dir = out_dir(name);
     let state = dir.join("state");
     let runtime = dir.join("runtime");
     std::fs::create_dir_all(&runtime).expect("runtime dir");
@@ -184,14 +196,10 @@ fn the_window_opens_and_shows_the_rig_and_the_plots() {
     let root = dir.join("x_root.png");
     let x = Xvfb::start();
     let mut app = Command::new(RIG)
-        .args([
-            "view",
-            "--reset-settings",
-            "--size",
-            "1280x800",
-            "--exit-after-s",
-            "8",
-        ])
+        .arg("view")
+        .args(args)
+        .args(["--reset-settings", "--size", "1280x800", "--exit-after-s"])
+        .arg(exit_after_s.to_string())
         .arg("--screenshot")
         .arg(&shot)
         .env("DISPLAY", &x.display)
@@ -203,7 +211,6 @@ fn the_window_opens_and_shows_the_rig_and_the_plots() {
         .stderr(Stdio::piped())
         .spawn()
         .expect("rig view starts");
-    // The app writes its own screenshot after 8 s and stays 2 s more: take the X display's too.
     let until = Instant::now() + Duration::from_secs(120);
     while !shot.exists() {
         if let Ok(Some(status)) = app.try_wait() {
@@ -245,19 +252,71 @@ fn the_window_opens_and_shows_the_rig_and_the_plots() {
         String::from_utf8_lossy(&out.stderr)
     );
     assert!(stdout.contains("screenshot:"), "{stdout}");
-    let img = image::open(&shot).expect("the screenshot reads").to_rgb8();
-    assert_viewer(&img, "the window's own screenshot");
     assert!(imported.success(), "import -window root failed");
+    println!("screenshots: {} {}", shot.display(), root.display());
+    (shot, root, state)
+}
+
+#[test]
+fn the_window_opens_and_shows_the_rig_and_the_plots() {
+    if window_tools().is_none() {
+        return;
+    }
+    let (shot, root, state) = run_window("view_window", &[], 8);
+    let img = image::open(&shot).expect("the screenshot reads").to_rgb8();
+    assert_viewer(&img, "the window's own screenshot", true);
     let img = image::open(&root)
         .expect("the X screenshot reads")
         .to_rgb8();
-    assert_viewer(&img, "the X display (import -window root)");
+    assert_viewer(&img, "the X display (import -window root)", true);
     // The settings were saved on exit (eframe storage).
     let saved = walk(&state)
         .into_iter()
         .any(|p| p.to_string_lossy().contains("rig-view"));
     assert!(saved, "eframe saved the settings under {}", state.display());
-    println!("screenshots: {} {}", shot.display(), root.display());
+}
+
+#[test]
+fn a_replay_opens_in_the_window() {
+    if window_tools().is_none() {
+        return;
+    }
+    // A three-second run of the default scenario, recorded by `rig run`.
+    let dir = out_dir("view_replay_run");
+    let assets = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets");
+    let text =
+        std::fs::read_to_string(assets.join("scenarios/paper/05-vibration-suppression.toml"))
+            .expect("the scenario")
+            .replace("duration_s = 10.0", "duration_s = 3.0")
+            .replace("suppression = true", "suppression = false")
+            .replace(
+                "\"../../models/paper-rig.toml\"",
+                &format!("\"{}\"", assets.join("models/paper-rig.toml").display()),
+            );
+    let scenario = dir.join("short.toml");
+    std::fs::write(&scenario, text).expect("write");
+    let out = Command::new(RIG)
+        .args(["run", "--no-plots", "--quiet", "--out"])
+        .arg(&dir)
+        .arg(&scenario)
+        .output()
+        .expect("rig run");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let trace = dir.join("paper-05-vibration-suppression/trace.csv");
+    let trace = trace.to_string_lossy().to_string();
+    let (shot, _, _) = run_window("view_replay", &["--replay", &trace], 5);
+    let img = image::open(&shot).expect("the screenshot reads").to_rgb8();
+    assert_viewer(&img, "the replay window", false);
+    // The replay's time cursor: a yellow line across the plots (0xffd04a).
+    let cursor = count(&img, 420..1280, 60..740, |p| {
+        let (r, g, b) = rgb(p);
+        r > 220 && (170..235).contains(&g) && b < 120
+    });
+    assert!(cursor > 150, "the time cursor in the plots: {cursor} px");
 }
 
 fn walk(d: &Path) -> Vec<PathBuf> {
@@ -308,6 +367,6 @@ fn headless_renders_viewer_frames() {
     );
     for f in ["viewer_0000.png", "viewer_0001.png"] {
         let img = image::open(dir.join(f)).expect(f).to_rgb8();
-        assert_viewer(&img, f);
+        assert_viewer(&img, f, true);
     }
 }

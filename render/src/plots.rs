@@ -362,9 +362,9 @@ impl PlotsPanel {
             }
             if let Some(c) = cursor {
                 plot_ui.vline(
-                    egui_plot::VLine::new("cursor", c)
+                    egui_plot::VLine::new("", c)
                         .color(Color32::from_rgb(0xff, 0xd0, 0x4a))
-                        .width(1.0),
+                        .width(1.5),
                 );
             }
             if let Some(r) = rails {

@@ -4,7 +4,8 @@
 //!   [mm], u1, u2 [V] (the voltage applied over the tick, so an e-stop shows as 0 V), e1, e2 [mm]
 //!   (the estimators' a-priori prediction errors). 8 channels × 1 h at 400 Hz is about 170 MB.
 //! - **diagnostics** (default ten minutes): θ (one channel per coefficient), tr P, dead-zone
-//!   activity, loop timing, disturbance forces, the design's condition number and held flag.
+//!   activity, loop timing, disturbance forces, the design's condition number and held flag
+//!   (26 channels for a 2×2 ARX(2,2): about 95 MB over ten minutes).
 //!
 //! Both are filled by the loop thread (live) or from a trace file (replay) with the same rows, so
 //! every panel reads the same channels either way.
@@ -53,14 +54,6 @@ pub struct DiagChannels {
     pub log_cond: ChannelId,
     /// 1 while the last good controller is held.
     pub held: ChannelId,
-    /// 1 while the law saturates axis i.
-    pub saturated: [ChannelId; AXES],
-    /// 1 while mass i touches an end stop.
-    pub end_stop: [ChannelId; AXES],
-    /// True positions [mm] (simulated) or the measured ones (real rig), for the rig view.
-    pub x: [ChannelId; AXES],
-    /// Eccentric wheel angles [rad].
-    pub wheel: [ChannelId; AXES],
 }
 
 /// The two stores and their channel ids.
@@ -116,10 +109,6 @@ impl ViewerStores {
             force: per_axis(&mut d, &mut add, &|i| format!("fd{i}"), "N"),
             log_cond: add(&mut d, "log10 cond".into(), ""),
             held: add(&mut d, "held".into(), ""),
-            saturated: per_axis(&mut d, &mut add, &|i| format!("sat{i}"), ""),
-            end_stop: per_axis(&mut d, &mut add, &|i| format!("stop{i}"), ""),
-            x: per_axis(&mut d, &mut add, &|i| format!("x{i}"), "mm"),
-            wheel: per_axis(&mut d, &mut add, &|i| format!("wheel{i}"), "rad"),
         };
         ViewerStores {
             signals: SharedStore::new(StoreConfig::new(sig_specs).with_max_rows(rows(signals_s))),

@@ -173,12 +173,6 @@ impl Replay {
                         f64::NAN
                     };
                     dia[k.force[i].0] = at(&fd[i], row);
-                    let x = at(&xt[i], row);
-                    let x = if x.is_finite() { x } else { at(&y[i], row) };
-                    dia[k.x[i].0] = x * 1e3;
-                    dia[k.wheel[i].0] = at(&wh[i], row);
-                    dia[k.saturated[i].0] = at(&sat[i], row);
-                    dia[k.end_stop[i].0] = at(&stop[i], row);
                 }
                 for (j, id) in k.theta.iter().enumerate() {
                     dia[id.0] = theta.get(j).map_or(f64::NAN, |c| at(c, row));

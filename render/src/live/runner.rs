@@ -346,12 +346,7 @@ impl Recorder for LiveRecorder<'_> {
             };
             let truth = rec.truth.as_ref();
             dia[k.force[i].0] = truth.map_or(f64::NAN, |t| t.disturbance_n[i]);
-            dia[k.x[i].0] = truth.map_or(s.y_m[i], |t| t.x_m[i]) * 1e3;
-            dia[k.wheel[i].0] = truth.map_or(f64::NAN, |t| t.wheel_angle_rad[i]);
-            let sat = !self.estop && d.saturated[i];
-            self.saturated[i] = sat;
-            dia[k.saturated[i].0] = f64::from(u8::from(sat));
-            dia[k.end_stop[i].0] = f64::from(u8::from(s.status.end_stop[i]));
+            self.saturated[i] = !self.estop && d.saturated[i];
         }
         for (j, id) in k.theta.iter().enumerate() {
             dia[id.0] = d.theta.get(j).copied().unwrap_or(f64::NAN);

@@ -124,17 +124,6 @@ impl Source {
             Source::Sim(_) => LinkStatus::Simulated,
         }
     }
-
-    /// The pinion radius [m] of each axis (to turn positions into pinion angles when drawing a
-    /// replay).
-    pub fn pinion_radius_m(&self) -> [f64; AXES] {
-        match self {
-            Source::Sim(p) => [
-                p.params().motor(0).pinion_radius_m,
-                p.params().motor(1).pinion_radius_m,
-            ],
-        }
-    }
 }
 
 /// A pose from a measured sample only (a real rig, or a replayed trace without true positions):

@@ -416,6 +416,22 @@ impl ViewerApp {
                 if matches!(self.mode, Mode::Live(_)) {
                     ui.checkbox(&mut self.show_tuning, "Tuning");
                 }
+                ui.separator();
+                if ui
+                    .button("Default layout")
+                    .on_hover_text("Panels, plots, camera and z-plane options as on first start")
+                    .clicked()
+                {
+                    let d = ViewerSettings::default();
+                    self.show_rig = d.show_rig;
+                    self.show_zplane = d.show_zplane;
+                    self.show_tuning = matches!(self.mode, Mode::Live(_)) && d.show_tuning;
+                    self.traces.shown = d.plots;
+                    self.traces.plots.view = d.plot_view;
+                    self.rig = RigPanel::new(d.rig, self.rig.view.geometry);
+                    self.zplane.options = d.zplane;
+                    ui.close();
+                }
             });
             ui.separator();
             if let Mode::Live(l) = &mut self.mode {
@@ -588,6 +604,66 @@ mod tests {
             std::thread::sleep(Duration::from_millis(10));
         }
         false
+    }
+
+    /// eframe's storage, in memory.
+    #[derive(Default)]
+    struct MemStorage(std::collections::HashMap<String, String>);
+
+    impl eframe::Storage for MemStorage {
+        fn get_string(&self, key: &str) -> Option<String> {
+            self.0.get(key).cloned()
+        }
+        fn set_string(&mut self, key: &str, value: String) {
+            self.0.insert(key.to_string(), value);
+        }
+        fn remove_string(&mut self, key: &str) {
+            self.0.remove(key);
+        }
+        fn flush(&mut self) {}
+    }
+
+    #[test]
+    fn settings_persist_through_eframe_storage() {
+        let loaded = paper_scenario();
+        let mut cfg = LoopConfig::new(loaded.clone());
+        cfg.start_paused = true;
+        let handle = LoopHandle::spawn(cfg).expect("starts");
+        let mut app = ViewerApp::live(handle, &loaded, ViewerSettings::default(), "x".into());
+        // The user changes the layout and the view.
+        app.traces.plots.view.window_s = 60.0;
+        app.traces.shown = vec![PlotGroup::Voltages, PlotGroup::Timing];
+        app.rig.view.options.motion_exaggeration = 12.0;
+        app.rig.view.camera.yaw_rad = -0.3;
+        app.zplane.options.show_controller = true;
+        app.show_tuning = false;
+        let mut storage = MemStorage::default();
+        eframe::App::save(&mut app, &mut storage);
+        let back: ViewerSettings =
+            eframe::get_value(&storage, SETTINGS_KEY).expect("stored and read back");
+        assert_eq!(back, app.settings());
+        assert_eq!(back.plot_view.window_s, 60.0);
+        assert_eq!(back.plots, vec![PlotGroup::Voltages, PlotGroup::Timing]);
+        assert_eq!(back.rig.options.motion_exaggeration, 12.0);
+        assert!(!back.show_tuning && back.zplane.show_controller);
+        // The next run starts from them.
+        let mut cfg = LoopConfig::new(loaded.clone());
+        cfg.start_paused = true;
+        let next = ViewerApp::live(
+            LoopHandle::spawn(cfg).expect("starts"),
+            &loaded,
+            back.clone(),
+            "x".into(),
+        );
+        let again = next.settings();
+        assert_eq!(again.plots, back.plots);
+        assert_eq!(again.rig, back.rig);
+        assert_eq!(again.plot_view, back.plot_view);
+        // Settings of an older or newer viewer still load (missing fields take defaults).
+        let mut old = MemStorage::default();
+        eframe::Storage::set_string(&mut old, SETTINGS_KEY, "(show_rig: false)".into());
+        let s: ViewerSettings = eframe::get_value(&old, SETTINGS_KEY).expect("partial settings");
+        assert!(!s.show_rig && s.show_zplane);
     }
 
     #[test]

@@ -108,7 +108,12 @@ impl StatusLine {
                     } else {
                         ui.monospace(missed)
                     }
-                    .on_hover_text("Ticks that started more than one period late (paced speeds)");
+                    .on_hover_text(format!(
+                        "Ticks that started more than one period late (paced speeds): {:.2} % of \
+                         the {} ticks since the reset",
+                        100.0 * t.missed_deadlines as f64 / s.tick.max(1) as f64,
+                        s.tick
+                    ));
                 }
             }
             ui.separator();

@@ -37,11 +37,13 @@ pub enum PlotGroup {
     Timing,
     /// Disturbance forces [N].
     Disturbance,
+    /// log10 of the Diophantine condition number, and the held flag.
+    Design,
 }
 
 impl PlotGroup {
     /// All, in display order.
-    pub const ALL: [PlotGroup; 10] = [
+    pub const ALL: [PlotGroup; 11] = [
         PlotGroup::M1,
         PlotGroup::M2,
         PlotGroup::Voltages,
@@ -52,6 +54,7 @@ impl PlotGroup {
         PlotGroup::DeadZone,
         PlotGroup::Timing,
         PlotGroup::Disturbance,
+        PlotGroup::Design,
     ];
 
     /// The plot's title.
@@ -67,6 +70,7 @@ impl PlotGroup {
             PlotGroup::DeadZone => "Dead-zone activity",
             PlotGroup::Timing => "Loop timing",
             PlotGroup::Disturbance => "Disturbance forces",
+            PlotGroup::Design => "Design: condition, held",
         }
     }
 }
@@ -176,6 +180,11 @@ impl TracesPanel {
             PlotGroup::Disturbance => PlotSpec {
                 y_label: "fd [N]".into(),
                 ..two(p, 1, d.force)
+            },
+            PlotGroup::Design => PlotSpec {
+                y_label: "log10 cond / held".into(),
+                ..p.trace_in(1, d.log_cond, Some(Color32::from_rgb(0xf2, 0xf2, 0xf2)))
+                    .trace_in(1, d.held, Some(Color32::from_rgb(0xe5, 0x48, 0x4d)))
             },
         }
     }

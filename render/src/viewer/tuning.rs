@@ -698,6 +698,7 @@ mod tests {
         let panel = TuningPanel::new(paper_tuning(), Some(tx), "builtin:table1".into());
         let h = Harness::builder()
             .with_size([340.0, 900.0])
+            .wgpu()
             .build_ui_state(|ui, p: &mut TuningPanel| p.ui(ui), panel);
         (h, rx)
     }
@@ -725,6 +726,7 @@ mod tests {
         assert_eq!(LawKind::of(&h.state().tuning.law), LawKind::Pid);
         // The PID's gains are now in the panel.
         assert!(h.query_by_label("Kp M1 [V/m]").is_some());
+        h.snapshot("tuning_panel_pid");
     }
 
     #[test]

@@ -275,10 +275,12 @@ mod tests {
         };
         let mut h = Harness::builder()
             .with_size([420.0, 420.0])
+            .wgpu()
             .build_ui_state(|ui, p: &mut ZPlanePanel| p.ui(ui), panel);
         h.run_steps(2);
         assert!(h.query_by_label_contains("HELD").is_some());
         assert!(h.query_by_label_contains("cond").is_some());
+        h.snapshot("zplane_held");
         h.state_mut().data = Some(Arc::new(table1_data(false)));
         h.run_steps(2);
         assert!(h.query_by_label_contains("HELD").is_none());
