@@ -357,6 +357,8 @@ impl Recorder for LiveRecorder<'_> {
             .map_or(f64::NAN, f64::log10);
         dia[k.held.0] = design.map_or(f64::NAN, |x| f64::from(u8::from(x.held)));
         dia[k.law_us.0] = rec.compute_s * 1e6;
+        // LEAD(serial): with a shadow twin, its positions go beside the measured ones here (a
+        // "twin y1, y2" channel pair in the signals store, plotted with the M1 / M2 traces).
         if let Some(t) = self.trace.as_deref_mut() {
             // The trace runs on session time (monotonic across rig resets), and shows the 0 V
             // handed over while the e-stop is engaged.

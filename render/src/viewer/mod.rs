@@ -158,6 +158,9 @@ pub struct ViewerApp {
     show_tuning: bool,
     ui_ms: f64,
     snapshot: LiveSnapshot,
+    /// The settings the app started from: what a replay keeps of the live-only ones (speed,
+    /// paths, the tuning panel) when it saves.
+    started_from: ViewerSettings,
 }
 
 impl std::fmt::Debug for ViewerApp {
@@ -195,6 +198,7 @@ impl ViewerApp {
             show_tuning: settings.show_tuning,
             ui_ms: 0.0,
             snapshot: LiveSnapshot::default(),
+            started_from: settings,
         }
     }
 
@@ -270,9 +274,13 @@ impl ViewerApp {
 
     /// The settings to persist.
     pub fn settings(&self) -> ViewerSettings {
-        let (speed, paths) = match &self.mode {
-            Mode::Live(l) => (l.run.snapshot.speed, l.run.paths.clone()),
-            Mode::Replay(_) => (Speed::RealTime, RunPaths::default()),
+        let (speed, paths, show_tuning) = match &self.mode {
+            Mode::Live(l) => (l.run.snapshot.speed, l.run.paths.clone(), self.show_tuning),
+            Mode::Replay(_) => (
+                self.started_from.speed,
+                self.started_from.paths.clone(),
+                self.started_from.show_tuning,
+            ),
         };
         ViewerSettings {
             plot_view: self.traces.plots.view,
@@ -283,7 +291,7 @@ impl ViewerApp {
             paths,
             show_rig: self.show_rig,
             show_zplane: self.show_zplane,
-            show_tuning: self.show_tuning,
+            show_tuning,
         }
     }
 
@@ -828,6 +836,9 @@ mod tests {
         h.run_steps(2);
         let snap = h.state().snapshot().clone();
         assert!((snap.t_s - 0.25).abs() < 1e-9, "{}", snap.t_s);
+        // A replay hides the tuning panel but does not save that for the next live run.
+        assert!(h.query_by_label("Control law").is_none());
+        assert!(h.state().settings().show_tuning);
         let _ = std::fs::remove_dir_all(&dir);
     }
 }
