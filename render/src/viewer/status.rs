@@ -99,7 +99,7 @@ impl StatusLine {
                     ui.separator();
                     ui.monospace(format!("tick {:.0} µs (max {:.0})", t.tick_us, t.tick_max_us))
                         .on_hover_text("Whole tick: plant, law, recording and store, and the longest in the last 0.5 s");
-                    ui.monospace(format!("law {:.0} µs", t.law_us))
+                    ui.monospace(format!("law {:.1} µs", t.law_us))
                         .on_hover_text("The law's compute time per tick");
                     ui.separator();
                     let missed = format!("missed {}", t.missed_deadlines);
