@@ -36,6 +36,9 @@ enum Command {
     Bench(cmd::bench::BenchArgs),
     /// Emulate the rig on a pseudo-terminal: the rapier rig behind the bridge protocol at 400 Hz.
     Emulate(cmd::emulate::EmulateArgs),
+    /// The viewer: the rig moving, live traces and live tuning in a window (default: the paper's
+    /// vibration-suppression scenario); --replay a trace; --headless renders PNG frames.
+    View(cmd::view::ViewArgs),
 }
 
 fn main() -> ExitCode {
@@ -50,6 +53,7 @@ fn main() -> ExitCode {
         Command::Sweep(a) => cmd::sweep::run(&a),
         Command::Bench(a) => cmd::bench::run(&a),
         Command::Emulate(a) => cmd::emulate::run(&a),
+        Command::View(a) => cmd::view::run(&a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

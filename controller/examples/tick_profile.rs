@@ -23,14 +23,20 @@ fn samples(model: &ArxModel, perturb: bool, n: usize) -> Vec<Sample> {
     }
     let mut p1 = Prbs::new(2.0, 10, 1);
     let mut p2 = Prbs::new(2.0, 10, 2);
-    let u: Vec<Vec<f64>> = (0..n).map(|_| vec![p1.next_value(), p2.next_value()]).collect();
+    let u: Vec<Vec<f64>> = (0..n)
+        .map(|_| vec![p1.next_value(), p2.next_value()])
+        .collect();
     let y = plant.simulate(&u);
     (0..n)
         .map(|k| Sample {
             tick: k as u64,
             t_s: k as f64 * 0.0025,
             y_m: [y[k][0] * 1e-3, y[k][1] * 1e-3],
-            applied_v: if k > 0 { [u[k - 1][0], u[k - 1][1]] } else { [0.0; 2] },
+            applied_v: if k > 0 {
+                [u[k - 1][0], u[k - 1][1]]
+            } else {
+                [0.0; 2]
+            },
             status: Default::default(),
         })
         .collect()
@@ -59,8 +65,14 @@ fn main() {
                     redesigns += 1;
                 }
             }
-            let held = law.diagnostics().design.as_ref().map_or(0, |d| d.held_ticks);
-            eprintln!("{m}: {n} ticks, {redesigns} redesigns, {held} ticks holding the last good design");
+            let held = law
+                .diagnostics()
+                .design
+                .as_ref()
+                .map_or(0, |d| d.held_ticks);
+            eprintln!(
+                "{m}: {n} ticks, {redesigns} redesigns, {held} ticks holding the last good design"
+            );
         }
     }
 }
