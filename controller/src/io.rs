@@ -188,6 +188,20 @@ pub trait RigIo {
     fn shadow_m(&self) -> Option<Axes> {
         None
     }
+
+    /// Brings a rig that stopped (a latched fault, a stale link, a reconnect) back to a state in
+    /// which exchanges work again: for the serial rig, FAULT_CLEAR then ARM. A no-op for
+    /// simulated plants.
+    fn recover(&mut self) -> Result<(), RigIoError> {
+        Ok(())
+    }
+
+    /// True when the rig's own timer is the clock master (a physical rig): `exchange` waits for
+    /// its next sample, so callers must not pace the loop themselves. False for simulated plants
+    /// (virtual time).
+    fn is_clock_master(&self) -> bool {
+        false
+    }
 }
 
 impl<T: RigIo + ?Sized> RigIo for &mut T {
@@ -206,6 +220,12 @@ impl<T: RigIo + ?Sized> RigIo for &mut T {
     fn shadow_m(&self) -> Option<Axes> {
         (**self).shadow_m()
     }
+    fn recover(&mut self) -> Result<(), RigIoError> {
+        (**self).recover()
+    }
+    fn is_clock_master(&self) -> bool {
+        (**self).is_clock_master()
+    }
 }
 
 impl<T: RigIo + ?Sized> RigIo for Box<T> {
@@ -223,5 +243,11 @@ impl<T: RigIo + ?Sized> RigIo for Box<T> {
     }
     fn shadow_m(&self) -> Option<Axes> {
         (**self).shadow_m()
+    }
+    fn recover(&mut self) -> Result<(), RigIoError> {
+        (**self).recover()
+    }
+    fn is_clock_master(&self) -> bool {
+        (**self).is_clock_master()
     }
 }

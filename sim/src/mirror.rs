@@ -78,6 +78,14 @@ impl<R: RigIo> RigIo for MirroredRig<R> {
     fn shadow_m(&self) -> Option<Axes> {
         self.twin_ok.then_some(self.twin_y_m)
     }
+
+    fn recover(&mut self) -> Result<(), RigIoError> {
+        self.rig.recover()
+    }
+
+    fn is_clock_master(&self) -> bool {
+        self.rig.is_clock_master()
+    }
 }
 
 /// A simulated plant as the rig emulator's plant ([`controller::bridge::EmulatedPlant`]): the
@@ -120,6 +128,39 @@ impl controller::bridge::EmulatedPlant for EmulatedSim {
             }
         }
     }
+}
+
+/// The rig side's constants that match a simulated rig (the emulator's `RigConfig`): encoder
+/// counts per pinion turn and travel per turn from the encoder and pinion, the DAC, and soft
+/// travel limits 5 mm inside the hard end stops. Errors when the two pinions differ (the rig
+/// side has one travel per turn).
+pub fn rig_side_config(
+    params: &crate::params::RigParams,
+) -> Result<controller::bridge::RigConfig, String> {
+    let mut cfg = controller::bridge::RigConfig {
+        counts_per_rev: params.encoder.pulses_per_rev * params.encoder.counts_per_pulse,
+        ..Default::default()
+    };
+    let (r1, r2) = (params.motor1.pinion_radius_m, params.motor2.pinion_radius_m);
+    if (r1 - r2).abs() > 1e-12 {
+        return Err(format!(
+            "the rig side has one pinion radius; the motors have {r1} m and {r2} m"
+        ));
+    }
+    cfg.um_per_rev = (2.0 * std::f64::consts::PI * r1 * 1e6).round() as u32;
+    cfg.dac_bits =
+        u8::try_from(params.dac.bits).map_err(|_| "DAC bits out of range".to_string())?;
+    cfg.dac_full_scale_mv = (params.dac.range_v * 1000.0).round() as u16;
+    cfg.v_clamp_mv = cfg.dac_full_scale_mv;
+    let eq = params.equilibrium_m();
+    let m_per_count = params.metres_per_count(0);
+    for (i, m) in [&params.m1, &params.m2].into_iter().enumerate() {
+        let lo = m.end_stop_lower_m - eq[i] + 0.005;
+        let hi = m.end_stop_upper_m - eq[i] - 0.005;
+        cfg.limit_lo_counts[i] = (lo / m_per_count).round() as i32;
+        cfg.limit_hi_counts[i] = (hi / m_per_count).round() as i32;
+    }
+    Ok(cfg)
 }
 
 #[cfg(test)]
@@ -180,6 +221,21 @@ mod tests {
                     s.y_m
                 );
             }
+        }
+    }
+
+    #[test]
+    fn rig_side_config_matches_the_paper_preset() {
+        let p = RigParams::paper().unwrap();
+        let c = rig_side_config(&p).unwrap();
+        assert_eq!(c.counts_per_rev, 1600);
+        assert_eq!(c.um_per_rev, 62_832);
+        assert_eq!((c.dac_bits, c.dac_full_scale_mv), (8, 9000));
+        // ±75 mm stops around the equilibrium, limits 5 mm inside: ±70 mm = ±1782 counts.
+        let m_per_count = p.metres_per_count(0);
+        for i in 0..2 {
+            assert!(((c.limit_hi_counts[i] as f64) * m_per_count - 0.070).abs() < 1e-4);
+            assert!(((c.limit_lo_counts[i] as f64) * m_per_count + 0.070).abs() < 1e-4);
         }
     }
 

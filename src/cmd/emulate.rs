@@ -56,27 +56,7 @@ pub struct EmulateArgs {
 
 /// The rig-side constants that match a simulated rig's parameters.
 pub fn rig_config(params: &RigParams) -> Result<RigConfig> {
-    let mut cfg = RigConfig::default();
-    let counts = params.encoder.pulses_per_rev * params.encoder.counts_per_pulse;
-    cfg.counts_per_rev = counts;
-    let um = 2.0 * std::f64::consts::PI * params.motor1.pinion_radius_m * 1e6;
-    if (params.motor2.pinion_radius_m - params.motor1.pinion_radius_m).abs() > 1e-12 {
-        bail!("the emulator needs one pinion radius for both motors");
-    }
-    cfg.um_per_rev = um.round() as u32;
-    cfg.dac_bits = params.dac.bits as u8;
-    cfg.dac_full_scale_mv = (params.dac.range_v * 1000.0).round() as u16;
-    cfg.v_clamp_mv = cfg.dac_full_scale_mv;
-    // Soft limits 5 mm inside the hard end stops.
-    let eq = params.equilibrium_m();
-    let m_per_count = params.metres_per_count(0);
-    for (i, m) in [&params.m1, &params.m2].into_iter().enumerate() {
-        let lo = m.end_stop_lower_m - eq[i] + 0.005;
-        let hi = m.end_stop_upper_m - eq[i] - 0.005;
-        cfg.limit_lo_counts[i] = (lo / m_per_count).round() as i32;
-        cfg.limit_hi_counts[i] = (hi / m_per_count).round() as i32;
-    }
-    Ok(cfg)
+    sim::mirror::rig_side_config(params).map_err(anyhow::Error::msg)
 }
 
 /// Starts the emulator of `loaded`'s rig.

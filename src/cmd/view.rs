@@ -56,6 +56,10 @@ pub struct ViewArgs {
     /// History kept for the main plots [s] (8 channels; an hour is about 170 MB).
     #[arg(long, default_value_t = 3600.0)]
     pub history_s: f64,
+    /// Drive the physical rig (or `rig emulate`) on this serial port, with the scenario's plant
+    /// as its shadow twin. Default: the scenario's `[serial] port`, if it has one.
+    #[arg(long, value_name = "PATH", conflicts_with_all = ["replay", "headless"])]
+    pub port: Option<String>,
 }
 
 fn parse_size(s: &str) -> Result<[f32; 2], String> {
@@ -159,6 +163,21 @@ pub fn run(a: &ViewArgs) -> Result<()> {
         return Err(explain(ViewerError::NoDisplay));
     }
     let mut cfg = LoopConfig::new(loaded.clone());
+    let port = a
+        .port
+        .clone()
+        .or_else(|| loaded.scenario.serial.as_ref().map(|s| s.port.clone()));
+    if let Some(port) = port {
+        let rig = controller::bridge::SerialRig::connect(
+            port.clone(),
+            controller::bridge::SerialConfig::default(),
+        )
+        .with_context(|| format!("connecting to the rig on {port}"))?;
+        cfg.serial = Some(render::live::SerialConnection {
+            port,
+            rig: Box::new(rig),
+        });
+    }
     cfg.fallback_model = fallback.clone();
     cfg.start_paused = a.paused;
     cfg.speed = a.speed.unwrap_or(Speed::RealTime);

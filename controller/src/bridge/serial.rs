@@ -981,6 +981,14 @@ impl RigIo for SerialRig {
         self.info.map_or(0.0025, |i| i.dt_s)
     }
 
+    fn recover(&mut self) -> Result<(), RigIoError> {
+        SerialRig::rearm(self).map_err(|e| RigIoError::Other(e.to_string()))
+    }
+
+    fn is_clock_master(&self) -> bool {
+        true
+    }
+
     fn link(&self) -> Option<crate::io::LinkInfo> {
         use crate::io::LinkHealth;
         let last = self.stats.last;

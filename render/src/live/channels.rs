@@ -4,8 +4,9 @@
 //!   [mm], u1, u2 [V] (the voltage applied over the tick, so an e-stop shows as 0 V), e1, e2 [mm]
 //!   (the estimators' a-priori prediction errors). 8 channels × 1 h at 400 Hz is about 170 MB.
 //! - **diagnostics** (default ten minutes): θ (one channel per coefficient), tr P, dead-zone
-//!   activity, loop timing, disturbance forces, the design's condition number and held flag
-//!   (26 channels for a 2×2 ARX(2,2): about 95 MB over ten minutes).
+//!   activity, loop timing, disturbance forces, the design's condition number and held flag, and
+//!   the shadow twin's positions and residuals beside a physical rig (30 channels for a 2×2
+//!   ARX(2,2): about 110 MB over ten minutes).
 //!
 //! Both are filled by the loop thread (live) or from a trace file (replay) with the same rows, so
 //! every panel reads the same channels either way.
@@ -54,6 +55,11 @@ pub struct DiagChannels {
     pub log_cond: ChannelId,
     /// 1 while the last good controller is held.
     pub held: ChannelId,
+    /// The shadow twin's positions [mm] (a physical rig with a simulator in lockstep; NaN
+    /// otherwise).
+    pub twin: [ChannelId; AXES],
+    /// Measured minus twin [mm].
+    pub residual: [ChannelId; AXES],
 }
 
 /// The two stores and their channel ids.
@@ -109,6 +115,8 @@ impl ViewerStores {
             force: per_axis(&mut d, &mut add, &|i| format!("fd{i}"), "N"),
             log_cond: add(&mut d, "log10 cond".into(), ""),
             held: add(&mut d, "held".into(), ""),
+            twin: per_axis(&mut d, &mut add, &|i| format!("twin y{i}"), "mm"),
+            residual: per_axis(&mut d, &mut add, &|i| format!("y{i} - twin"), "mm"),
         };
         ViewerStores {
             signals: SharedStore::new(StoreConfig::new(sig_specs).with_max_rows(rows(signals_s))),

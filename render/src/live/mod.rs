@@ -25,5 +25,5 @@ pub use command::{Commands, LawParam, LoopCommand, LoopEvent, Speed};
 pub use replay::Replay;
 pub use runner::{LoopConfig, LoopHandle, StartError};
 pub use snapshot::{LinkStatus, LiveSnapshot, LoopTiming, ZPlaneData};
-pub use source::Source;
+pub use source::{SerialConnection, Source};
 pub use tuning::{LawKind, Tuning};

@@ -146,6 +146,7 @@ impl Replay {
             let sat = per_axis(&|i| format!("sat{i}"));
             let stop = per_axis(&|i| format!("end_stop{i}"));
             let compute = col(&r, "compute_us");
+            let twin = per_axis(&|i| format!("y{i}_twin_m"));
             let mut share = [
                 RunningShare::new(DEAD_ZONE_WINDOW_TICKS),
                 RunningShare::new(DEAD_ZONE_WINDOW_TICKS),
@@ -173,6 +174,9 @@ impl Replay {
                         f64::NAN
                     };
                     dia[k.force[i].0] = at(&fd[i], row);
+                    let tw = at(&twin[i], row);
+                    dia[k.twin[i].0] = tw * 1e3;
+                    dia[k.residual[i].0] = (at(&y[i], row) - tw) * 1e3;
                 }
                 for (j, id) in k.theta.iter().enumerate() {
                     dia[id.0] = theta.get(j).map_or(f64::NAN, |c| at(c, row));

@@ -57,7 +57,7 @@ pub enum StartError {
 }
 
 /// What the loop thread starts from.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct LoopConfig {
     /// The scenario (its path should be absolute so that saved scenarios have absolute paths).
     pub loaded: LoadedScenario,
@@ -72,6 +72,9 @@ pub struct LoopConfig {
     pub signals_history_s: f64,
     /// Depth of the diagnostics store [s]. Default ten minutes.
     pub diag_history_s: f64,
+    /// Drive a physical rig (or the emulator) instead of the simulated plant; the scenario's
+    /// `[plant]` then runs as its shadow twin. Default none.
+    pub serial: Option<super::source::SerialConnection>,
 }
 
 impl LoopConfig {
@@ -84,6 +87,7 @@ impl LoopConfig {
             speed: Speed::RealTime,
             signals_history_s: super::channels::SIGNALS_HISTORY_S,
             diag_history_s: super::channels::DIAGNOSTICS_HISTORY_S,
+            serial: None,
         }
     }
 }
@@ -109,15 +113,20 @@ impl LoopHandle {
     /// thread starts) and starts the loop thread.
     pub fn spawn(cfg: LoopConfig) -> Result<Self, StartError> {
         let loaded = cfg.loaded;
-        if let Some(s) = &loaded.scenario.serial {
-            return Err(StartError::Serial(s.port.clone()));
-        }
         let plant = loaded
             .scenario
             .plant
             .build_with_model(&loaded.params, loaded.plant_model.clone())
             .map_err(|e| StartError::Plant(e.to_string()))?;
-        let source = Source::Sim(plant);
+        let source = match cfg.serial {
+            Some(conn) => Source::serial(conn, plant),
+            None => {
+                if let Some(s) = &loaded.scenario.serial {
+                    return Err(StartError::Serial(s.port.clone()));
+                }
+                Source::Sim(plant)
+            }
+        };
         let dt_s = source.dt_s();
         let law = loaded
             .build_law(dt_s)
@@ -357,8 +366,12 @@ impl Recorder for LiveRecorder<'_> {
             .map_or(f64::NAN, f64::log10);
         dia[k.held.0] = design.map_or(f64::NAN, |x| f64::from(u8::from(x.held)));
         dia[k.law_us.0] = rec.compute_s * 1e6;
-        // LEAD(serial): with a shadow twin, its positions go beside the measured ones here (a
-        // "twin y1, y2" channel pair in the signals store, plotted with the M1 / M2 traces).
+        // The shadow twin beside a physical rig: its positions and the residual.
+        for i in 0..AXES {
+            let tw = rec.shadow_m.map_or(f64::NAN, |t| t[i]);
+            dia[k.twin[i].0] = tw * 1e3;
+            dia[k.residual[i].0] = (s.y_m[i] - tw) * 1e3;
+        }
         if let Some(t) = self.trace.as_deref_mut() {
             // The trace runs on session time (monotonic across rig resets), and shows the 0 V
             // handed over while the e-stop is engaged.
@@ -432,7 +445,11 @@ impl Runner {
                     Err(TryRecvError::Disconnected) => return self.shutdown(),
                 }
             }
-            let ticking = self.stopped.is_none() && (!self.paused || self.steps_left > 0);
+            // A physical rig keeps being answered while paused (with 0 V): silence would trip its
+            // watchdog and latch a fault.
+            let physical = self.source.is_physical();
+            let ticking =
+                self.stopped.is_none() && (!self.paused || self.steps_left > 0 || physical);
             if !ticking {
                 self.anchor = None;
                 self.idle_publish();
@@ -448,6 +465,7 @@ impl Runner {
                 continue;
             }
             if self.steps_left == 0
+                && !physical
                 && let Some(factor) = self.speed.factor()
             {
                 let now = Instant::now();
@@ -524,8 +542,9 @@ impl Runner {
             saturated = rec.saturated;
             r
         };
-        if self.estop {
-            // Zero volts from the next tick on, whatever the law computed.
+        if self.estop || (self.paused && self.source.is_physical()) {
+            // Zero volts from the next tick on, whatever the law computed (a paused physical rig
+            // is held at 0 V too).
             self.lp.set_pending_command(Command::ZERO);
         }
         match result {
@@ -850,7 +869,10 @@ impl Runner {
             std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
         }
         let (m, na, nb) = self.stores.arx_shape;
-        let layout = TraceLayout::for_arx(m, na, nb, self.dt_s);
+        let mut layout = TraceLayout::for_arx(m, na, nb, self.dt_s);
+        if self.source.is_physical() {
+            layout = layout.with_rig_columns();
+        }
         let pole_analysis = self.loaded.scenario.outputs.pole_analysis;
         let w = TraceWriter::create(path, layout)
             .map_err(|e| e.to_string())?

@@ -3,30 +3,46 @@
 
 use super::snapshot::LinkStatus;
 use crate::rig::RigPose;
-use controller::io::{AXES, Command, RigIo, RigIoError, Sample, TrueState};
+use controller::io::{
+    AXES, Axes, Command, LinkHealth, LinkInfo, RigIo, RigIoError, Sample, TrueState,
+};
 use sim::config::{ConfigError, Disturbance};
+use sim::mirror::MirroredRig;
 use sim::plant::{EndStopContact, SimPlant};
 use sim::scenario::LoadedScenario;
+
+/// A connected physical rig (or the emulator) for the loop thread: the port it was opened on
+/// and the rig itself (`controller::bridge::SerialRig` from `rig view --port`).
+pub struct SerialConnection {
+    /// The port, for the status line.
+    pub port: String,
+    /// The rig, connected and armed.
+    pub rig: Box<dyn RigIo + Send>,
+}
+
+impl std::fmt::Debug for SerialConnection {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("SerialConnection")
+            .field("port", &self.port)
+            .finish_non_exhaustive()
+    }
+}
+
+/// The physical rig with its shadow twin, and what the viewer draws of it.
+pub struct SerialSource {
+    port: String,
+    mirror: MirroredRig<Box<dyn RigIo + Send>>,
+    last: Option<Sample>,
+    pinion_radius_m: [f64; AXES],
+}
 
 /// The rig the loop thread drives.
 pub enum Source {
     /// A simulated plant (rapier, linear or ARX).
     Sim(Box<dyn SimPlant>),
-    // LEAD(serial): the physical rig goes here, with a simulated shadow twin run in lockstep on
-    // the voltages the rig reports as applied (`sample.applied_v`):
-    //
-    //     Serial { rig: Box<dyn RigIo>, twin: Box<dyn SimPlant> },
-    //
-    // and in the match arms below (each marked `LEAD(serial)`):
-    // - `exchange`: `let s = rig.exchange(c)?;` then feed the twin with `Command { volts:
-    //   s.applied_v }` (keep its sample for the "measured vs simulated" plots: the loop's
-    //   `LiveRecorder` has a place for it);
-    // - `true_state`: `None` (the rig has no truth; the twin's could be drawn as a ghost);
-    // - `pose`: from the measured positions (`pose_from_sample`), the twin's wheels;
-    // - `reset_rig`: the twin only (the physical masses cannot be teleported) and say so;
-    // - `set_disturbance`: the twin (the rig's wheel drive is not commanded from here yet);
-    // - `link`: `LinkStatus::Serial { .. }` from the bridge's link state (port, stale, missed).
-    // The scenario's `[serial] port` says which one to build (see `LoopConfig`).
+    /// A physical rig over the serial bridge, with the scenario's plant as its shadow twin run in
+    /// lockstep on the voltages the rig reports as applied.
+    Serial(Box<SerialSource>),
 }
 
 impl std::fmt::Debug for Source {
@@ -36,6 +52,7 @@ impl std::fmt::Debug for Source {
                 .debug_tuple("Source::Sim")
                 .field(&p.kind().name())
                 .finish(),
+            Source::Serial(s) => f.debug_tuple("Source::Serial").field(&s.port).finish(),
         }
     }
 }
@@ -44,24 +61,71 @@ impl RigIo for Source {
     fn dt_s(&self) -> f64 {
         match self {
             Source::Sim(p) => p.dt_s(),
+            Source::Serial(s) => s.mirror.dt_s(),
         }
     }
 
     fn exchange(&mut self, command: &Command) -> Result<Sample, RigIoError> {
         match self {
             Source::Sim(p) => p.exchange(command),
-            // LEAD(serial): the rig's exchange, then the twin's on the applied voltages.
+            Source::Serial(s) => {
+                let sample = s.mirror.exchange(command)?;
+                s.last = Some(sample);
+                Ok(sample)
+            }
         }
     }
 
     fn true_state(&self) -> Option<TrueState> {
         match self {
             Source::Sim(p) => p.true_state(),
+            // A physical rig has no truth to show.
+            Source::Serial(_) => None,
+        }
+    }
+
+    fn link(&self) -> Option<LinkInfo> {
+        match self {
+            Source::Sim(_) => None,
+            Source::Serial(s) => s.mirror.link(),
+        }
+    }
+
+    fn shadow_m(&self) -> Option<Axes> {
+        match self {
+            Source::Sim(_) => None,
+            Source::Serial(s) => s.mirror.shadow_m(),
         }
     }
 }
 
 impl Source {
+    /// True for a physical rig: its timer paces the loop, so the loop thread must not.
+    pub fn is_physical(&self) -> bool {
+        matches!(self, Source::Serial(_))
+    }
+
+    /// A physical rig with `twin` (the scenario's plant) as its shadow twin. The twin runs without
+    /// disturbances: it cannot know the rig's wheel phase or shaker noise, so the residual shows
+    /// what the model does not explain.
+    pub fn serial(conn: SerialConnection, twin: Box<dyn SimPlant>) -> Self {
+        let pinion_radius_m = [
+            twin.params().motor(0).pinion_radius_m,
+            twin.params().motor(1).pinion_radius_m,
+        ];
+        let mut twin = twin;
+        for axis in 0..AXES {
+            // Off is always valid.
+            let _ = twin.set_disturbance(axis, Disturbance::Off);
+        }
+        Source::Serial(Box::new(SerialSource {
+            port: conn.port,
+            mirror: MirroredRig::new(conn.rig, twin),
+            last: None,
+            pinion_radius_m,
+        }))
+    }
+
     /// The pose to draw after the last exchange. `saturated` comes from the law.
     pub fn pose(&self, saturated: [bool; AXES]) -> RigPose {
         match self {
@@ -75,6 +139,12 @@ impl Source {
                     end_stop: q.end_stop.map(|c| c != EndStopContact::None),
                 }
             }
+            Source::Serial(s) => {
+                // The measured positions; the wheels are the rig's own, not measured: drawn still.
+                let y = s.last.map_or([0.0; AXES], |x| x.y_m);
+                let stop = s.last.map_or([false; AXES], |x| x.status.end_stop);
+                pose_from_sample(y, s.pinion_radius_m, [0.0; AXES], saturated, stop)
+            }
         }
     }
 
@@ -85,6 +155,14 @@ impl Source {
             Source::Sim(p) => {
                 p.reset_to_rest();
                 Ok(())
+            }
+            Source::Serial(s) => {
+                s.mirror.reset_twin();
+                Err(
+                    "a physical rig cannot be put back at rest from the host; the shadow twin was \
+                     reset"
+                        .into(),
+                )
             }
         }
     }
@@ -106,8 +184,15 @@ impl Source {
                     .build_with_model(&loaded.params, loaded.plant_model.clone())
                     .map_err(|e| format!("plant: {e}"))?;
                 Ok(())
-            } // LEAD(serial): rebuild the twin; the rig itself keeps running (reset its link
-              // counters, and re-arm it if the bridge requires).
+            }
+            Source::Serial(s) => {
+                // The rig keeps running (re-armed if it had stopped); the twin starts over.
+                s.mirror.reset_twin();
+                s.last = None;
+                s.mirror
+                    .recover()
+                    .map_err(|e| format!("re-arming the rig: {e}"))
+            }
         }
     }
 
@@ -115,6 +200,10 @@ impl Source {
     pub fn set_disturbance(&mut self, axis: usize, d: Disturbance) -> Result<(), ConfigError> {
         match self {
             Source::Sim(p) => p.set_disturbance(axis, d),
+            Source::Serial(_) => Err(ConfigError::Inconsistent(
+                "the rig's wheel drives are not commanded over the bridge; switch them on the rig"
+                    .into(),
+            )),
         }
     }
 
@@ -122,6 +211,23 @@ impl Source {
     pub fn link(&self) -> LinkStatus {
         match self {
             Source::Sim(_) => LinkStatus::Simulated,
+            Source::Serial(s) => {
+                let info = s.mirror.link().unwrap_or_default();
+                LinkStatus::Serial {
+                    port: s.port.clone(),
+                    ok: info.health == LinkHealth::Up,
+                    missed_commands: s.last.map_or(0, |x| x.status.missed_commands),
+                    detail: Some(format!(
+                        "{}, rtt {}, {} missed deadlines, {} frame errors, {} lost, {} reconnects",
+                        info.health.text(),
+                        info.rtt_us.map_or("-".into(), |v| format!("{v} µs")),
+                        info.missed_deadlines,
+                        info.frame_errors,
+                        info.samples_lost,
+                        info.reconnects
+                    )),
+                }
+            }
         }
     }
 }

@@ -295,7 +295,7 @@ impl ViewerApp {
         }
     }
 
-    /// Hide the wall-clock figures (real-time factor, tick and UI times) so that frames are
+    /// Hide the wall-clock figures (real-time factor, tick and UI times, store memory) so that frames are
     /// deterministic (snapshot tests, headless frames).
     pub fn set_deterministic(&mut self, on: bool) {
         self.status.show_timing = !on;

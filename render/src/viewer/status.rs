@@ -132,11 +132,17 @@ impl StatusLine {
                     .on_hover_text(path.display().to_string());
             }
             ui.separator();
-            ui.weak(format!(
-                "{} rows · {:.0} MB",
-                self.store.0,
-                self.store.1 as f64 / 1e6
-            ));
+            // The memory counts reusable buffers whose existence depends on thread timing
+            // (a reset before or after the first rows), so deterministic frames hide it.
+            if self.show_timing {
+                ui.weak(format!(
+                    "{} rows · {:.0} MB",
+                    self.store.0,
+                    self.store.1 as f64 / 1e6
+                ));
+            } else {
+                ui.weak(format!("{} rows", self.store.0));
+            }
             if let Some(ms) = self.ui_ms {
                 ui.separator();
                 ui.weak(format!("ui {ms:.1} ms"));

@@ -13,6 +13,10 @@ pub const M1: Color32 = Color32::from_rgb(0x4c, 0x9b, 0xe8);
 pub const M2: Color32 = Color32::from_rgb(0x3c, 0xc0, 0x86);
 /// References.
 pub const REF: Color32 = Color32::from_gray(170);
+/// Colour of M1's shadow twin.
+pub const TWIN: Color32 = Color32::from_rgb(0xf5, 0xa6, 0x23);
+/// Colour of M2's shadow twin.
+pub const TWIN2: Color32 = Color32::from_rgb(0xe5, 0x48, 0x4d);
 
 /// The plots on offer.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -39,11 +43,15 @@ pub enum PlotGroup {
     Disturbance,
     /// log10 of the Diophantine condition number, and the held flag.
     Design,
+    /// Measured y1, y2 beside the shadow twin's (a physical rig) [mm].
+    Twin,
+    /// Measured minus twin [mm].
+    TwinResidual,
 }
 
 impl PlotGroup {
     /// All, in display order.
-    pub const ALL: [PlotGroup; 11] = [
+    pub const ALL: [PlotGroup; 13] = [
         PlotGroup::M1,
         PlotGroup::M2,
         PlotGroup::Voltages,
@@ -55,6 +63,8 @@ impl PlotGroup {
         PlotGroup::Timing,
         PlotGroup::Disturbance,
         PlotGroup::Design,
+        PlotGroup::Twin,
+        PlotGroup::TwinResidual,
     ];
 
     /// The plot's title.
@@ -71,6 +81,8 @@ impl PlotGroup {
             PlotGroup::Timing => "Loop timing",
             PlotGroup::Disturbance => "Disturbance forces",
             PlotGroup::Design => "Design: condition, held",
+            PlotGroup::Twin => "Shadow twin: measured vs simulated",
+            PlotGroup::TwinResidual => "Shadow twin: residual",
         }
     }
 }
@@ -185,6 +197,18 @@ impl TracesPanel {
                 y_label: "log10 cond / held".into(),
                 ..p.trace_in(1, d.log_cond, Some(Color32::from_rgb(0xf2, 0xf2, 0xf2)))
                     .trace_in(1, d.held, Some(Color32::from_rgb(0xe5, 0x48, 0x4d)))
+            },
+            PlotGroup::Twin => PlotSpec {
+                y_label: "y [mm]".into(),
+                ..two(p, 0, s.y).trace_in(1, d.twin[0], Some(TWIN)).trace_in(
+                    1,
+                    d.twin[1],
+                    Some(TWIN2),
+                )
+            },
+            PlotGroup::TwinResidual => PlotSpec {
+                y_label: "y − twin [mm]".into(),
+                ..two(p, 1, d.residual)
             },
         }
     }
