@@ -40,16 +40,24 @@ impl LinkStatus {
                 port,
                 ok,
                 missed_commands,
-                detail,
+                ..
             } => {
                 let state = if *ok { "ok" } else { "LOST" };
-                let mut s = format!("link {port}: {state}, {missed_commands} missed");
-                if let Some(d) = detail {
-                    s.push_str(": ");
-                    s.push_str(d);
-                }
-                s
+                format!("link {port}: {state} · rig missed {missed_commands}")
             }
+        }
+    }
+
+    /// The full text (for a tooltip): the label plus the host's link statistics.
+    pub fn detail(&self) -> String {
+        match self {
+            LinkStatus::Serial {
+                detail: Some(d), ..
+            } => format!(
+                "{}\nhost: {d}\n(rig missed = commands the rig did not receive in time)",
+                self.label()
+            ),
+            _ => self.label(),
         }
     }
 }

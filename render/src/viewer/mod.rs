@@ -44,6 +44,12 @@ use zplane::{ZPlaneOptions, ZPlanePanel};
 /// The eframe storage key of [`ViewerSettings`].
 pub const SETTINGS_KEY: &str = "rig-view/settings";
 
+/// Most frames per second while the loop runs on a simulated plant [Hz].
+pub const FRAME_CAP_HZ: f64 = 60.0;
+
+/// Most frames per second while a physical rig (or the emulator) is connected [Hz].
+pub const PHYSICAL_FRAME_CAP_HZ: f64 = 30.0;
+
 /// Errors of the viewer commands.
 #[derive(Debug, thiserror::Error)]
 pub enum ViewerError {
@@ -171,6 +177,26 @@ impl std::fmt::Debug for ViewerApp {
     }
 }
 
+/// The shown plots adjusted to the source: a physical rig shows the shadow twin and its residual
+/// (after the M2 plot), a simulated plant has no twin so those plots are left out.
+fn plots_for_source(mut shown: Vec<PlotGroup>, physical: bool) -> Vec<PlotGroup> {
+    let twin = [PlotGroup::Twin, PlotGroup::TwinResidual];
+    if physical {
+        let at = shown
+            .iter()
+            .position(|g| *g == PlotGroup::M2)
+            .map_or(0, |i| i + 1);
+        for (k, g) in twin.into_iter().enumerate() {
+            if !shown.contains(&g) {
+                shown.insert((at + k).min(shown.len()), g);
+            }
+        }
+    } else {
+        shown.retain(|g| !twin.contains(g));
+    }
+    shown
+}
+
 impl ViewerApp {
     fn with_mode(
         mode: Mode,
@@ -212,6 +238,11 @@ impl ViewerApp {
     ) -> Self {
         let commands = handle.commands();
         let snap = handle.snapshot();
+        let mut settings = settings;
+        settings.plots = plots_for_source(
+            settings.plots,
+            matches!(snap.link, LinkStatus::Serial { .. }),
+        );
         let tuning = snap
             .tuning
             .as_deref()
@@ -219,7 +250,8 @@ impl ViewerApp {
             .unwrap_or_else(|| crate::live::Tuning::from_scenario(&loaded.scenario));
         let sc = &loaded.scenario;
         let run = RunControls::new(commands.clone(), sc.name.clone(), settings.paths.clone());
-        let tuning = TuningPanel::new(tuning, Some(commands), fallback_model);
+        let mut tuning = TuningPanel::new(tuning, Some(commands), fallback_model);
+        tuning.physical = matches!(snap.link, LinkStatus::Serial { .. });
         let stores = handle.stores().clone();
         let mode = Mode::Live(Box::new(LiveMode {
             handle,
@@ -495,7 +527,17 @@ impl ViewerApp {
             Mode::Replay(r) => r.scrub.playing,
         };
         if active {
-            ui.ctx().request_repaint();
+            // A frame cap: the plots gain nothing above the display rate, and a frame drawn
+            // early takes CPU from the loop thread (on a software rasteriser a frame costs tens
+            // of ms). With a physical rig the law's deadline matters more, so the cap is lower.
+            let physical = matches!(self.snapshot.link, LinkStatus::Serial { .. });
+            let cap_hz = if physical {
+                PHYSICAL_FRAME_CAP_HZ
+            } else {
+                FRAME_CAP_HZ
+            };
+            ui.ctx()
+                .request_repaint_after(std::time::Duration::from_secs_f64(1.0 / cap_hz));
         } else {
             ui.ctx()
                 .request_repaint_after(std::time::Duration::from_millis(100));
@@ -705,6 +747,22 @@ mod tests {
         assert!(until(&mut h, |s| !s.estop));
         step(&mut h, 40);
         assert!(last_u(&h, 20).iter().any(|u| u[0] != 0.0));
+    }
+
+    #[test]
+    fn a_physical_rig_shows_the_twin_plots_and_a_simulated_one_does_not() {
+        let d = default_groups();
+        let p = plots_for_source(d.clone(), true);
+        let m2 = p.iter().position(|g| *g == PlotGroup::M2).unwrap();
+        assert_eq!(p[m2 + 1], PlotGroup::Twin);
+        assert_eq!(p[m2 + 2], PlotGroup::TwinResidual);
+        assert_eq!(p.len(), d.len() + 2);
+        // Idempotent, and a simulated plant drops them again.
+        assert_eq!(plots_for_source(p.clone(), true), p);
+        assert_eq!(plots_for_source(p, false), d);
+        // Without an M2 plot they go first.
+        let p = plots_for_source(vec![PlotGroup::Voltages], true);
+        assert_eq!(p[0], PlotGroup::Twin);
     }
 
     #[test]

@@ -82,7 +82,8 @@ impl StatusLine {
                 ui.monospace(format!("t {:9.3} s", s.t_s));
                 ui.separator();
                 let state = match (&s.stopped, s.paused) {
-                    (Some(_), _) => RichText::new("stopped").color(ESTOP_RED),
+                    (Some(why), _) => RichText::new(format!("stopped: {}", short(why, 48)))
+                        .color(ESTOP_RED),
                     (None, true) => RichText::new("paused").color(Color32::from_rgb(0xff, 0x9f, 0x43)),
                     (None, false) => RichText::new(format!("running {}", s.speed.label()))
                         .color(Color32::from_rgb(0x3c, 0xc0, 0x86)),
@@ -119,13 +120,10 @@ impl StatusLine {
             ui.separator();
             let link = s.link.label();
             match &s.link {
-                LinkStatus::Serial { ok: false, .. } => {
-                    ui.colored_label(ESTOP_RED, link);
-                }
-                _ => {
-                    ui.monospace(link);
-                }
+                LinkStatus::Serial { ok: false, .. } => ui.colored_label(ESTOP_RED, link),
+                _ => ui.monospace(link),
             }
+            .on_hover_text(s.link.detail());
             if let Some((path, rows)) = &s.recording {
                 ui.separator();
                 ui.colored_label(ESTOP_RED, format!("● REC {rows}"))
@@ -157,5 +155,16 @@ impl StatusLine {
                     }
                 }
         });
+    }
+}
+
+/// `text` cut to at most `max` characters, with an ellipsis when cut.
+fn short(text: &str, max: usize) -> String {
+    if text.chars().count() <= max {
+        text.to_string()
+    } else {
+        let mut s: String = text.chars().take(max.saturating_sub(1)).collect();
+        s.push('…');
+        s
     }
 }

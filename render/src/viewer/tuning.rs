@@ -24,6 +24,9 @@ pub struct TuningPanel {
     fallback_model: String,
     /// Wheel speed to restore when a wheel is switched back on [Hz], per mass.
     last_wheel_hz: [f64; AXES],
+    /// The loop drives a physical rig (or the emulator), whose wheels the bridge does not
+    /// command: the disturbance section says so instead of offering editors.
+    pub physical: bool,
 }
 
 /// A row label and its widget, the widget labelled by the row (for accessibility and tests).
@@ -55,6 +58,7 @@ impl TuningPanel {
             tuning,
             commands,
             fallback_model,
+            physical: false,
         }
     }
 
@@ -228,6 +232,13 @@ impl TuningPanel {
     }
 
     fn disturbance_ui(&mut self, ui: &mut Ui) {
+        if self.physical {
+            ui.label(
+                "The rig's own wheels disturb it; the bridge (protocol v1) does not command \
+                 them. The shadow twin runs without disturbances, so its residual shows them.",
+            );
+            return;
+        }
         egui::Grid::new("disturbances")
             .num_columns(2)
             .spacing([8.0, 4.0])
