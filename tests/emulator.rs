@@ -183,3 +183,100 @@ fn a_stall_past_20_ms_stops_the_law_and_keeps_the_trace() {
         m["stopped"]
     );
 }
+
+#[test]
+fn a_prbs_run_over_the_bridge_feeds_identify_and_replay() {
+    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let t = tmp("ident");
+    let link = t.join("rig");
+    let id_scenario = assets().join("scenarios/paper/01-identification.toml");
+    let (_emu, path) = emulate(
+        &[
+            "--duration-s",
+            "60",
+            "--scenario",
+            id_scenario.to_str().unwrap(),
+        ],
+        &link,
+    );
+    // The paper's identification experiment, 8 s of it, on the emulated rig.
+    let text = std::fs::read_to_string(&id_scenario)
+        .unwrap()
+        .replace("duration_s = 20.0", "duration_s = 8.0");
+    let sc = t.join("ident.toml");
+    std::fs::write(&sc, format!("{text}\n[serial]\nport = \"{path}\"\n")).unwrap();
+    let mut trace = None;
+    for attempt in 1..=3 {
+        let out_dir = t.join(format!("o{attempt}"));
+        let out = rig()
+            .args(["run", "--no-plots", "--out"])
+            .arg(&out_dir)
+            .arg(&sc)
+            .output()
+            .unwrap();
+        let e = String::from_utf8_lossy(&out.stderr);
+        eprintln!("attempt {attempt}: {e}");
+        if out.status.success() {
+            trace = Some(out_dir.join("paper-01-identification/trace.csv"));
+            break;
+        }
+        let m: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(out_dir.join("paper-01-identification/metrics.json")).unwrap(),
+        )
+        .unwrap();
+        let why = m["stopped"].as_str().unwrap_or_default().to_string();
+        eprintln!("attempt {attempt} stopped: {why}");
+        // A scheduling stall of the host (stale link) or of the answer (the rig's 10 ms
+        // watchdog) is the only acceptable stop; the next run re-arms at connect.
+        assert!(
+            why.contains("link stale") || why.contains("watchdog"),
+            "only a scheduling stall may stop it: {why} {e}"
+        );
+    }
+    let trace = trace.expect("three attempts stopped by scheduling stalls on this machine");
+
+    // `rig identify` on the rig's trace: the paper's claim holds as it does in simulation.
+    let model = t.join("identified.toml");
+    let out = rig()
+        .args(["identify", "--data"])
+        .arg(&trace)
+        .arg("--out")
+        .arg(&model)
+        .output()
+        .unwrap();
+    let o = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{o}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    eprintln!("{o}");
+    let id =
+        sim::identify::identify_trace(&sim::trace::TraceReader::open(&trace).unwrap(), 2, 2, 0.0)
+            .unwrap();
+    for (i, ((f_t1, _), p)) in sim::identify::TABLE1_DIAGONAL_POLES
+        .iter()
+        .copied()
+        .zip(id.diagonal_poles)
+        .enumerate()
+    {
+        assert!(
+            (p.freq_hz - f_t1).abs() / f_t1 < 0.05,
+            "y{}: {:.3} Hz against Table 1's {f_t1} Hz",
+            i + 1,
+            p.freq_hz
+        );
+        assert!(id.fit_percent[i] > 85.0, "fit {:?}", id.fit_percent);
+    }
+    assert!(id.max_pole_abs < 1.0);
+    assert!(model.exists());
+
+    // `rig view --replay` opens it: every row, with the twin and the residual.
+    let replay = render::live::Replay::open(&trace).unwrap();
+    let rows = std::fs::read_to_string(&trace).unwrap().lines().count() - 1;
+    assert_eq!(replay.stores.signals.read().len(), rows);
+    let dia = replay.stores.diag.read();
+    let twin = dia.latest(replay.stores.dia.twin[0]).unwrap().value;
+    let resid = dia.latest(replay.stores.dia.residual[0]).unwrap().value;
+    assert!(twin.is_finite() && resid.is_finite(), "{twin} {resid}");
+}

@@ -41,6 +41,13 @@ pub struct Identified {
     pub model: ArxModel,
     /// Simulated fit per output [%] (MATLAB's `compare`), on the identification data.
     pub fit_percent: [f64; AXES],
+    /// One-step-ahead prediction fit per output [%] (`compare(data, model, 1)`): ŷ(k) = θᵀΨ(k)
+    /// from the measured past. Meaningful even for an unstable model or closed-loop data, where
+    /// the simulated fit diverges.
+    pub prediction_fit_percent: [f64; AXES],
+    /// The largest pole magnitude of det A (≥ 1: the model is unstable and its simulation
+    /// diverges).
+    pub max_pole_abs: f64,
     /// The dominant pole of each diagonal polynomial A(i,i) (upper half plane).
     pub diagonal_poles: [PoleReading; AXES],
     /// All poles of det A.
@@ -131,6 +138,26 @@ pub fn identify(
         let sim: Vec<f64> = y_hat.iter().map(|y| y[i]).collect();
         fit[i] = fit_percent(&meas, &sim).unwrap_or(f64::NAN);
     }
+    // One-step-ahead prediction over the same equations.
+    let mut reg = Regressor::new(m, na, nb);
+    let mut pred: [Vec<f64>; AXES] = [Vec::new(), Vec::new()];
+    let mut meas1: [Vec<f64>; AXES] = [Vec::new(), Vec::new()];
+    for k in 0..n {
+        reg.push_u(&[u_applied_v[0][k], u_applied_v[1][k]]);
+        let y = [y_m[0][k] * 1e3, y_m[1][k] * 1e3];
+        if k >= start {
+            let yh = model.predict(reg.psi());
+            for i in 0..m {
+                pred[i].push(yh[i]);
+                meas1[i].push(y[i]);
+            }
+        }
+        reg.push_y(&y);
+    }
+    let mut prediction_fit = [0.0; AXES];
+    for i in 0..m {
+        prediction_fit[i] = fit_percent(&meas1[i], &pred[i]).unwrap_or(f64::NAN);
+    }
     let a = model.a_poly();
     let mut diag = [PoleReading::of(Complex::new(0.0, 0.0), dt_s); AXES];
     for (i, d) in diag.iter_mut().enumerate() {
@@ -145,14 +172,14 @@ pub fn identify(
             *d = PoleReading::of(z, dt_s);
         }
     }
-    let poles = model
-        .poles()
-        .iter()
-        .map(|z| PoleReading::of(*z, dt_s))
-        .collect();
+    let roots = model.poles();
+    let max_pole_abs = roots.iter().map(|z| z.norm()).fold(0.0, f64::max);
+    let poles = roots.iter().map(|z| PoleReading::of(*z, dt_s)).collect();
     Ok(Identified {
         model,
         fit_percent: fit,
+        prediction_fit_percent: prediction_fit,
+        max_pole_abs,
         diagonal_poles: diag,
         poles,
         samples: n.saturating_sub(start),
@@ -248,7 +275,53 @@ mod tests {
             "{:?}",
             id.fit_percent
         );
+        assert!(
+            id.prediction_fit_percent.iter().all(|f| *f > 99.99),
+            "{:?}",
+            id.prediction_fit_percent
+        );
+        let truth_max = truth.poles().iter().map(|z| z.norm()).fold(0.0, f64::max);
+        assert!(truth_max < 1.0);
+        assert!((id.max_pole_abs - truth_max).abs() < 1e-6);
         assert!((id.diagonal_poles[0].freq_hz - 4.35).abs() < 0.01);
         assert!((id.diagonal_poles[1].abs - 0.9906).abs() < 1e-4);
+    }
+
+    #[test]
+    fn an_unstable_plant_is_reported_as_unstable_with_a_sound_prediction_fit() {
+        // y1: a double pole at z = 1.02 (unstable); y2: a stable pair at |z| = 0.975.
+        let theta = DMatrix::from_row_slice(
+            2,
+            8,
+            &[
+                -2.04, 1.0404, 0.0, 0.0, 0.01, 0.005, 0.0, 0.0, //
+                0.0, 0.0, -1.9, 0.950625, 0.0, 0.0, 0.01, 0.005,
+            ],
+        );
+        let truth = ArxModel::new(2, 2, 2, theta, OutputUnit::Mm, 400.0).unwrap();
+        let n = 400;
+        let mut p1 = Prbs::new(5.0, 10, 1);
+        let mut p2 = Prbs::new(5.0, 10, 2);
+        let u: Vec<Vec<f64>> = (0..n)
+            .map(|_| vec![p1.next_value(), p2.next_value()])
+            .collect();
+        let y = truth.simulate(&u);
+        let y_m: Vec<Vec<f64>> = (0..2)
+            .map(|i| y.iter().map(|r| r[i] * 1e-3).collect())
+            .collect();
+        let ua: Vec<Vec<f64>> = (0..2)
+            .map(|i| {
+                (0..n)
+                    .map(|k| if k == 0 { 0.0 } else { u[k - 1][i] })
+                    .collect()
+            })
+            .collect();
+        let id = identify([&y_m[0], &y_m[1]], [&ua[0], &ua[1]], 2, 2, 0.0025, 0).unwrap();
+        assert!((id.max_pole_abs - 1.02).abs() < 1e-4, "{}", id.max_pole_abs);
+        assert!(
+            id.prediction_fit_percent.iter().all(|f| *f > 99.9),
+            "{:?}",
+            id.prediction_fit_percent
+        );
     }
 }

@@ -41,6 +41,11 @@
 //! [outputs]
 //! trace = true
 //! plots = true
+//!
+//! [serial]                      # optional: drive the physical rig or `rig emulate`
+//! port = "/dev/ttyUSB0"         # [plant] above then runs as the shadow twin
+//! stale_ms = 20.0               # no sample for this long stops the law, in [5, 1000]
+//! baud = 1000000                # a UART's rate; ptys and USB CDC ignore it
 //! ```
 //!
 //! Parsing is strict: unknown keys are errors, and every error names the file, the line and the
@@ -352,6 +357,33 @@ impl Default for OutputsSection {
 pub struct SerialSection {
     /// The port, e.g. `/dev/ttyUSB0` or the pty `rig emulate` prints.
     pub port: String,
+    /// No sample for this long marks the link stale and stops the law [ms], in [5, 1000].
+    /// Default 20 (eight ticks). A USB-serial adapter's latency timer (16 ms on FTDI chips by
+    /// default) needs lowering, or a longer limit here.
+    #[serde(default = "default_stale_ms")]
+    pub stale_ms: f64,
+    /// Baud rate of a UART, in [230400, 12000000]; ptys and USB CDC ignore it. Default 1 000 000.
+    #[serde(default = "default_baud")]
+    pub baud: u32,
+}
+
+fn default_stale_ms() -> f64 {
+    20.0
+}
+
+fn default_baud() -> u32 {
+    1_000_000
+}
+
+impl SerialSection {
+    /// A section with the defaults for `port`.
+    pub fn new(port: impl Into<String>) -> Self {
+        Self {
+            port: port.into(),
+            stale_ms: default_stale_ms(),
+            baud: default_baud(),
+        }
+    }
 }
 
 /// One experiment.
@@ -661,6 +693,27 @@ impl LoadedScenario {
                 ));
             }
         }
+        if let Some(se) = &s.serial {
+            if !(5.0..=1000.0).contains(&se.stale_ms) {
+                return Err(self.error_at(
+                    &["serial", "stale_ms"],
+                    format!("serial.stale_ms = {}: must be in [5, 1000] ms", se.stale_ms),
+                ));
+            }
+            if !(230_400..=12_000_000).contains(&se.baud) {
+                return Err(self.error_at(
+                    &["serial", "baud"],
+                    format!(
+                        "serial.baud = {}: must be in [230400, 12000000] (a SAMPLE stream at \
+                         400 Hz needs 230400)",
+                        se.baud
+                    ),
+                ));
+            }
+            if se.port.trim().is_empty() {
+                return Err(self.error_at(&["serial", "port"], "serial.port is empty"));
+            }
+        }
         if let Some(name) = s.law.model() {
             self.model = Some(self.load_model(&["law", "model"], name)?);
         }
@@ -908,6 +961,18 @@ m1 = { kind = "sine", amplitude = 0.002, frequency_hz = 1.0 }
         let e = parse(&t).unwrap_err();
         assert_eq!(e.line, 10, "{e}");
         assert!(e.message.contains("zeta"), "{e}");
+
+        let t = format!("{BASE}\n[serial]\nport = \"/dev/ttyUSB0\"\nstale_ms = 2.0\n");
+        let e = parse(&t).unwrap_err();
+        assert_eq!(e.line, t.lines().count(), "{e}");
+        assert!(
+            e.message.contains("stale_ms") && e.message.contains("[5, 1000]"),
+            "{e}"
+        );
+        let t = format!("{BASE}\n[serial]\nport = \"/dev/ttyUSB0\"\n");
+        let ok = parse(&t).unwrap();
+        let se = ok.scenario.serial.as_ref().unwrap();
+        assert_eq!((se.stale_ms, se.baud), (20.0, 1_000_000));
 
         let t = BASE.replace("model = \"builtin:table1\"", "model = \"missing.toml\"");
         let e = parse(&t).unwrap_err();

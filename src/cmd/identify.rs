@@ -70,10 +70,7 @@ pub fn run(args: &IdentifyArgs) -> Result<()> {
         args.data.display()
     );
     println!("Model written to {}", out.display());
-    println!(
-        "\nSimulated fit (MATLAB compare): y1 {:.2} %, y2 {:.2} %",
-        id.fit_percent[0], id.fit_percent[1]
-    );
+    println!("\n{}", fit_report(&id));
     println!("\nDiagonal poles vs the paper's Table 1:");
     println!(
         "  {:<6} {:>12} {:>12} {:>12} {:>12}",
@@ -102,4 +99,34 @@ pub fn run(args: &IdentifyArgs) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// The fit lines: the simulated fit (MATLAB `compare`), the one-step-ahead fit, and, for an
+/// unstable model, why the simulated fit means nothing and what to do.
+fn fit_report(id: &sim::identify::Identified) -> String {
+    let sim_fit = |f: f64| {
+        if f.is_finite() && f > -1000.0 {
+            format!("{f:.2} %")
+        } else {
+            "diverges".to_string()
+        }
+    };
+    let mut s = format!(
+        "Simulated fit (MATLAB compare): y1 {}, y2 {}\n\
+         One-step-ahead fit:             y1 {:.2} %, y2 {:.2} %",
+        sim_fit(id.fit_percent[0]),
+        sim_fit(id.fit_percent[1]),
+        id.prediction_fit_percent[0],
+        id.prediction_fit_percent[1]
+    );
+    if id.max_pole_abs >= 1.0 {
+        s.push_str(&format!(
+            "\nwarning: the model is unstable (largest pole |z| = {:.5}), so its simulation \
+             diverges. Closed-loop data, or data dominated by a disturbance the model does not \
+             see (the eccentric wheels), identify poorly; record an open-loop PRBS run instead \
+             (assets/scenarios/paper/01-identification.toml, with [serial] for the real rig).",
+            id.max_pole_abs
+        ));
+    }
+    s
 }

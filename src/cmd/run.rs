@@ -74,7 +74,7 @@ pub fn run_one(
         Some(serial) => {
             let mut rig = controller::bridge::SerialRig::connect(
                 serial.port.clone(),
-                controller::bridge::SerialConfig::default(),
+                super::serial_config(serial),
             )
             .with_context(|| format!("connecting to the rig on {}", serial.port))?;
             let out = experiment::run_with_rig(loaded, &mut rig, opts);

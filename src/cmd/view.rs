@@ -163,16 +163,20 @@ pub fn run(a: &ViewArgs) -> Result<()> {
         return Err(explain(ViewerError::NoDisplay));
     }
     let mut cfg = LoopConfig::new(loaded.clone());
-    let port = a
-        .port
-        .clone()
-        .or_else(|| loaded.scenario.serial.as_ref().map(|s| s.port.clone()));
-    if let Some(port) = port {
-        let rig = controller::bridge::SerialRig::connect(
-            port.clone(),
-            controller::bridge::SerialConfig::default(),
-        )
-        .with_context(|| format!("connecting to the rig on {port}"))?;
+    // `--port` wins over the scenario's port; the scenario's other [serial] settings still apply.
+    let serial = match (&a.port, &loaded.scenario.serial) {
+        (Some(p), Some(s)) => Some(sim::scenario::SerialSection {
+            port: p.clone(),
+            ..s.clone()
+        }),
+        (Some(p), None) => Some(sim::scenario::SerialSection::new(p.clone())),
+        (None, s) => s.clone(),
+    };
+    if let Some(serial) = serial {
+        let port = serial.port.clone();
+        let rig =
+            controller::bridge::SerialRig::connect(port.clone(), super::serial_config(&serial))
+                .with_context(|| format!("connecting to the rig on {port}"))?;
         cfg.serial = Some(render::live::SerialConnection {
             port,
             rig: Box::new(rig),
