@@ -92,8 +92,9 @@ fn self_tuning_closes_the_loop_on_the_emulated_rig_for_10_s() {
     let sc = serial_scenario(&t, &path, 10.0);
     let mut passed = false;
     for attempt in 1..=3 {
+        // A retry after a watchdog trip clears the latched fault, as a user would.
         let out = rig()
-            .args(["run", "--no-plots", "--out"])
+            .args(["run", "--no-plots", "--clear-fault", "--out"])
             .arg(t.join(format!("o{attempt}")))
             .arg(&sc)
             .output()
@@ -132,10 +133,11 @@ fn self_tuning_closes_the_loop_on_the_emulated_rig_for_10_s() {
             break;
         }
         assert!(
-            stdout.contains("link stale") || stderr.contains("link stale"),
+            ["link stale", "watchdog"]
+                .iter()
+                .any(|w| stdout.contains(w) || stderr.contains(w)),
             "only a stall may stop it: {stdout}{stderr}"
         );
-        // Re-arm happens at the next connect (HELLO disarms, connect arms).
     }
     assert!(
         passed,
@@ -209,7 +211,7 @@ fn a_prbs_run_over_the_bridge_feeds_identify_and_replay() {
     for attempt in 1..=3 {
         let out_dir = t.join(format!("o{attempt}"));
         let out = rig()
-            .args(["run", "--no-plots", "--out"])
+            .args(["run", "--no-plots", "--clear-fault", "--out"])
             .arg(&out_dir)
             .arg(&sc)
             .output()
@@ -279,4 +281,63 @@ fn a_prbs_run_over_the_bridge_feeds_identify_and_replay() {
     let twin = dia.latest(replay.stores.dia.twin[0]).unwrap().value;
     let resid = dia.latest(replay.stores.dia.residual[0]).unwrap().value;
     assert!(twin.is_finite() && resid.is_finite(), "{twin} {resid}");
+}
+
+#[test]
+fn a_killed_host_latches_the_watchdog_and_clear_fault_brings_the_rig_back() {
+    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let t = tmp("killed");
+    let link = t.join("rig");
+    let (_emu, path) = emulate(&["--duration-s", "60"], &link);
+    // A host that dies mid-run (kill -9): the rig stops getting commands.
+    let long = serial_scenario(&t, &path, 30.0);
+    let mut host = rig()
+        .args(["run", "--quiet", "--no-plots", "--out"])
+        .arg(t.join("killed"))
+        .arg(&long)
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(2500));
+    host.kill().unwrap();
+    let _ = host.wait();
+    // The trace written so far survives, every complete line readable.
+    let trace = sim::trace::TraceReader::open(&t.join("killed/serial/trace.csv")).unwrap();
+    assert!(trace.len() > 100, "{} rows", trace.len());
+    std::thread::sleep(std::time::Duration::from_millis(100));
+
+    // The rig's watchdog latched a fault: a new run is refused, and told how to clear it.
+    let short = t.join("short.toml");
+    std::fs::copy(serial_scenario(&t, &path, 3.0), &short).unwrap();
+    let out = rig()
+        .args(["run", "--quiet", "--no-plots", "--out"])
+        .arg(t.join("refused"))
+        .arg(&short)
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        e.contains("latched fault") && e.contains("--clear-fault") && e.contains("watchdog"),
+        "{e}"
+    );
+
+    // --clear-fault: FAULT_CLEAR, ARM, and the run completes (retried on scheduling stalls).
+    let mut ok = false;
+    for attempt in 1..=3 {
+        let out = rig()
+            .args(["run", "--quiet", "--no-plots", "--clear-fault", "--out"])
+            .arg(t.join(format!("cleared{attempt}")))
+            .arg(&short)
+            .output()
+            .unwrap();
+        eprintln!(
+            "attempt {attempt}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        if out.status.success() {
+            ok = true;
+            break;
+        }
+    }
+    assert!(ok, "--clear-fault never brought the rig back");
 }

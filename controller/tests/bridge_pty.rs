@@ -557,3 +557,77 @@ fn estop_is_a_message_and_latches() {
     run.restart();
     run.ticks_tolerant(&mut rig, 40);
 }
+
+/// A plant whose step is sometimes slow (a descheduled emulator thread): every `every` steps it
+/// sleeps `pause`.
+struct SlowPlant {
+    inner: ArxPlant,
+    steps: u64,
+    every: u64,
+    pause: Duration,
+}
+
+impl controller::bridge::EmulatedPlant for SlowPlant {
+    fn counts(&self) -> [i32; 2] {
+        self.inner.counts()
+    }
+    fn step(&mut self, volts: [f64; 2], dt_s: f64) {
+        self.steps += 1;
+        if self.steps.is_multiple_of(self.every) {
+            std::thread::sleep(self.pause);
+        }
+        self.inner.step(volts, dt_s);
+    }
+}
+
+#[test]
+fn sample_times_stay_on_the_rigs_tick_schedule_when_the_emulator_runs_late() {
+    let _g = lock();
+    let cfg = rig_config();
+    let emu = PtyEmulator::spawn(
+        SlowPlant {
+            inner: ArxPlant::new(table1(), cfg.m_per_count()),
+            steps: 0,
+            every: 97,
+            pause: Duration::from_millis(9),
+        },
+        EmulatorConfig {
+            rig: cfg,
+            link_path: Some(link_path("slow")),
+            seed: 7,
+            protocol: None,
+        },
+    )
+    .unwrap();
+    let mut rig = connect(&emu);
+    let mut samples = Vec::new();
+    let mut cmd = Command::ZERO;
+    for k in 0..800 {
+        cmd.volts = [if (k / 40) % 2 == 0 { 2.0 } else { -2.0 }, 0.5];
+        match rig.exchange(&cmd) {
+            Ok(s) => samples.push(s),
+            Err(e) => panic!("tick {k}: {e}"),
+        }
+    }
+    let st = emu.status();
+    println!(
+        "emulator overruns {}, max tick lateness {} µs",
+        st.overruns, st.max_tick_late_us
+    );
+    assert!(
+        st.overruns >= 4,
+        "the slow plant must make the emulator late: {}",
+        st.overruns
+    );
+    // The rig's clock is its tick schedule: t = tick · 2.5 ms, to the µs of the wire format,
+    // however late the emulator thread ran (the plant stepped 2.5 ms per tick all the same).
+    for s in &samples {
+        let expect = s.tick as f64 * 0.0025;
+        assert!(
+            (s.t_s - expect).abs() < 2e-6,
+            "tick {}: t {} s, expected {expect} s",
+            s.tick,
+            s.t_s
+        );
+    }
+}

@@ -87,6 +87,8 @@ fn out_err(p: &Path) -> impl Fn(std::io::Error) -> RunError + '_ {
 /// The per-tick columns the metrics need, kept in memory.
 #[derive(Clone, Debug, Default)]
 pub struct Columns {
+    /// The rig's tick of each sample (consecutive unless a physical rig's samples were skipped).
+    pub tick: Vec<u64>,
     /// Sample times [s].
     pub t_s: Vec<f64>,
     /// Measured positions [m].
@@ -99,6 +101,7 @@ pub struct Columns {
 
 impl Recorder for Columns {
     fn record(&mut self, rec: &TickRecord<'_>) -> Result<(), String> {
+        self.tick.push(rec.sample.tick);
         self.t_s.push(rec.sample.t_s);
         for i in 0..AXES {
             self.y_m[i].push(rec.sample.y_m[i]);
@@ -365,6 +368,7 @@ pub fn run(loaded: &LoadedScenario, opts: RunOptions<'_>) -> Result<RunOutput, R
         let res = identify(
             [&cols.y_m[0], &cols.y_m[1]],
             [&cols.u_applied_v[0], &cols.u_applied_v[1]],
+            Some(&cols.tick),
             id.na,
             id.nb,
             dt,

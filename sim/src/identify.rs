@@ -52,8 +52,10 @@ pub struct Identified {
     pub diagonal_poles: [PoleReading; AXES],
     /// All poles of det A.
     pub poles: Vec<PoleReading>,
-    /// Rows used.
+    /// Rows used as equations.
     pub samples: usize,
+    /// Gaps in the rig's tick sequence (skipped samples); no equation spans one.
+    pub gaps: usize,
 }
 
 /// Errors of identification.
@@ -73,9 +75,15 @@ pub enum IdentifyError {
 /// Identifies a 2-output ARX(na, nb) from per-tick columns: `y_m[i][k]` the measured position
 /// [m] at tick k, `u_applied_v[i][k]` the voltage applied over the interval that ended at tick k
 /// (the trace's `u{i}_applied_v`, i.e. u(k−1)). Rows before `skip` are not used as equations.
+///
+/// `ticks`, when given, is the rig's tick of each row. Where it jumps by more than one (samples a
+/// late host skipped on a physical rig) the regressor starts over: no equation spans a gap, so
+/// rows that are not one tick apart are never treated as if they were. The simulated fit runs
+/// across gaps as if they were not there (the count is in [`Identified::gaps`]).
 pub fn identify(
     y_m: [&[f64]; AXES],
     u_applied_v: [&[f64]; AXES],
+    ticks: Option<&[u64]>,
     na: usize,
     nb: usize,
     dt_s: f64,
@@ -98,15 +106,33 @@ pub fn identify(
         }
     }
     let m = AXES;
+    // Row k may be an equation when it has na, nb rows of gap-free history.
+    let history = na.max(nb);
+    let mut usable = vec![false; n];
+    let mut run = 0usize;
+    let mut gaps = 0usize;
+    for (k, ok) in usable.iter_mut().enumerate() {
+        let gap = k > 0 && ticks.is_some_and(|t| t.len() > k && t[k] != t[k - 1] + 1);
+        if gap {
+            gaps += 1;
+            run = 0;
+        }
+        *ok = k >= skip && run >= history;
+        run += 1;
+    }
     let mut reg = Regressor::new(m, na, nb);
     let mut batch: Vec<BatchLeastSquares> = (0..m)
         .map(|_| BatchLeastSquares::new(m * (na + nb)))
         .collect();
-    let start = skip.max(na.max(nb));
+    let mut equations = 0usize;
     for k in 0..n {
+        if k > 0 && ticks.is_some_and(|t| t.len() > k && t[k] != t[k - 1] + 1) {
+            reg = Regressor::new(m, na, nb);
+        }
         reg.push_u(&[u_applied_v[0][k], u_applied_v[1][k]]);
         let y = [y_m[0][k] * 1e3, y_m[1][k] * 1e3];
-        if k >= start {
+        if usable[k] {
+            equations += 1;
             for (i, b) in batch.iter_mut().enumerate() {
                 b.push(reg.psi(), y[i]);
             }
@@ -143,9 +169,12 @@ pub fn identify(
     let mut pred: [Vec<f64>; AXES] = [Vec::new(), Vec::new()];
     let mut meas1: [Vec<f64>; AXES] = [Vec::new(), Vec::new()];
     for k in 0..n {
+        if k > 0 && ticks.is_some_and(|t| t.len() > k && t[k] != t[k - 1] + 1) {
+            reg = Regressor::new(m, na, nb);
+        }
         reg.push_u(&[u_applied_v[0][k], u_applied_v[1][k]]);
         let y = [y_m[0][k] * 1e3, y_m[1][k] * 1e3];
-        if k >= start {
+        if usable[k] {
             let yh = model.predict(reg.psi());
             for i in 0..m {
                 pred[i].push(yh[i]);
@@ -182,7 +211,8 @@ pub fn identify(
         max_pole_abs,
         diagonal_poles: diag,
         poles,
-        samples: n.saturating_sub(start),
+        samples: equations,
+        gaps,
     })
 }
 
@@ -200,17 +230,26 @@ pub fn identify_trace(
             t.len()
         )));
     }
-    let dt = (t[t.len() - 1] - t[0]) / (t.len() - 1) as f64;
+    // The tick period from the rig's ticks (rows may skip ticks), else from the rows.
+    let span_ticks = trace
+        .column("tick")
+        .map_or((t.len() - 1) as f64, |c| c[c.len() - 1] - c[0]);
+    let dt = (t[t.len() - 1] - t[0]) / span_ticks;
     if !(dt > 0.0 && dt.is_finite()) {
         return Err(IdentifyError::Data("t_s does not increase".into()));
     }
     let skip = t.partition_point(|v| *v < t[0] + skip_s);
+    // The rig's ticks, when the trace has them (every trace `rig` writes does).
+    let ticks: Option<Vec<u64>> = trace
+        .column("tick")
+        .map(|c| c.iter().map(|v| v.max(0.0) as u64).collect());
     identify(
         [trace.require("y1_m")?, trace.require("y2_m")?],
         [
             trace.require("u1_applied_v")?,
             trace.require("u2_applied_v")?,
         ],
+        ticks.as_deref(),
         na,
         nb,
         dt,
@@ -267,7 +306,7 @@ mod tests {
                     .collect()
             })
             .collect();
-        let id = identify([&y_m[0], &y_m[1]], [&ua[0], &ua[1]], 2, 2, 0.0025, 0).unwrap();
+        let id = identify([&y_m[0], &y_m[1]], [&ua[0], &ua[1]], None, 2, 2, 0.0025, 0).unwrap();
         let err = (id.model.theta() - truth.theta()).amax();
         assert!(err < 1e-8, "theta error {err}");
         assert!(
@@ -285,6 +324,47 @@ mod tests {
         assert!((id.max_pole_abs - truth_max).abs() < 1e-6);
         assert!((id.diagonal_poles[0].freq_hz - 4.35).abs() < 0.01);
         assert!((id.diagonal_poles[1].abs - 0.9906).abs() < 1e-4);
+    }
+
+    #[test]
+    fn skipped_samples_split_the_equations_instead_of_joining_rows_that_are_not_adjacent() {
+        let truth = ArxModel::from_toml_str(crate::scenario::TABLE1_TOML, "t").unwrap();
+        let mut p1 = Prbs::new(5.0, 10, 1);
+        let mut p2 = Prbs::new(5.0, 10, 2);
+        let n = 4000;
+        let u: Vec<Vec<f64>> = (0..n)
+            .map(|_| vec![p1.next_value(), p2.next_value()])
+            .collect();
+        let y = truth.simulate(&u);
+        // Rows as a host that skipped every 97th sample records them.
+        let kept: Vec<usize> = (0..n).filter(|k| k % 97 != 50).collect();
+        let col = |f: &dyn Fn(usize) -> f64| kept.iter().map(|&k| f(k)).collect::<Vec<f64>>();
+        let y_m = [col(&|k| y[k][0] * 1e-3), col(&|k| y[k][1] * 1e-3)];
+        let ua = [
+            col(&|k| if k == 0 { 0.0 } else { u[k - 1][0] }),
+            col(&|k| if k == 0 { 0.0 } else { u[k - 1][1] }),
+        ];
+        let ticks: Vec<u64> = kept.iter().map(|&k| k as u64).collect();
+        let with = identify(
+            [&y_m[0], &y_m[1]],
+            [&ua[0], &ua[1]],
+            Some(&ticks),
+            2,
+            2,
+            0.0025,
+            0,
+        )
+        .unwrap();
+        assert_eq!(with.gaps, 41);
+        let err = (with.model.theta() - truth.theta()).amax();
+        assert!(err < 1e-8, "theta error {err} with the gaps honoured");
+        let without =
+            identify([&y_m[0], &y_m[1]], [&ua[0], &ua[1]], None, 2, 2, 0.0025, 0).unwrap();
+        let err_joined = (without.model.theta() - truth.theta()).amax();
+        assert!(
+            err_joined > 1e3 * err.max(1e-12),
+            "joining rows across gaps must bias θ: {err_joined}"
+        );
     }
 
     #[test]
@@ -316,7 +396,7 @@ mod tests {
                     .collect()
             })
             .collect();
-        let id = identify([&y_m[0], &y_m[1]], [&ua[0], &ua[1]], 2, 2, 0.0025, 0).unwrap();
+        let id = identify([&y_m[0], &y_m[1]], [&ua[0], &ua[1]], None, 2, 2, 0.0025, 0).unwrap();
         assert!((id.max_pole_abs - 1.02).abs() < 1e-4, "{}", id.max_pole_abs);
         assert!(
             id.prediction_fit_percent.iter().all(|f| *f > 99.9),

@@ -5,6 +5,9 @@
 use crate::plant::SimPlant;
 use controller::io::{AXES, Axes, Command, LinkInfo, RigIo, RigIoError, Sample, TrueState};
 
+/// Most rig ticks the twin catches up in one exchange (a longer gap is a stale link anyway).
+const MAX_CATCH_UP_TICKS: u64 = 400;
+
 /// A rig with a shadow twin. It is a [`RigIo`] itself: the loop talks to the rig, and each
 /// sample also steps the twin over the same interval with the voltages the rig applied.
 pub struct MirroredRig<R: RigIo> {
@@ -12,6 +15,8 @@ pub struct MirroredRig<R: RigIo> {
     twin: Box<dyn SimPlant>,
     twin_y_m: Axes,
     twin_ok: bool,
+    /// The rig tick of the last sample, to step the twin over skipped samples too.
+    last_tick: Option<u64>,
 }
 
 impl<R: RigIo> MirroredRig<R> {
@@ -24,6 +29,7 @@ impl<R: RigIo> MirroredRig<R> {
             twin,
             twin_y_m: [0.0; AXES],
             twin_ok: true,
+            last_tick: None,
         }
     }
 
@@ -47,6 +53,7 @@ impl<R: RigIo> MirroredRig<R> {
         self.twin.reset_to_rest();
         self.twin_y_m = [0.0; AXES];
         self.twin_ok = true;
+        self.last_tick = None;
     }
 }
 
@@ -57,7 +64,21 @@ impl<R: RigIo> RigIo for MirroredRig<R> {
 
     fn exchange(&mut self, command: &Command) -> Result<Sample, RigIoError> {
         let s = self.rig.exchange(command)?;
-        if s.tick > 0 && self.twin_ok {
+        // The rig's ticks since the last sample: more than one when the host skipped samples
+        // (it was late and took the newest). The twin steps over every one of them, so it stays
+        // on the rig's clock; over the skipped intervals it holds the voltage of the newest
+        // sample (the rig held its output too, having missed the host's answer), an
+        // approximation for the skipped intervals only.
+        let steps = match self.last_tick {
+            Some(t) if s.tick > t => (s.tick - t).min(MAX_CATCH_UP_TICKS),
+            Some(_) => 0,
+            None => u64::from(s.tick > 0),
+        };
+        self.last_tick = Some(s.tick);
+        for _ in 0..steps {
+            if !self.twin_ok {
+                break;
+            }
             // The twin's own failure (a diverging simulation) never stops the real rig.
             match self.twin.exchange(&Command { volts: s.applied_v }) {
                 Ok(t) => self.twin_y_m = t.y_m,
@@ -222,6 +243,65 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// A rig whose host skips a sample every `every` exchanges: the skipped sample's command
+    /// never comes, so the rig holds its previous output for one more tick (as the rig side
+    /// does), and the host gets the newest sample, two ticks on.
+    struct SkippingRig {
+        inner: Box<dyn SimPlant>,
+        every: u64,
+        calls: u64,
+        prev: Command,
+    }
+
+    impl RigIo for SkippingRig {
+        fn dt_s(&self) -> f64 {
+            self.inner.dt_s()
+        }
+        fn exchange(&mut self, command: &Command) -> Result<Sample, RigIoError> {
+            self.calls += 1;
+            if self.calls > 1 && self.calls.is_multiple_of(self.every) {
+                let held = self.prev;
+                self.inner.exchange(&held)?;
+            }
+            self.prev = *command;
+            self.inner.exchange(command)
+        }
+    }
+
+    #[test]
+    fn the_twin_steps_over_skipped_samples_and_stays_on_the_rigs_clock() {
+        let rig = SkippingRig {
+            inner: linear(false),
+            every: 37,
+            calls: 0,
+            prev: Command::ZERO,
+        };
+        let mut m = MirroredRig::new(rig, linear(false));
+        let mut last_tick = 0;
+        let mut skips = 0;
+        for k in 0..800 {
+            let v = [
+                3.0 * ((k as f64) * 0.07).sin(),
+                -1.5 * ((k as f64) * 0.02).cos(),
+            ];
+            let s = m.exchange(&Command { volts: v }).unwrap();
+            if k > 0 && s.tick > last_tick + 1 {
+                skips += 1;
+            }
+            last_tick = s.tick;
+            let twin = m.shadow_m().unwrap();
+            for i in 0..AXES {
+                assert!(
+                    (s.y_m[i] - twin[i]).abs() < 1e-12,
+                    "tick {}: {:?} vs {twin:?}",
+                    s.tick,
+                    s.y_m
+                );
+            }
+        }
+        assert!(skips >= 20, "{skips} skipped samples");
     }
 
     #[test]

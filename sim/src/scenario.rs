@@ -667,9 +667,11 @@ impl LoadedScenario {
             return Err(self.error_at(
                 &["metrics", "window"],
                 format!(
-                    "metrics.window = [{}, {:?}): start must be in [0, {}) s and end after it, \
-                     at most the duration",
-                    w.start_s, w.end_s, s.duration_s
+                    "metrics.window = {{ start_s = {}{} }}: start_s must be in [0, {}) s (the \
+                     duration), and end_s after it and at most the duration",
+                    w.start_s,
+                    w.end_s.map_or(String::new(), |e| format!(", end_s = {e}")),
+                    s.duration_s
                 ),
             ));
         }

@@ -59,7 +59,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     for _ in 0..n {
         let t0 = Instant::now();
         let loaded = LoadedScenario::load(&sp)?;
-        let out = run_one(&loaded, &args.out.join("e2e"), true, true)?;
+        let out = run_one(&loaded, &args.out.join("e2e"), true, true, false)?;
         let t1 = Instant::now();
         plots(&loaded, &out, &args.out.join("e2e"))?;
         wall.push(t0.elapsed().as_secs_f64());

@@ -69,6 +69,12 @@ pub fn run(args: &IdentifyArgs) -> Result<()> {
         id.samples,
         args.data.display()
     );
+    if id.gaps > 0 {
+        println!(
+            "{} gaps in the rig's tick sequence (samples the host skipped): no equation spans one",
+            id.gaps
+        );
+    }
     println!("Model written to {}", out.display());
     println!("\n{}", fit_report(&id));
     println!("\nDiagonal poles vs the paper's Table 1:");

@@ -24,6 +24,9 @@ pub struct RunArgs {
     /// No progress bar and no summary table.
     #[arg(long)]
     pub quiet: bool,
+    /// With `[serial]`: clear a latched rig fault (watchdog, soft limit, e-stop) before arming.
+    #[arg(long)]
+    pub clear_fault: bool,
 }
 
 /// Arguments of `rig check`.
@@ -54,12 +57,14 @@ pub fn progress_bar(total: u64, label: &str, quiet: bool) -> ProgressBar {
     pb
 }
 
-/// Runs one loaded scenario into `dir`, with plots unless `no_plots`.
+/// Runs one loaded scenario into `dir`, with plots unless `no_plots`; `clear_fault` clears a
+/// latched fault of a serial rig before arming it.
 pub fn run_one(
     loaded: &LoadedScenario,
     dir: &Path,
     no_plots: bool,
     quiet: bool,
+    clear_fault: bool,
 ) -> Result<RunOutput> {
     let sc = &loaded.scenario;
     let total = (sc.duration_s / sim::TICK_S).round() as u64 + 1;
@@ -72,11 +77,7 @@ pub fn run_one(
     let out = match &sc.serial {
         None => experiment::run(loaded, opts),
         Some(serial) => {
-            let mut rig = controller::bridge::SerialRig::connect(
-                serial.port.clone(),
-                super::serial_config(serial),
-            )
-            .with_context(|| format!("connecting to the rig on {}", serial.port))?;
+            let mut rig = super::connect_rig(serial, clear_fault)?;
             let out = experiment::run_with_rig(loaded, &mut rig, opts);
             // Leave the rig disarmed at 0 V whatever happened.
             let _ = rig.disarm();
@@ -201,7 +202,7 @@ pub fn run(args: &RunArgs) -> Result<()> {
             }
         };
         let dir = args.out.join(&loaded.scenario.name);
-        match run_one(&loaded, &dir, args.no_plots, args.quiet) {
+        match run_one(&loaded, &dir, args.no_plots, args.quiet, args.clear_fault) {
             Ok(out) => {
                 if !args.quiet {
                     print_summary(&out, &dir);

@@ -60,6 +60,10 @@ pub struct ViewArgs {
     /// as its shadow twin. Default: the scenario's `[serial] port`, if it has one.
     #[arg(long, value_name = "PATH", conflicts_with_all = ["replay", "headless"])]
     pub port: Option<String>,
+    /// With a serial rig: clear a latched rig fault (watchdog, soft limit, e-stop) before arming.
+    /// (In the window, Reset does the same.)
+    #[arg(long)]
+    pub clear_fault: bool,
 }
 
 fn parse_size(s: &str) -> Result<[f32; 2], String> {
@@ -174,9 +178,7 @@ pub fn run(a: &ViewArgs) -> Result<()> {
     };
     if let Some(serial) = serial {
         let port = serial.port.clone();
-        let rig =
-            controller::bridge::SerialRig::connect(port.clone(), super::serial_config(&serial))
-                .with_context(|| format!("connecting to the rig on {port}"))?;
+        let rig = super::connect_rig(&serial, a.clear_fault)?;
         cfg.serial = Some(render::live::SerialConnection {
             port,
             rig: Box::new(rig),

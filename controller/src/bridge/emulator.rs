@@ -273,6 +273,12 @@ fn run<P: EmulatedPlant>(
     };
     let start = Instant::now();
     let us = |t: Instant| t.saturating_duration_since(start).as_micros() as u64;
+    // The rig's timer: a real rig's hardware timer never runs late, and the plant steps one
+    // period per tick, so the rig's clock is the tick schedule. When this thread is descheduled
+    // past a tick, the schedule slips (see the end of the loop) and the slip is taken out of the
+    // rig's clock: SAMPLE times stay k · period, consistent with the plant, and only the link
+    // (arrival times on the host) shows the emulator's lateness.
+    let mut slip_us: u64 = 0;
     let mut buf = [0u8; 512];
     let mut next = start;
     loop {
@@ -328,7 +334,9 @@ fn run<P: EmulatedPlant>(
                     let wait = (next - now).min(Duration::from_millis(2));
                     let _ = p.master.set_timeout(wait);
                     match p.master.read(&mut buf) {
-                        Ok(k) if k > 0 => rig.on_bytes(us(Instant::now()), &buf[..k]),
+                        Ok(k) if k > 0 => {
+                            rig.on_bytes(us(Instant::now()).saturating_sub(slip_us), &buf[..k]);
+                        }
                         Ok(_) => {}
                         Err(e) if e.kind() == ErrorKind::TimedOut => {}
                         Err(_) => std::thread::sleep(wait),
@@ -342,7 +350,8 @@ fn run<P: EmulatedPlant>(
         // The tick.
         let now = Instant::now();
         st.max_tick_late_us = st.max_tick_late_us.max(us(now).saturating_sub(us(next)));
-        let t_us = us(now);
+        // The scheduled time of this tick on the rig's clock.
+        let t_us = us(next).saturating_sub(slip_us);
         let counts = plant.counts();
         let was_faulted = rig.state() == ArmState::Faulted;
         let applied_before = rig.stats().commands_applied;
@@ -395,6 +404,7 @@ fn run<P: EmulatedPlant>(
         let now = Instant::now();
         if next < now + dt / 2 {
             st.overruns += 1;
+            slip_us += us(now + dt).saturating_sub(us(next));
             next = now + dt;
         }
     }
