@@ -79,7 +79,8 @@ pub enum IdentifyError {
 /// `ticks`, when given, is the rig's tick of each row. Where it jumps by more than one (samples a
 /// late host skipped on a physical rig) the regressor starts over: no equation spans a gap, so
 /// rows that are not one tick apart are never treated as if they were. The simulated fit runs
-/// across gaps as if they were not there (the count is in [`Identified::gaps`]).
+/// on the tick grid, the skipped intervals holding the next row's voltage (as the rig does when
+/// it misses an answer); the count of gaps is in [`Identified::gaps`].
 pub fn identify(
     y_m: [&[f64]; AXES],
     u_applied_v: [&[f64]; AXES],
@@ -148,20 +149,34 @@ pub fn identify(
     }
     let model = ArxModel::new(m, na, nb, theta, OutputUnit::Mm, 1.0 / dt_s)
         .map_err(|e| IdentifyError::Data(e.to_string()))?;
-    // Simulated fit from rest at `skip`, driven by the recorded inputs.
-    let u_seq: Vec<Vec<f64>> = (skip..n)
-        .map(|k| {
-            let next = (k + 1).min(n - 1);
-            vec![u_applied_v[0][next], u_applied_v[1][next]]
-        })
-        .collect();
+    // Simulated fit from rest at `skip`, driven by the recorded inputs on the rig's tick grid:
+    // a skipped tick's interval gets the voltage of the next recorded row (the rig held its
+    // output, having missed the answer), and the model is compared at the recorded rows only.
+    let tick_of = |k: usize| ticks.and_then(|t| t.get(k).copied()).unwrap_or(k as u64);
+    let t_first = tick_of(skip);
+    let mut u_seq: Vec<Vec<f64>> = Vec::with_capacity(n - skip);
+    let mut at_row: Vec<usize> = Vec::with_capacity(n - skip);
+    for k in skip..n {
+        // Row k is tick τ_k; ticks τ_{k-1}+1 .. τ_k are intervals ending at or before it.
+        let tau = tick_of(k).max(t_first + u_seq.len() as u64);
+        at_row.push((tau - t_first) as usize);
+        let next = (k + 1).min(n - 1);
+        let next_tau = if k + 1 < n {
+            tick_of(k + 1).max(tau + 1)
+        } else {
+            tau + 1
+        };
+        for _ in tau..next_tau {
+            u_seq.push(vec![u_applied_v[0][next], u_applied_v[1][next]]);
+        }
+    }
     let y_hat = model.simulate(&u_seq);
     let mut fit = [0.0; AXES];
     for i in 0..m {
         let meas: Vec<f64> = (skip..n)
             .map(|k| y_m[i][k] * 1e3 - y_m[i][skip] * 1e3)
             .collect();
-        let sim: Vec<f64> = y_hat.iter().map(|y| y[i]).collect();
+        let sim: Vec<f64> = at_row.iter().map(|&j| y_hat[j][i]).collect();
         fit[i] = fit_percent(&meas, &sim).unwrap_or(f64::NAN);
     }
     // One-step-ahead prediction over the same equations.
@@ -332,12 +347,20 @@ mod tests {
         let mut p1 = Prbs::new(5.0, 10, 1);
         let mut p2 = Prbs::new(5.0, 10, 2);
         let n = 4000;
-        let u: Vec<Vec<f64>> = (0..n)
+        let mut u: Vec<Vec<f64>> = (0..n)
             .map(|_| vec![p1.next_value(), p2.next_value()])
             .collect();
+        // A host that skipped every 97th sample: the rig, missing the answer, held its output
+        // one interval more (the interval that ends at the skipped sample takes the next one's
+        // voltage, as the rig side's zero-order hold does).
+        let skipped = |k: usize| k % 97 == 50;
+        for k in (1..n).rev() {
+            if skipped(k) {
+                u[k - 1] = u[k].clone();
+            }
+        }
         let y = truth.simulate(&u);
-        // Rows as a host that skipped every 97th sample records them.
-        let kept: Vec<usize> = (0..n).filter(|k| k % 97 != 50).collect();
+        let kept: Vec<usize> = (0..n).filter(|&k| !skipped(k)).collect();
         let col = |f: &dyn Fn(usize) -> f64| kept.iter().map(|&k| f(k)).collect::<Vec<f64>>();
         let y_m = [col(&|k| y[k][0] * 1e-3), col(&|k| y[k][1] * 1e-3)];
         let ua = [
@@ -356,6 +379,13 @@ mod tests {
         )
         .unwrap();
         assert_eq!(with.gaps, 41);
+        // The simulation on the tick grid holds over the skipped intervals like the rig did:
+        // exact.
+        assert!(
+            with.fit_percent.iter().all(|f| *f > 99.99),
+            "{:?}",
+            with.fit_percent
+        );
         let err = (with.model.theta() - truth.theta()).amax();
         assert!(err < 1e-8, "theta error {err} with the gaps honoured");
         let without =
@@ -364,6 +394,11 @@ mod tests {
         assert!(
             err_joined > 1e3 * err.max(1e-12),
             "joining rows across gaps must bias θ: {err_joined}"
+        );
+        assert!(
+            without.fit_percent.iter().all(|f| *f < 99.0),
+            "joined rows cannot simulate exactly: {:?}",
+            without.fit_percent
         );
     }
 
