@@ -942,7 +942,8 @@ impl SerialRig {
             self.host_armed = false;
             self.to_answer = None;
             return Some(Err(RigIoError::Other(format!(
-                "{}: the rig disarmed without a fault (rebooted, or another host said HELLO);                  re-arm explicitly",
+                "{}: the rig disarmed without a fault (rebooted, or another host said HELLO); \
+                 re-arm explicitly",
                 self.path
             ))));
         }
