@@ -152,21 +152,28 @@ pub fn identify(
     // Simulated fit from rest at `skip`, driven by the recorded inputs on the rig's tick grid:
     // a skipped tick's interval gets the voltage of the next recorded row (the rig held its
     // output, having missed the answer), and the model is compared at the recorded rows only.
+    // A gap longer than a second is filled with one interval only (a reconnect, a rebooted rig
+    // or a damaged file must not make the grid huge).
+    const MAX_FILL_TICKS: u64 = 400;
     let tick_of = |k: usize| ticks.and_then(|t| t.get(k).copied()).unwrap_or(k as u64);
-    let t_first = tick_of(skip);
     let mut u_seq: Vec<Vec<f64>> = Vec::with_capacity(n - skip);
     let mut at_row: Vec<usize> = Vec::with_capacity(n - skip);
     for k in skip..n {
-        // Row k is tick τ_k; ticks τ_{k-1}+1 .. τ_k are intervals ending at or before it.
-        let tau = tick_of(k).max(t_first + u_seq.len() as u64);
-        at_row.push((tau - t_first) as usize);
+        // Row k sits at grid point `u_seq.len()`; the intervals up to the next row's tick get
+        // the next row's applied voltage.
+        at_row.push(u_seq.len());
         let next = (k + 1).min(n - 1);
-        let next_tau = if k + 1 < n {
-            tick_of(k + 1).max(tau + 1)
+        let steps = if k + 1 < n {
+            let d = tick_of(k + 1).saturating_sub(tick_of(k));
+            if (1..=MAX_FILL_TICKS).contains(&d) {
+                d
+            } else {
+                1
+            }
         } else {
-            tau + 1
+            1
         };
-        for _ in tau..next_tau {
+        for _ in 0..steps {
             u_seq.push(vec![u_applied_v[0][next], u_applied_v[1][next]]);
         }
     }
@@ -400,6 +407,51 @@ mod tests {
             "joined rows cannot simulate exactly: {:?}",
             without.fit_percent
         );
+    }
+
+    #[test]
+    fn a_huge_tick_jump_does_not_blow_up_the_simulation_grid() {
+        let truth = ArxModel::from_toml_str(crate::scenario::TABLE1_TOML, "t").unwrap();
+        let mut p1 = Prbs::new(5.0, 10, 1);
+        let mut p2 = Prbs::new(5.0, 10, 2);
+        let u: Vec<Vec<f64>> = (0..800)
+            .map(|_| vec![p1.next_value(), p2.next_value()])
+            .collect();
+        let y = truth.simulate(&u);
+        let y_m = [
+            y.iter().map(|r| r[0] * 1e-3).collect::<Vec<_>>(),
+            y.iter().map(|r| r[1] * 1e-3).collect::<Vec<_>>(),
+        ];
+        let ua = [
+            (0..800)
+                .map(|k| if k == 0 { 0.0 } else { u[k - 1][0] })
+                .collect::<Vec<_>>(),
+            (0..800)
+                .map(|k| if k == 0 { 0.0 } else { u[k - 1][1] })
+                .collect::<Vec<_>>(),
+        ];
+        // A damaged file (or a rebooted rig): the tick jumps by 10^15 half way.
+        let ticks: Vec<u64> = (0..800u64)
+            .map(|k| {
+                if k < 400 {
+                    k
+                } else {
+                    k + 1_000_000_000_000_000
+                }
+            })
+            .collect();
+        let id = identify(
+            [&y_m[0], &y_m[1]],
+            [&ua[0], &ua[1]],
+            Some(&ticks),
+            2,
+            2,
+            0.0025,
+            0,
+        )
+        .unwrap();
+        assert_eq!(id.gaps, 1);
+        assert!(id.fit_percent[0].is_finite());
     }
 
     #[test]
