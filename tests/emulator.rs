@@ -281,6 +281,9 @@ fn a_prbs_run_over_the_bridge_feeds_identify_and_replay() {
     let twin = dia.latest(replay.stores.dia.twin[0]).unwrap().value;
     let resid = dia.latest(replay.stores.dia.residual[0]).unwrap().value;
     assert!(twin.is_finite() && resid.is_finite(), "{twin} {resid}");
+    // The rig view of the replay draws the twin beside the measured masses.
+    let mid = 0.5 * (replay.span_s.0 + replay.span_s.1);
+    assert!(replay.pose_at(mid).twin_x_m.is_some());
 }
 
 #[test]

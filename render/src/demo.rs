@@ -99,6 +99,7 @@ pub fn synthetic_sample(t_s: f64, geo: &RigGeometry) -> ([f64; 8], RigPose) {
             x1.abs() >= geo.end_stop_travel_m[0] * 1e3,
             x2.abs() >= stop_mm,
         ],
+        twin_x_m: None,
     };
     ([x1, r1, x2, r2, u1, u2, e1, tick], pose)
 }

@@ -39,7 +39,9 @@ impl PoleReading {
 pub struct Identified {
     /// The model (outputs in mm).
     pub model: ArxModel,
-    /// Simulated fit per output [%] (MATLAB's `compare`), on the identification data.
+    /// Simulated fit per output [%] (MATLAB's `compare`), on the identification data: the model
+    /// runs free on the recorded inputs (on the rig's tick grid), its first max(na, nb) outputs
+    /// from the data as initial conditions, fit = 100 (1 − ‖y − ŷ‖ / ‖y − mean y‖).
     pub fit_percent: [f64; AXES],
     /// One-step-ahead prediction fit per output [%] (`compare(data, model, 1)`): ŷ(k) = θᵀΨ(k)
     /// from the measured past. Meaningful even for an unstable model or closed-loop data, where
@@ -78,9 +80,8 @@ pub enum IdentifyError {
 ///
 /// `ticks`, when given, is the rig's tick of each row. Where it jumps by more than one (samples a
 /// late host skipped on a physical rig) the regressor starts over: no equation spans a gap, so
-/// rows that are not one tick apart are never treated as if they were. The simulated fit runs
-/// on the tick grid, the skipped intervals holding the next row's voltage (as the rig does when
-/// it misses an answer); the count of gaps is in [`Identified::gaps`].
+/// rows that are not one tick apart are never treated as if they were; the count of gaps is in
+/// [`Identified::gaps`]. The simulated fit is described at [`Identified::fit_percent`].
 pub fn identify(
     y_m: [&[f64]; AXES],
     u_applied_v: [&[f64]; AXES],
@@ -149,43 +150,7 @@ pub fn identify(
     }
     let model = ArxModel::new(m, na, nb, theta, OutputUnit::Mm, 1.0 / dt_s)
         .map_err(|e| IdentifyError::Data(e.to_string()))?;
-    // Simulated fit from rest at `skip`, driven by the recorded inputs on the rig's tick grid:
-    // a skipped tick's interval gets the voltage of the next recorded row (the rig held its
-    // output, having missed the answer), and the model is compared at the recorded rows only.
-    // A gap longer than a second is filled with one interval only (a reconnect, a rebooted rig
-    // or a damaged file must not make the grid huge).
-    const MAX_FILL_TICKS: u64 = 400;
-    let tick_of = |k: usize| ticks.and_then(|t| t.get(k).copied()).unwrap_or(k as u64);
-    let mut u_seq: Vec<Vec<f64>> = Vec::with_capacity(n - skip);
-    let mut at_row: Vec<usize> = Vec::with_capacity(n - skip);
-    for k in skip..n {
-        // Row k sits at grid point `u_seq.len()`; the intervals up to the next row's tick get
-        // the next row's applied voltage.
-        at_row.push(u_seq.len());
-        let next = (k + 1).min(n - 1);
-        let steps = if k + 1 < n {
-            let d = tick_of(k + 1).saturating_sub(tick_of(k));
-            if (1..=MAX_FILL_TICKS).contains(&d) {
-                d
-            } else {
-                1
-            }
-        } else {
-            1
-        };
-        for _ in 0..steps {
-            u_seq.push(vec![u_applied_v[0][next], u_applied_v[1][next]]);
-        }
-    }
-    let y_hat = model.simulate(&u_seq);
-    let mut fit = [0.0; AXES];
-    for i in 0..m {
-        let meas: Vec<f64> = (skip..n)
-            .map(|k| y_m[i][k] * 1e3 - y_m[i][skip] * 1e3)
-            .collect();
-        let sim: Vec<f64> = at_row.iter().map(|&j| y_hat[j][i]).collect();
-        fit[i] = fit_percent(&meas, &sim).unwrap_or(f64::NAN);
-    }
+    let fit = simulated_fit(&model, y_m, u_applied_v, ticks, skip, n)?;
     // One-step-ahead prediction over the same equations.
     let mut reg = Regressor::new(m, na, nb);
     let mut pred: [Vec<f64>; AXES] = [Vec::new(), Vec::new()];
@@ -236,6 +201,67 @@ pub fn identify(
         samples: equations,
         gaps,
     })
+}
+
+/// The simulated fit per output [%] (MATLAB's `compare`): the model runs free on the recorded
+/// inputs from row `skip`, its first max(na, nb) outputs taken from the data as initial
+/// conditions (so a run that does not start at rest is compared fairly), and is compared with
+/// the measured outputs after them. It runs on the rig's tick grid: a skipped tick's interval
+/// holds the next recorded row's voltage (the rig held its output, having missed the answer).
+fn simulated_fit(
+    model: &ArxModel,
+    y_m: [&[f64]; AXES],
+    u_applied_v: [&[f64]; AXES],
+    ticks: Option<&[u64]>,
+    skip: usize,
+    n: usize,
+) -> Result<[f64; AXES], IdentifyError> {
+    // A gap longer than a second is bridged by one interval only (a reconnect, a rebooted rig
+    // or a damaged file must not make the grid huge).
+    const MAX_FILL_TICKS: u64 = 400;
+    let tick_of = |k: usize| ticks.and_then(|t| t.get(k).copied()).unwrap_or(k as u64);
+    let u_at = |k: usize| [u_applied_v[0][k], u_applied_v[1][k]];
+    // (the recorded row at this grid point, the voltage over the interval ending there)
+    let mut grid: Vec<(Option<usize>, [f64; AXES])> = Vec::with_capacity(n.saturating_sub(skip));
+    for k in skip..n {
+        if k > skip {
+            let d = tick_of(k).saturating_sub(tick_of(k - 1));
+            let missing = if (2..=MAX_FILL_TICKS).contains(&d) {
+                d - 1
+            } else {
+                0
+            };
+            for _ in 0..missing {
+                grid.push((None, u_at(k)));
+            }
+        }
+        grid.push((Some(k), u_at(k)));
+    }
+    let history = model.na().max(model.nb());
+    let mut reg = Regressor::new(AXES, model.na(), model.nb());
+    let mut meas: [Vec<f64>; AXES] = [Vec::new(), Vec::new()];
+    let mut sim: [Vec<f64>; AXES] = [Vec::new(), Vec::new()];
+    for (j, (row, u)) in grid.iter().enumerate() {
+        reg.push_u(u);
+        let yh = model.predict(reg.psi());
+        let y_next: [f64; AXES] = match row {
+            Some(k) if j < history => [y_m[0][*k] * 1e3, y_m[1][*k] * 1e3],
+            Some(k) => {
+                for i in 0..AXES {
+                    meas[i].push(y_m[i][*k] * 1e3);
+                    sim[i].push(yh[i]);
+                }
+                [yh[0], yh[1]]
+            }
+            None => [yh[0], yh[1]],
+        };
+        reg.push_y(&y_next);
+    }
+    let mut fit = [0.0; AXES];
+    for i in 0..AXES {
+        fit[i] = fit_percent(&meas[i], &sim[i]).unwrap_or(f64::NAN);
+    }
+    Ok(fit)
 }
 
 /// Identifies from a trace file (simulated or from the real rig).
@@ -406,6 +432,35 @@ mod tests {
             without.fit_percent.iter().all(|f| *f < 99.0),
             "joined rows cannot simulate exactly: {:?}",
             without.fit_percent
+        );
+    }
+
+    #[test]
+    fn a_run_that_does_not_start_at_rest_is_compared_fairly() {
+        // The data start 600 ticks into a PRBS run: the plant is moving and away from rest.
+        let truth = ArxModel::from_toml_str(crate::scenario::TABLE1_TOML, "t").unwrap();
+        let mut p1 = Prbs::new(5.0, 10, 1);
+        let mut p2 = Prbs::new(5.0, 10, 2);
+        let n = 3000;
+        let u: Vec<Vec<f64>> = (0..n)
+            .map(|_| vec![p1.next_value(), p2.next_value()])
+            .collect();
+        let y = truth.simulate(&u);
+        let from = 600;
+        let y_m = [
+            (from..n).map(|k| y[k][0] * 1e-3).collect::<Vec<_>>(),
+            (from..n).map(|k| y[k][1] * 1e-3).collect::<Vec<_>>(),
+        ];
+        let ua = [
+            (from..n).map(|k| u[k - 1][0]).collect::<Vec<_>>(),
+            (from..n).map(|k| u[k - 1][1]).collect::<Vec<_>>(),
+        ];
+        assert!(y_m[0][0].abs() > 1e-3, "the data must start displaced");
+        let id = identify([&y_m[0], &y_m[1]], [&ua[0], &ua[1]], None, 2, 2, 0.0025, 0).unwrap();
+        assert!(
+            id.fit_percent.iter().all(|f| *f > 99.99),
+            "initial conditions from the data: {:?}",
+            id.fit_percent
         );
     }
 

@@ -59,6 +59,8 @@ struct PoseColumns {
     wheel_rad: [Vec<f64>; AXES],
     sat: [Vec<f64>; AXES],
     stop: [Vec<f64>; AXES],
+    /// The shadow twin's positions (traces from a physical rig), empty otherwise.
+    twin_m: [Vec<f64>; AXES],
     pinion_radius_m: [f64; AXES],
 }
 
@@ -201,6 +203,7 @@ impl Replay {
             pose_cols.wheel_rad = wh;
             pose_cols.sat = sat;
             pose_cols.stop = stop;
+            pose_cols.twin_m = twin;
         }
         let spec = loaded
             .as_ref()
@@ -245,13 +248,17 @@ impl Replay {
         let row = self.row_at(t_s);
         let p = &self.pose_cols;
         let flag = |c: &[f64]| at(c, row) > 0.5;
-        pose_from_sample(
-            [at(&p.x_m[0], row), at(&p.x_m[1], row)],
-            p.pinion_radius_m,
-            [at(&p.wheel_rad[0], row), at(&p.wheel_rad[1], row)],
-            [flag(&p.sat[0]), flag(&p.sat[1])],
-            [flag(&p.stop[0]), flag(&p.stop[1])],
-        )
+        let twin = [at(&p.twin_m[0], row), at(&p.twin_m[1], row)];
+        RigPose {
+            twin_x_m: twin.iter().all(|v| v.is_finite()).then_some(twin),
+            ..pose_from_sample(
+                [at(&p.x_m[0], row), at(&p.x_m[1], row)],
+                p.pinion_radius_m,
+                [at(&p.wheel_rad[0], row), at(&p.wheel_rad[1], row)],
+                [flag(&p.sat[0]), flag(&p.sat[1])],
+                [flag(&p.stop[0]), flag(&p.stop[1])],
+            )
+        }
     }
 
     /// The z-plane at `t_s`: the estimate θ(t) recorded in the trace, redesigned with the

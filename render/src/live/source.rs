@@ -137,13 +137,17 @@ impl Source {
                     wheel_angle_rad: q.wheel_angle_rad,
                     saturated,
                     end_stop: q.end_stop.map(|c| c != EndStopContact::None),
+                    twin_x_m: None,
                 }
             }
             Source::Serial(s) => {
                 // The measured positions; the wheels are the rig's own, not measured: drawn still.
                 let y = s.last.map_or([0.0; AXES], |x| x.y_m);
                 let stop = s.last.map_or([false; AXES], |x| x.status.end_stop);
-                pose_from_sample(y, s.pinion_radius_m, [0.0; AXES], saturated, stop)
+                RigPose {
+                    twin_x_m: s.mirror.shadow_m(),
+                    ..pose_from_sample(y, s.pinion_radius_m, [0.0; AXES], saturated, stop)
+                }
             }
         }
     }
@@ -249,5 +253,6 @@ pub fn pose_from_sample(
         wheel_angle_rad: [finite(wheel_angle_rad[0]), finite(wheel_angle_rad[1])],
         saturated,
         end_stop,
+        twin_x_m: None,
     }
 }

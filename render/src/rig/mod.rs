@@ -29,6 +29,9 @@ pub struct RigPose {
     pub saturated: [bool; 2],
     /// The mass touches an end stop (mass and stops drawn orange).
     pub end_stop: [bool; 2],
+    /// The shadow twin's displacement of M1 and M2 beside a physical rig [m], drawn as an orange
+    /// outline around each mass's footprint (`None`: no twin).
+    pub twin_x_m: Option<[f64; 2]>,
 }
 
 /// Dimensions of the drawn rig [m]. The default is a benchtop rig about 0.7 m tall.

@@ -250,6 +250,8 @@ mod palette {
     pub const WHEEL: u32 = 0xe6e8eb;
     pub const ECCENTRIC: u32 = 0x1c1f24;
     pub const MARK: u32 = 0xc0392b;
+    /// The shadow twin's outline (the twin colour of the plots).
+    pub const TWIN: u32 = 0xff9f43;
 }
 
 /// Where each part is drawn for a pose (heights in metres, exaggeration applied).
@@ -364,6 +366,19 @@ pub fn build(pose: &RigPose, geo: &RigGeometry, opts: &RigViewOptions) -> Mesh {
                 24,
                 mat(stop_c, 0.3),
             );
+        }
+
+        // The shadow twin: a thin frame around the mass's footprint at the twin's height.
+        if let Some(tw) = pose.twin_x_m
+            && tw[i].is_finite()
+        {
+            let zt = rest + k * tw[i] as f32;
+            let (ox, oy, t) = (mx + 0.012, my + 0.012, 0.003f32);
+            let c = mat(palette::TWIN, 0.2);
+            m.aabb([-ox, -oy, zt - t], [ox, -oy + t, zt + t], c);
+            m.aabb([-ox, oy - t, zt - t], [ox, oy, zt + t], c);
+            m.aabb([-ox, -oy, zt - t], [-ox + t, oy, zt + t], c);
+            m.aabb([ox - t, -oy, zt - t], [ox, oy, zt + t], c);
         }
 
         // The mass: a block around the pillar.

@@ -363,10 +363,15 @@ impl RigView {
             &mut x,
             &format!("motion ×{:.0}", self.options.motion_exaggeration),
         );
+        let twin = pose.twin_x_m.is_some();
         for (label, c) in [
             ("saturated", Color32::from_rgb(0xe5, 0x48, 0x4d)),
             ("end stop", Color32::from_rgb(0xff, 0x8a, 0x1f)),
-        ] {
+            ("twin", Color32::from_rgb(0xff, 0x9f, 0x43)),
+        ]
+        .into_iter()
+        .filter(|(l, _)| *l != "twin" || twin)
+        {
             x += 8.0;
             let sw = egui::Rect::from_center_size(egui::pos2(x + 5.0, y), egui::vec2(10.0, 10.0));
             painter.rect_filled(sw, 2.0, c);
@@ -415,6 +420,7 @@ mod tests {
                 wheel_angle_rad: [0.7, 2.1],
                 saturated: [true, false],
                 end_stop: [false, true],
+                twin_x_m: None,
             },
         });
         h.run_steps(2);
@@ -435,6 +441,31 @@ mod tests {
             .count();
         assert!(orange > 200, "M2 at its end stop is orange: {orange}");
         h.snapshot("rig_view");
+    }
+
+    #[test]
+    fn the_shadow_twin_is_drawn_as_an_orange_outline() {
+        let orange = |twin: Option<[f64; 2]>| {
+            let mut h = harness(State {
+                view: RigView::default(),
+                pose: RigPose {
+                    x_m: [0.002, -0.003],
+                    twin_x_m: twin,
+                    ..RigPose::default()
+                },
+            });
+            h.run_steps(2);
+            let img = h.render().expect("render");
+            img.pixels()
+                .filter(|p| p[0] > 190 && (110..200).contains(&p[1]) && p[2] < 120)
+                .count()
+        };
+        let without = orange(None);
+        let with = orange(Some([0.006, 0.004]));
+        assert!(
+            with > without + 150,
+            "twin outline pixels: {with} with the twin, {without} without"
+        );
     }
 
     #[test]
