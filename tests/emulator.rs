@@ -148,42 +148,58 @@ fn self_tuning_closes_the_loop_on_the_emulated_rig_for_10_s() {
 #[test]
 fn a_stall_past_20_ms_stops_the_law_and_keeps_the_trace() {
     let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let t = tmp("stall");
-    let link = t.join("rig");
-    let (_emu, path) = emulate(
-        &[
-            "--duration-s",
-            "30",
-            "--stall-at-s",
-            "2.5",
-            "--stall-ms",
-            "80",
-        ],
-        &link,
-    );
-    let sc = serial_scenario(&t, &path, 20.0);
-    let out = rig()
-        .args(["run", "--quiet", "--no-plots", "--out"])
-        .arg(t.join("o"))
-        .arg(&sc)
-        .output()
-        .unwrap();
-    assert!(!out.status.success(), "the run must stop on the stall");
-    let e = String::from_utf8_lossy(&out.stderr);
-    let o = String::from_utf8_lossy(&out.stdout);
-    assert!(e.contains("failed") || o.contains("STOPPED"), "{o}{e}");
-    let trace = std::fs::read_to_string(t.join("o/serial/trace.csv")).unwrap();
-    let rows = trace.lines().count() - 1;
-    // It ran until the stall (about 2.5 s after the emulator started), not the full 20 s.
-    assert!(rows > 100 && rows < 8000, "{rows} rows");
-    let m: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(t.join("o/serial/metrics.json")).unwrap())
+    // A fresh emulator per attempt, its link stalled for 80 ms 2.5 s after it starts. An
+    // attempt that a scheduling stall of this machine stops before the injected one (a stale
+    // link or the rig's watchdog in the first 2 s) says so and is retried, up to three times.
+    for attempt in 1..=3 {
+        let t = tmp(&format!("stall{attempt}"));
+        let link = t.join("rig");
+        let (_emu, path) = emulate(
+            &[
+                "--duration-s",
+                "30",
+                "--stall-at-s",
+                "2.5",
+                "--stall-ms",
+                "80",
+            ],
+            &link,
+        );
+        let sc = serial_scenario(&t, &path, 20.0);
+        let out = rig()
+            .args(["run", "--quiet", "--no-plots", "--out"])
+            .arg(t.join("o"))
+            .arg(&sc)
+            .output()
             .unwrap();
-    assert!(
-        m["stopped"].as_str().unwrap().contains("link stale"),
-        "{}",
-        m["stopped"]
-    );
+        assert!(!out.status.success(), "the run must stop on the stall");
+        let e = String::from_utf8_lossy(&out.stderr);
+        let o = String::from_utf8_lossy(&out.stdout);
+        assert!(e.contains("failed") || o.contains("STOPPED"), "{o}{e}");
+        let trace = std::fs::read_to_string(t.join("o/serial/trace.csv")).unwrap();
+        let rows = trace.lines().count() - 1;
+        let m: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(t.join("o/serial/metrics.json")).unwrap(),
+        )
+        .unwrap();
+        let why = m["stopped"].as_str().unwrap_or_default().to_string();
+        eprintln!("attempt {attempt}: stopped after {rows} rows: {why}");
+        assert!(
+            why.contains("link stale") || why.contains("watchdog"),
+            "only a stall may stop it: {why}"
+        );
+        // The run starts within 0.25 s of the emulator (measured: 2.50 s of rows at the stop)
+        // and the stall comes at 2.5 s, so the injected stall stops it between rows 900 and 1100
+        // (2.25-2.75 s of the run); an earlier stop is one of this machine's own stalls.
+        if rows < 900 {
+            continue;
+        }
+        // It ran until the stall, not the full 20 s, and the stall stopped it as stale.
+        assert!(rows <= 1100, "{rows} rows: the stall did not stop it");
+        assert!(why.contains("link stale"), "{why}");
+        return;
+    }
+    panic!("three attempts stopped by scheduling stalls before the injected one");
 }
 
 #[test]
