@@ -2,7 +2,8 @@
 //! `valgrind --tool=callgrind target/release/examples/tick_profile redesign|frozen|solve N`.
 //! `redesign`: data the estimators keep learning from (every tick redesigns); `frozen`: data the
 //! model predicts exactly (the dead zone holds θ, no redesign); `solve`: the Diophantine solve
-//! alone. Instruction counts are repeatable where wall time on this shared machine is not.
+//! alone; `timed N`: the mean wall time per tick over N passes of the redesign data. Instruction
+//! counts are repeatable where wall time on this shared machine is not.
 
 use controller::arx::ArxModel;
 use controller::design::{DesignSpec, Designer};
@@ -53,6 +54,25 @@ fn main() {
             for _ in 0..n {
                 black_box(d.solve_theta(black_box(model.theta())).ok());
             }
+        }
+        "timed" => {
+            // Wall time per tick over `n` passes of the 4000-tick redesign data (reset between
+            // passes, as the criterion bench does), for comparison with the criterion median.
+            let data = samples(&model, true, 4000);
+            let mut law = SelfTuning::new(model.clone(), SelfTuningConfig::default()).expect("law");
+            let t0 = std::time::Instant::now();
+            for _ in 0..n.max(1) {
+                for s in &data {
+                    black_box(law.step(black_box(s), &[0.0, 0.0]));
+                }
+                law.reset();
+            }
+            let per = t0.elapsed().as_secs_f64() / (n.max(1) * data.len()) as f64;
+            eprintln!(
+                "timed: {:.3} µs per tick (mean of {} ticks)",
+                per * 1e6,
+                n.max(1) * 4000
+            );
         }
         m => {
             let data = samples(&model, m == "redesign", n);
