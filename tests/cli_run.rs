@@ -234,6 +234,15 @@ fn identify_recovers_the_rig_from_the_identification_run() {
     assert!(out.status.success());
     let s = String::from_utf8_lossy(&out.stdout);
     assert!(s.contains("Simulated fit") && s.contains("Table 1"), "{s}");
+    // The fit plot beside the model: a real image, not blank.
+    let png = image::open(t.join("id.png")).expect("the identification plot");
+    assert!(png.width() > 800 && png.height() > 500);
+    let rgb = png.to_rgb8();
+    let inked = rgb
+        .pixels()
+        .filter(|p| p.0.iter().any(|&c| c < 200))
+        .count();
+    assert!(inked > 20_000, "{inked} non-white pixels");
     // The same data give the same model as the run's own identification, and it designs.
     let a = controller::arx::ArxModel::from_toml_file(&model).unwrap();
     let b = controller::arx::ArxModel::from_toml_file(

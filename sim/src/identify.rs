@@ -204,10 +204,8 @@ pub fn identify(
 }
 
 /// The simulated fit per output [%] (MATLAB's `compare`): the model runs free on the recorded
-/// inputs from row `skip`, its first max(na, nb) outputs taken from the data as initial
-/// conditions (so a run that does not start at rest is compared fairly), and is compared with
-/// the measured outputs after them. It runs on the rig's tick grid: a skipped tick's interval
-/// holds the next recorded row's voltage (the rig held its output, having missed the answer).
+/// inputs from row `skip` ([`simulate_rows`]) and is compared with the measured outputs after
+/// the rows it took as initial conditions.
 fn simulated_fit(
     model: &ArxModel,
     y_m: [&[f64]; AXES],
@@ -216,9 +214,35 @@ fn simulated_fit(
     skip: usize,
     n: usize,
 ) -> Result<[f64; AXES], IdentifyError> {
+    let (sim, warm) = simulate_rows(model, y_m, u_applied_v, ticks, skip, n);
+    let per_m = model.output_unit().per_metre();
+    let mut fit = [0.0; AXES];
+    for i in 0..AXES {
+        let meas: Vec<f64> = (skip + warm..n).map(|k| y_m[i][k] * per_m).collect();
+        let s: Vec<f64> = sim[warm..].iter().map(|y| y[i]).collect();
+        fit[i] = fit_percent(&meas, &s).unwrap_or(f64::NAN);
+    }
+    Ok(fit)
+}
+
+/// The model's free-run simulation on recorded data, one output pair per row from `skip` on
+/// [model units]: its first max(na, nb) outputs are taken from the data as initial conditions (a
+/// run that does not start at rest is simulated fairly; those rows hold the measured values, and
+/// their count is returned beside), then it runs on the recorded inputs alone. It runs on the
+/// rig's tick grid: a skipped tick's interval holds the next recorded row's voltage (the rig held
+/// its output, having missed the answer).
+pub fn simulate_rows(
+    model: &ArxModel,
+    y_m: [&[f64]; AXES],
+    u_applied_v: [&[f64]; AXES],
+    ticks: Option<&[u64]>,
+    skip: usize,
+    n: usize,
+) -> (Vec<[f64; AXES]>, usize) {
     // A gap longer than a second is bridged by one interval only (a reconnect, a rebooted rig
     // or a damaged file must not make the grid huge).
     const MAX_FILL_TICKS: u64 = 400;
+    let per_m = model.output_unit().per_metre();
     let tick_of = |k: usize| ticks.and_then(|t| t.get(k).copied()).unwrap_or(k as u64);
     let u_at = |k: usize| [u_applied_v[0][k], u_applied_v[1][k]];
     // (the recorded row at this grid point, the voltage over the interval ending there)
@@ -239,29 +263,24 @@ fn simulated_fit(
     }
     let history = model.na().max(model.nb());
     let mut reg = Regressor::new(AXES, model.na(), model.nb());
-    let mut meas: [Vec<f64>; AXES] = [Vec::new(), Vec::new()];
-    let mut sim: [Vec<f64>; AXES] = [Vec::new(), Vec::new()];
+    let mut rows = Vec::with_capacity(n.saturating_sub(skip));
+    let mut warm = 0;
     for (j, (row, u)) in grid.iter().enumerate() {
         reg.push_u(u);
         let yh = model.predict(reg.psi());
         let y_next: [f64; AXES] = match row {
-            Some(k) if j < history => [y_m[0][*k] * 1e3, y_m[1][*k] * 1e3],
-            Some(k) => {
-                for i in 0..AXES {
-                    meas[i].push(y_m[i][*k] * 1e3);
-                    sim[i].push(yh[i]);
-                }
-                [yh[0], yh[1]]
+            Some(k) if j < history && y_m[0][*k].is_finite() && y_m[1][*k].is_finite() => {
+                warm += 1;
+                [y_m[0][*k] * per_m, y_m[1][*k] * per_m]
             }
-            None => [yh[0], yh[1]],
+            _ => [yh[0], yh[1]],
         };
+        if row.is_some() {
+            rows.push(y_next);
+        }
         reg.push_y(&y_next);
     }
-    let mut fit = [0.0; AXES];
-    for i in 0..AXES {
-        fit[i] = fit_percent(&meas[i], &sim[i]).unwrap_or(f64::NAN);
-    }
-    Ok(fit)
+    (rows, warm)
 }
 
 /// Identifies from a trace file (simulated or from the real rig).
@@ -305,26 +324,29 @@ pub fn identify_trace(
     )
 }
 
-/// The model's simulated outputs [m] on a trace's applied inputs, from rest at the first row: the
-/// dashed line of the paper's Fig. 2.
+/// The model's simulated outputs [m] on a trace's applied inputs, one per row ([`simulate_rows`]:
+/// initial conditions from the first rows, the rig's tick grid): the dashed line of the paper's
+/// Fig. 2.
 pub fn simulate_on_trace(
     model: &ArxModel,
     trace: &TraceReader,
 ) -> Result<[Vec<f64>; AXES], IdentifyError> {
+    let y1 = trace.require("y1_m")?;
+    let y2 = trace.require("y2_m")?;
     let u1 = trace.require("u1_applied_v")?;
     let u2 = trace.require("u2_applied_v")?;
-    let n = u1.len().min(u2.len());
+    let n = [y1.len(), y2.len(), u1.len(), u2.len()]
+        .into_iter()
+        .min()
+        .unwrap_or(0);
+    let ticks: Option<Vec<u64>> = trace
+        .column("tick")
+        .map(|c| c.iter().map(|v| v.max(0.0) as u64).collect());
+    let (rows, _) = simulate_rows(model, [y1, y2], [u1, u2], ticks.as_deref(), 0, n);
     let per_m = model.output_unit().per_metre();
-    let u_seq: Vec<Vec<f64>> = (0..n)
-        .map(|k| {
-            let next = (k + 1).min(n.saturating_sub(1));
-            vec![u1[next], u2[next]]
-        })
-        .collect();
-    let y = model.simulate(&u_seq);
     Ok([
-        y.iter().map(|r| r[0] / per_m).collect(),
-        y.iter().map(|r| r[1] / per_m).collect(),
+        rows.iter().map(|r| r[0] / per_m).collect(),
+        rows.iter().map(|r| r[1] / per_m).collect(),
     ])
 }
 

@@ -24,6 +24,10 @@ pub struct IdentifyArgs {
     /// Where to write the model TOML (default: next to the trace, `identified.toml`).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Skip the plot of the data against the model's simulation (written beside the model, with
+    /// the extension `.png`).
+    #[arg(long)]
+    pub no_plot: bool,
 }
 
 /// Runs `rig identify`.
@@ -61,6 +65,10 @@ pub fn run(args: &IdentifyArgs) -> Result<()> {
             args.na,
             args.nb
         ));
+    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("creating the folder {}", dir.display()))?;
+    }
     model.write_toml_file(&out)?;
     println!(
         "Identified a 2x2 ARX({}, {}) from {} samples of {}",
@@ -76,6 +84,23 @@ pub fn run(args: &IdentifyArgs) -> Result<()> {
         );
     }
     println!("Model written to {}", out.display());
+    if !args.no_plot {
+        let png = out.with_extension("png");
+        let y_hat = sim::identify::simulate_on_trace(&model, &trace)
+            .with_context(|| format!("simulating the model on {}", args.data.display()))?;
+        render::report::identification_plot(
+            &trace,
+            &y_hat,
+            id.fit_percent,
+            &png,
+            &format!(
+                "{}: data (solid) and the identified model's simulation (dashed)",
+                args.data.display()
+            ),
+        )
+        .with_context(|| format!("writing {}", png.display()))?;
+        println!("Plot written to {}", png.display());
+    }
     println!("\n{}", fit_report(&id));
     println!("\nDiagonal poles vs the paper's Table 1:");
     println!(
