@@ -4,7 +4,7 @@
 //! Keys (when no text field has the keyboard): Esc engages the e-stop (only the button releases
 //! it), Space plays / pauses, `.` steps one tick while paused.
 
-use crate::live::{Commands, LiveSnapshot, LoopCommand, Speed};
+use crate::live::{Commands, LinkStatus, LiveSnapshot, LoopCommand, Speed};
 use eframe::egui::{self, Color32, Key, RichText, Ui};
 use std::path::PathBuf;
 
@@ -89,15 +89,24 @@ impl RunControls {
             self.send(LoopCommand::Pause(!self.snapshot.paused));
         }
         if self.snapshot.paused
+            && !self.physical()
             && ctx.input_mut(|i| i.consume_key(egui::Modifiers::NONE, Key::Period))
         {
             self.send(LoopCommand::Step(self.step_ticks));
         }
     }
 
+    /// The loop drives a physical rig (or the emulator): its timer is the clock, so there is no
+    /// single-tick step and no speed to choose.
+    fn physical(&self) -> bool {
+        matches!(self.snapshot.link, LinkStatus::Serial { .. })
+    }
+
     /// The controls, in a horizontal row.
     pub fn ui(&mut self, ui: &mut Ui) {
         let s = self.snapshot.clone();
+        let physical = self.physical();
+        const CLOCK: &str = "The rig is the clock master: it ticks at its own 400 Hz";
         ui.horizontal(|ui| {
             let (label, hover) = if s.paused {
                 ("Run", "Run the loop (Space)")
@@ -108,8 +117,13 @@ impl RunControls {
                 self.send(LoopCommand::Pause(!s.paused));
             }
             if ui
-                .add_enabled(s.paused, egui::Button::new("Step"))
+                .add_enabled(s.paused && !physical, egui::Button::new("Step"))
                 .on_hover_text("Run one tick (2.5 ms) while paused ('.')")
+                .on_disabled_hover_text(if physical {
+                    CLOCK
+                } else {
+                    "Pause first ('.' steps while paused)"
+                })
                 .clicked()
             {
                 self.send(LoopCommand::Step(self.step_ticks));
@@ -118,7 +132,11 @@ impl RunControls {
             ui.label("Speed");
             for sp in Speed::ALL {
                 if ui
-                    .selectable_label(s.speed == sp, sp.label())
+                    .add_enabled(
+                        !physical,
+                        egui::Button::selectable(s.speed == sp, sp.label()),
+                    )
+                    .on_disabled_hover_text(CLOCK)
                     .on_hover_text(match sp {
                         Speed::Tenth => "0.1× real time",
                         Speed::RealTime => "Real time (400 ticks/s)",
@@ -214,5 +232,53 @@ impl RunControls {
                 }
             });
         });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use egui_kittest::Harness;
+    use egui_kittest::kittest::Queryable;
+
+    fn controls(link: LinkStatus) -> (RunControls, std::sync::mpsc::Receiver<LoopCommand>) {
+        let (tx, rx) = Commands::channel();
+        let mut c = RunControls::new(tx, "t".into(), RunPaths::default());
+        c.snapshot.paused = true;
+        c.snapshot.link = link;
+        (c, rx)
+    }
+
+    fn clicks_step_and_max(link: LinkStatus) -> Vec<LoopCommand> {
+        let (c, rx) = controls(link);
+        let mut h = Harness::new_ui_state(|ui, c: &mut RunControls| c.ui(ui), c);
+        h.run();
+        h.get_by_label("Step").click();
+        h.get_by_label("max").click();
+        h.run();
+        rx.try_iter().collect()
+    }
+
+    #[test]
+    fn a_physical_rig_has_no_step_and_no_speed() {
+        let sim = clicks_step_and_max(LinkStatus::Simulated);
+        assert!(
+            sim.iter().any(|c| matches!(c, LoopCommand::Step(1)))
+                && sim
+                    .iter()
+                    .any(|c| matches!(c, LoopCommand::SetSpeed(Speed::Max))),
+            "{sim:?}"
+        );
+        let rig = clicks_step_and_max(LinkStatus::Serial {
+            port: "/dev/ttyUSB0".into(),
+            ok: true,
+            missed_commands: 0,
+            detail: None,
+        });
+        assert!(
+            !rig.iter()
+                .any(|c| matches!(c, LoopCommand::Step(_) | LoopCommand::SetSpeed(_))),
+            "{rig:?}"
+        );
     }
 }
