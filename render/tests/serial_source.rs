@@ -1,6 +1,7 @@
 //! The viewer's loop thread driving the emulated rig over a pty (the serial source), with the
-//! scenario's plant as its shadow twin: samples flow, the link is up, the twin's positions and the
-//! residual reach the diagnostics store, and the e-stop still zeroes the output.
+//! scenario's plant as its shadow twin: samples flow, the link is up, the twin tracks the
+//! wheel-less rig within 3 encoder counts (its residual in the diagnostics store), the e-stop
+//! zeroes the output, and a 150 ms stall stops the loop "stale" until Reset re-arms the rig.
 
 use controller::bridge::{EmulatorConfig, PtyEmulator, SerialConfig, SerialRig};
 use render::live::{LinkStatus, LoopCommand, LoopConfig, LoopHandle, SerialConnection};
