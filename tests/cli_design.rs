@@ -1,10 +1,7 @@
 //! `rig design` end to end: the binary, its JSON contract, and its errors.
 
-use std::process::Command;
-
-fn rig() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_rig"))
-}
+mod common;
+use common::rig;
 
 #[test]
 fn design_json_on_table1_places_the_paper_poles() {

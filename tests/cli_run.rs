@@ -1,21 +1,12 @@
 //! `rig check`, `rig run`, `rig identify` and `rig regress` end to end.
 
+mod common;
+use common::{assets, rig};
+
 use std::path::{Path, PathBuf};
-use std::process::Command;
-
-fn rig() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_rig"))
-}
-
-fn assets() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("assets")
-}
 
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("rig-cli-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    common::tmp("cli", name)
 }
 
 fn metrics(dir: &Path) -> serde_json::Value {

@@ -4,23 +4,15 @@
 //! Wall-clock tests on a shared machine: a scheduling stall of 20 ms is a stale link by design,
 //! so the closed loop is retried up to three times, and every attempt's figures are printed.
 
+mod common;
+use common::{assets, rig};
+
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
-
-fn rig() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_rig"))
-}
-
-fn assets() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("assets")
-}
+use std::process::{Child, Stdio};
 
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("rig-emu-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    common::tmp("emu", name)
 }
 
 /// The wall-clock tests run one at a time: two rigs at 400 Hz on two cores starve each other.

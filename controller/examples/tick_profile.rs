@@ -5,43 +5,14 @@
 //! alone; `timed N`: the mean wall time per tick over N passes of the redesign data. Instruction
 //! counts are repeatable where wall time on this shared machine is not.
 
+#[path = "../benches/common/mod.rs"]
+mod common;
+
+use common::{TABLE1, samples};
 use controller::arx::ArxModel;
 use controller::design::{DesignSpec, Designer};
-use controller::io::Sample;
 use controller::law::{ControlLaw, SelfTuning, SelfTuningConfig};
-use controller::signal::Prbs;
 use std::hint::black_box;
-
-const TABLE1: &str = include_str!("../../assets/models/table1.toml");
-
-fn samples(model: &ArxModel, perturb: bool, n: usize) -> Vec<Sample> {
-    let mut plant = model.clone();
-    if perturb {
-        let mut theta = model.theta().clone();
-        theta[(0, 1)] *= 0.99;
-        theta[(1, 3)] *= 0.99;
-        plant.set_theta(theta).expect("finite");
-    }
-    let mut p1 = Prbs::new(2.0, 10, 1);
-    let mut p2 = Prbs::new(2.0, 10, 2);
-    let u: Vec<Vec<f64>> = (0..n)
-        .map(|_| vec![p1.next_value(), p2.next_value()])
-        .collect();
-    let y = plant.simulate(&u);
-    (0..n)
-        .map(|k| Sample {
-            tick: k as u64,
-            t_s: k as f64 * 0.0025,
-            y_m: [y[k][0] * 1e-3, y[k][1] * 1e-3],
-            applied_v: if k > 0 {
-                [u[k - 1][0], u[k - 1][1]]
-            } else {
-                [0.0; 2]
-            },
-            status: Default::default(),
-        })
-        .collect()
-}
 
 fn main() {
     let mut args = std::env::args().skip(1);

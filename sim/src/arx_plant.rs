@@ -10,9 +10,7 @@
 
 use crate::config::{ConfigError, Disturbance, PlantConfig, PlantKind};
 use crate::params::{MAX_WHEEL_SPEED_HZ, RigParams};
-use crate::plant::{
-    Begin, Core, Disturbers, EndStopContact, InitialState, KinematicWheel, Pose, SimPlant,
-};
+use crate::plant::{Begin, Core, Disturbers, InitialState, KinematicWheel, Pose, SimPlant};
 use controller::arx::{ArxModel, Regressor};
 use controller::io::TrueState;
 use controller::{AXES, Axes, Command, RigIo, RigIoError, Sample};
@@ -196,21 +194,14 @@ impl SimPlant for ArxPlant {
     }
 
     fn pose(&self) -> Pose {
-        let x = self.x_m();
-        let y = [self.equilibrium_m[0] + x[0], self.equilibrium_m[1] + x[1]];
-        Pose {
-            t_s: self.core.tick as f64 * self.core.dt_s,
-            y_m: y,
-            x_m: x,
-            spring_length_m: self.params.spring_lengths_m(y),
-            pinion_angle_rad: [
-                x[0] / self.params.motor1.pinion_radius_m,
-                x[1] / self.params.motor2.pinion_radius_m,
-            ],
-            wheel_angle_rad: [self.wheels[0].angle_rad, self.wheels[1].angle_rad],
-            wheel_speed_rad_per_s: [self.wheels[0].speed_rad_s, self.wheels[1].speed_rad_s],
-            end_stop: [EndStopContact::None; AXES],
-        }
+        let t_s = self.core.tick as f64 * self.core.dt_s;
+        crate::plant::reference_pose(
+            &self.params,
+            self.equilibrium_m,
+            t_s,
+            self.x_m(),
+            &self.wheels,
+        )
     }
 }
 

@@ -110,13 +110,15 @@ pub fn identify(
     let m = AXES;
     // Row k may be an equation when it has na, nb rows of gap-free history.
     let history = na.max(nb);
+    // gap_before[k]: rows k − 1 and k are not one rig tick apart.
+    let gap_before: Vec<bool> = (0..n)
+        .map(|k| k > 0 && ticks.is_some_and(|t| t.len() > k && t[k] != t[k - 1] + 1))
+        .collect();
+    let gaps = gap_before.iter().filter(|g| **g).count();
     let mut usable = vec![false; n];
     let mut run = 0usize;
-    let mut gaps = 0usize;
     for (k, ok) in usable.iter_mut().enumerate() {
-        let gap = k > 0 && ticks.is_some_and(|t| t.len() > k && t[k] != t[k - 1] + 1);
-        if gap {
-            gaps += 1;
+        if gap_before[k] {
             run = 0;
         }
         *ok = k >= skip && run >= history;
@@ -128,7 +130,7 @@ pub fn identify(
         .collect();
     let mut equations = 0usize;
     for k in 0..n {
-        if k > 0 && ticks.is_some_and(|t| t.len() > k && t[k] != t[k - 1] + 1) {
+        if gap_before[k] {
             reg = Regressor::new(m, na, nb);
         }
         reg.push_u(&[u_applied_v[0][k], u_applied_v[1][k]]);
@@ -156,7 +158,7 @@ pub fn identify(
     let mut pred: [Vec<f64>; AXES] = [Vec::new(), Vec::new()];
     let mut meas1: [Vec<f64>; AXES] = [Vec::new(), Vec::new()];
     for k in 0..n {
-        if k > 0 && ticks.is_some_and(|t| t.len() > k && t[k] != t[k - 1] + 1) {
+        if gap_before[k] {
             reg = Regressor::new(m, na, nb);
         }
         reg.push_u(&[u_applied_v[0][k], u_applied_v[1][k]]);
@@ -283,6 +285,13 @@ pub fn simulate_rows(
     (rows, warm)
 }
 
+/// The rig's tick of each row, when the trace has a `tick` column (every trace `rig` writes does).
+fn trace_ticks(trace: &TraceReader) -> Option<Vec<u64>> {
+    trace
+        .column("tick")
+        .map(|c| c.iter().map(|v| v.max(0.0) as u64).collect())
+}
+
 /// Identifies from a trace file (simulated or from the real rig).
 pub fn identify_trace(
     trace: &TraceReader,
@@ -306,10 +315,7 @@ pub fn identify_trace(
         return Err(IdentifyError::Data("t_s does not increase".into()));
     }
     let skip = t.partition_point(|v| *v < t[0] + skip_s);
-    // The rig's ticks, when the trace has them (every trace `rig` writes does).
-    let ticks: Option<Vec<u64>> = trace
-        .column("tick")
-        .map(|c| c.iter().map(|v| v.max(0.0) as u64).collect());
+    let ticks = trace_ticks(trace);
     identify(
         [trace.require("y1_m")?, trace.require("y2_m")?],
         [
@@ -339,9 +345,7 @@ pub fn simulate_on_trace(
         .into_iter()
         .min()
         .unwrap_or(0);
-    let ticks: Option<Vec<u64>> = trace
-        .column("tick")
-        .map(|c| c.iter().map(|v| v.max(0.0) as u64).collect());
+    let ticks = trace_ticks(trace);
     let (rows, _) = simulate_rows(model, [y1, y2], [u1, u2], ticks.as_deref(), 0, n);
     let per_m = model.output_unit().per_metre();
     Ok([
@@ -355,28 +359,47 @@ mod tests {
     use super::*;
     use controller::signal::Prbs;
 
-    #[test]
-    fn identifies_table1_exactly_from_its_own_noise_free_data() {
-        let truth = ArxModel::from_toml_str(crate::scenario::TABLE1_TOML, "t").unwrap();
+    fn table1() -> ArxModel {
+        ArxModel::from_toml_str(crate::scenario::TABLE1_TOML, "t").unwrap()
+    }
+
+    /// The paper's ±5 V PRBS on both inputs (clock 10 ticks), `n` ticks.
+    fn prbs_inputs(n: usize) -> Vec<Vec<f64>> {
         let mut p1 = Prbs::new(5.0, 10, 1);
         let mut p2 = Prbs::new(5.0, 10, 2);
-        let n = 4000;
-        let u: Vec<Vec<f64>> = (0..n)
+        (0..n)
             .map(|_| vec![p1.next_value(), p2.next_value()])
-            .collect();
+            .collect()
+    }
+
+    /// Trace columns of the given rows of a simulation: row k holds y(k) [m] (the model's
+    /// outputs are in mm) and the input applied over [k-1, k] [V].
+    fn trace_rows(
+        y: &[Vec<f64>],
+        u: &[Vec<f64>],
+        rows: impl Iterator<Item = usize> + Clone,
+    ) -> ([Vec<f64>; AXES], [Vec<f64>; AXES]) {
+        let col = |f: &dyn Fn(usize) -> f64| rows.clone().map(f).collect::<Vec<f64>>();
+        let applied = |i: usize| col(&|k| if k == 0 { 0.0 } else { u[k - 1][i] });
+        (
+            [col(&|k| y[k][0] * 1e-3), col(&|k| y[k][1] * 1e-3)],
+            [applied(0), applied(1)],
+        )
+    }
+
+    /// ARX(2, 2) at 400 Hz from trace columns, every row an equation.
+    fn id2(y_m: &[Vec<f64>; AXES], ua: &[Vec<f64>; AXES], ticks: Option<&[u64]>) -> Identified {
+        identify([&y_m[0], &y_m[1]], [&ua[0], &ua[1]], ticks, 2, 2, 0.0025, 0).unwrap()
+    }
+
+    #[test]
+    fn identifies_table1_exactly_from_its_own_noise_free_data() {
+        let truth = table1();
+        let n = 4000;
+        let u = prbs_inputs(n);
         let y = truth.simulate(&u);
-        // Trace layout: row k holds y(k) [m] and the input applied over [k-1, k].
-        let y_m: Vec<Vec<f64>> = (0..2)
-            .map(|i| y.iter().map(|r| r[i] * 1e-3).collect())
-            .collect();
-        let ua: Vec<Vec<f64>> = (0..2)
-            .map(|i| {
-                (0..n)
-                    .map(|k| if k == 0 { 0.0 } else { u[k - 1][i] })
-                    .collect()
-            })
-            .collect();
-        let id = identify([&y_m[0], &y_m[1]], [&ua[0], &ua[1]], None, 2, 2, 0.0025, 0).unwrap();
+        let (y_m, ua) = trace_rows(&y, &u, 0..n);
+        let id = id2(&y_m, &ua, None);
         let err = (id.model.theta() - truth.theta()).amax();
         assert!(err < 1e-8, "theta error {err}");
         assert!(
@@ -398,13 +421,9 @@ mod tests {
 
     #[test]
     fn skipped_samples_split_the_equations_instead_of_joining_rows_that_are_not_adjacent() {
-        let truth = ArxModel::from_toml_str(crate::scenario::TABLE1_TOML, "t").unwrap();
-        let mut p1 = Prbs::new(5.0, 10, 1);
-        let mut p2 = Prbs::new(5.0, 10, 2);
+        let truth = table1();
         let n = 4000;
-        let mut u: Vec<Vec<f64>> = (0..n)
-            .map(|_| vec![p1.next_value(), p2.next_value()])
-            .collect();
+        let mut u = prbs_inputs(n);
         // A host that skipped every 97th sample: the rig, missing the answer, held its output
         // one interval more (the interval that ends at the skipped sample takes the next one's
         // voltage, as the rig side's zero-order hold does).
@@ -415,24 +434,10 @@ mod tests {
             }
         }
         let y = truth.simulate(&u);
-        let kept: Vec<usize> = (0..n).filter(|&k| !skipped(k)).collect();
-        let col = |f: &dyn Fn(usize) -> f64| kept.iter().map(|&k| f(k)).collect::<Vec<f64>>();
-        let y_m = [col(&|k| y[k][0] * 1e-3), col(&|k| y[k][1] * 1e-3)];
-        let ua = [
-            col(&|k| if k == 0 { 0.0 } else { u[k - 1][0] }),
-            col(&|k| if k == 0 { 0.0 } else { u[k - 1][1] }),
-        ];
-        let ticks: Vec<u64> = kept.iter().map(|&k| k as u64).collect();
-        let with = identify(
-            [&y_m[0], &y_m[1]],
-            [&ua[0], &ua[1]],
-            Some(&ticks),
-            2,
-            2,
-            0.0025,
-            0,
-        )
-        .unwrap();
+        let kept = (0..n).filter(move |&k| !skipped(k));
+        let (y_m, ua) = trace_rows(&y, &u, kept.clone());
+        let ticks: Vec<u64> = kept.map(|k| k as u64).collect();
+        let with = id2(&y_m, &ua, Some(&ticks));
         assert_eq!(with.gaps, 41);
         // The simulation on the tick grid holds over the skipped intervals like the rig did:
         // exact.
@@ -443,8 +448,7 @@ mod tests {
         );
         let err = (with.model.theta() - truth.theta()).amax();
         assert!(err < 1e-8, "theta error {err} with the gaps honoured");
-        let without =
-            identify([&y_m[0], &y_m[1]], [&ua[0], &ua[1]], None, 2, 2, 0.0025, 0).unwrap();
+        let without = id2(&y_m, &ua, None);
         let err_joined = (without.model.theta() - truth.theta()).amax();
         assert!(
             err_joined > 1e3 * err.max(1e-12),
@@ -460,25 +464,13 @@ mod tests {
     #[test]
     fn a_run_that_does_not_start_at_rest_is_compared_fairly() {
         // The data start 600 ticks into a PRBS run: the plant is moving and away from rest.
-        let truth = ArxModel::from_toml_str(crate::scenario::TABLE1_TOML, "t").unwrap();
-        let mut p1 = Prbs::new(5.0, 10, 1);
-        let mut p2 = Prbs::new(5.0, 10, 2);
+        let truth = table1();
         let n = 3000;
-        let u: Vec<Vec<f64>> = (0..n)
-            .map(|_| vec![p1.next_value(), p2.next_value()])
-            .collect();
+        let u = prbs_inputs(n);
         let y = truth.simulate(&u);
-        let from = 600;
-        let y_m = [
-            (from..n).map(|k| y[k][0] * 1e-3).collect::<Vec<_>>(),
-            (from..n).map(|k| y[k][1] * 1e-3).collect::<Vec<_>>(),
-        ];
-        let ua = [
-            (from..n).map(|k| u[k - 1][0]).collect::<Vec<_>>(),
-            (from..n).map(|k| u[k - 1][1]).collect::<Vec<_>>(),
-        ];
+        let (y_m, ua) = trace_rows(&y, &u, 600..n);
         assert!(y_m[0][0].abs() > 1e-3, "the data must start displaced");
-        let id = identify([&y_m[0], &y_m[1]], [&ua[0], &ua[1]], None, 2, 2, 0.0025, 0).unwrap();
+        let id = id2(&y_m, &ua, None);
         assert!(
             id.fit_percent.iter().all(|f| *f > 99.99),
             "initial conditions from the data: {:?}",
@@ -488,25 +480,9 @@ mod tests {
 
     #[test]
     fn a_huge_tick_jump_does_not_blow_up_the_simulation_grid() {
-        let truth = ArxModel::from_toml_str(crate::scenario::TABLE1_TOML, "t").unwrap();
-        let mut p1 = Prbs::new(5.0, 10, 1);
-        let mut p2 = Prbs::new(5.0, 10, 2);
-        let u: Vec<Vec<f64>> = (0..800)
-            .map(|_| vec![p1.next_value(), p2.next_value()])
-            .collect();
-        let y = truth.simulate(&u);
-        let y_m = [
-            y.iter().map(|r| r[0] * 1e-3).collect::<Vec<_>>(),
-            y.iter().map(|r| r[1] * 1e-3).collect::<Vec<_>>(),
-        ];
-        let ua = [
-            (0..800)
-                .map(|k| if k == 0 { 0.0 } else { u[k - 1][0] })
-                .collect::<Vec<_>>(),
-            (0..800)
-                .map(|k| if k == 0 { 0.0 } else { u[k - 1][1] })
-                .collect::<Vec<_>>(),
-        ];
+        let u = prbs_inputs(800);
+        let y = table1().simulate(&u);
+        let (y_m, ua) = trace_rows(&y, &u, 0..800);
         // A damaged file (or a rebooted rig): the tick jumps by 10^15 half way.
         let ticks: Vec<u64> = (0..800u64)
             .map(|k| {
@@ -517,16 +493,7 @@ mod tests {
                 }
             })
             .collect();
-        let id = identify(
-            [&y_m[0], &y_m[1]],
-            [&ua[0], &ua[1]],
-            Some(&ticks),
-            2,
-            2,
-            0.0025,
-            0,
-        )
-        .unwrap();
+        let id = id2(&y_m, &ua, Some(&ticks));
         assert_eq!(id.gaps, 1);
         assert!(id.fit_percent[0].is_finite());
     }
@@ -544,23 +511,10 @@ mod tests {
         );
         let truth = ArxModel::new(2, 2, 2, theta, OutputUnit::Mm, 400.0).unwrap();
         let n = 400;
-        let mut p1 = Prbs::new(5.0, 10, 1);
-        let mut p2 = Prbs::new(5.0, 10, 2);
-        let u: Vec<Vec<f64>> = (0..n)
-            .map(|_| vec![p1.next_value(), p2.next_value()])
-            .collect();
+        let u = prbs_inputs(n);
         let y = truth.simulate(&u);
-        let y_m: Vec<Vec<f64>> = (0..2)
-            .map(|i| y.iter().map(|r| r[i] * 1e-3).collect())
-            .collect();
-        let ua: Vec<Vec<f64>> = (0..2)
-            .map(|i| {
-                (0..n)
-                    .map(|k| if k == 0 { 0.0 } else { u[k - 1][i] })
-                    .collect()
-            })
-            .collect();
-        let id = identify([&y_m[0], &y_m[1]], [&ua[0], &ua[1]], None, 2, 2, 0.0025, 0).unwrap();
+        let (y_m, ua) = trace_rows(&y, &u, 0..n);
+        let id = id2(&y_m, &ua, None);
         assert!((id.max_pole_abs - 1.02).abs() < 1e-4, "{}", id.max_pole_abs);
         assert!(
             id.prediction_fit_percent.iter().all(|f| *f > 99.9),

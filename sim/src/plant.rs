@@ -414,6 +414,32 @@ impl Disturbers {
     }
 }
 
+/// The pose of a reference plant (point masses, no end stops) at time `t_s` with positions `x_m`
+/// from the static equilibrium `equilibrium_m` [m]: heights, spring lengths, pinions from the
+/// racks, the kinematic wheels.
+pub(crate) fn reference_pose(
+    params: &RigParams,
+    equilibrium_m: Axes,
+    t_s: f64,
+    x_m: Axes,
+    wheels: &[KinematicWheel; AXES],
+) -> Pose {
+    let y = [equilibrium_m[0] + x_m[0], equilibrium_m[1] + x_m[1]];
+    Pose {
+        t_s,
+        y_m: y,
+        x_m,
+        spring_length_m: params.spring_lengths_m(y),
+        pinion_angle_rad: [
+            x_m[0] / params.motor1.pinion_radius_m,
+            x_m[1] / params.motor2.pinion_radius_m,
+        ],
+        wheel_angle_rad: [wheels[0].angle_rad, wheels[1].angle_rad],
+        wheel_speed_rad_per_s: [wheels[0].speed_rad_s, wheels[1].speed_rad_s],
+        end_stop: [EndStopContact::None; AXES],
+    }
+}
+
 /// The eccentric wheel of the reference plants: a kinematic wheel whose speed follows its target
 /// at the drive's acceleration limit τ_max / (I_disc + m·e²), ignoring the gravity torque on the
 /// eccentric (which the rapier scene does model). Its reaction on the mass is
