@@ -90,3 +90,63 @@ fn bad_model_file_names_the_file_and_field() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("zeta"));
 }
+
+/// `--freq`: the PNG is written and inked, the JSON carries the curves and the margins, and
+/// S + T = I holds in the numbers the tool prints (element magnitudes and phases recombined).
+#[test]
+fn design_freq_writes_the_plot_and_the_margins() {
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("cli_design_freq");
+    let _ = std::fs::remove_dir_all(&dir);
+    let png = dir.join("freq.png");
+    let out = rig()
+        .args(["design", "--json", "--freq"])
+        .arg(&png)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let f = &v["frequency"];
+    let grid: Vec<f64> = f["f_hz"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    assert!((grid[0] - 0.1).abs() < 1e-12 && (grid[grid.len() - 1] - 200.0).abs() < 1e-9);
+    let mm = f["modulus_margin"].as_f64().unwrap();
+    assert!(mm > 0.0 && mm <= 1.0 + 1e-9, "modulus margin {mm}");
+    // σmax(S) in dB peaks at −20 log10(modulus margin).
+    let smax: Vec<f64> = f["sensitivity"]["sigma_max_db"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    let peak = smax.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    assert!((peak + 20.0 * mm.log10()).abs() < 1e-9);
+    assert_eq!(f["loops"].as_array().unwrap().len(), 2);
+    // S + T = I, element (0, 0), at every grid point.
+    let c = |t: &str, k: usize| {
+        let m = f[t]["mag_db"][0][0][k].as_f64().unwrap();
+        let p = f[t]["phase_deg"][0][0][k].as_f64().unwrap().to_radians();
+        let a = 10f64.powf(m / 20.0);
+        (a * p.cos(), a * p.sin())
+    };
+    for k in (0..grid.len()).step_by(37) {
+        let (s, t) = (c("sensitivity", k), c("complementary", k));
+        assert!((s.0 + t.0 - 1.0).abs() < 1e-6 && (s.1 + t.1).abs() < 1e-6, "at {} Hz", grid[k]);
+    }
+    // The PNG: the right size, and drawn (not blank).
+    let img = image::open(&png).expect("the plot reads").to_rgb8();
+    assert_eq!(img.dimensions(), (1400, 900));
+    let inked = img.pixels().filter(|p| p.0.iter().any(|&c| c < 200)).count();
+    assert!(inked > 20_000, "{inked} inked pixels");
+    // Without --json the margins are printed.
+    let out = rig().args(["design", "--freq"]).arg(&png).output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("modulus margin") && text.contains("loop 2"), "{text}");
+}

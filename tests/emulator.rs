@@ -62,6 +62,56 @@ fn serial_scenario(dir: &Path, port: &str, duration_s: f64) -> PathBuf {
     p
 }
 
+/// The `link` object of a serial run's `metrics.json`: every key present, a number, and the
+/// figures consistent with each other. Returns the object.
+fn check_link_metrics(m: &serde_json::Value) -> serde_json::Map<String, serde_json::Value> {
+    let link = m["link"]
+        .as_object()
+        .unwrap_or_else(|| panic!("metrics.json of a serial run has a `link` object: {m}"))
+        .clone();
+    let n = |k: &str| -> f64 {
+        link.get(k)
+            .and_then(|v| v.as_f64())
+            .unwrap_or_else(|| panic!("link.{k} is a number: {link:?}"))
+    };
+    for k in [
+        "samples",
+        "commands_sent",
+        "host_late_ticks",
+        "host_late_answers",
+        "host_skipped_samples",
+        "rig_missed_cmds",
+        "rig_late_ticks",
+        "link_lost_samples",
+        "frame_errors",
+        "stale_events",
+        "disconnects",
+        "reconnects",
+        "rtt_count",
+        "rtt_median_us",
+        "rtt_p99_us",
+        "rtt_max_us",
+        "watchdog_ticks",
+        "watchdog_ms",
+        "stale_ms",
+    ] {
+        assert!(n(k) >= 0.0, "link.{k} = {}", n(k));
+    }
+    assert!(n("samples") > 0.0 && n("rtt_count") > 0.0, "{link:?}");
+    assert!(n("rtt_median_us") <= n("rtt_p99_us") && n("rtt_p99_us") <= n("rtt_max_us"));
+    assert!(n("rtt_max_us") > 0.0);
+    assert_eq!(
+        n("host_late_ticks"),
+        n("host_late_answers") + n("host_skipped_samples")
+    );
+    // The emulator's default watchdog and the scenario's default stale time.
+    assert_eq!(
+        (n("watchdog_ticks"), n("watchdog_ms"), n("stale_ms")),
+        (4.0, 10.0, 20.0)
+    );
+    link
+}
+
 fn column(trace: &str, name: &str) -> Vec<String> {
     let mut lines = trace.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
@@ -79,7 +129,18 @@ fn self_tuning_closes_the_loop_on_the_emulated_rig_for_10_s() {
     let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let t = tmp("loop");
     let link = t.join("rig");
-    let (_emu, path) = emulate(&["--duration-s", "60"], &link);
+    // One freeze of the rig itself 2 s after it starts: a late tick the rig reports over the link.
+    let (_emu, path) = emulate(
+        &[
+            "--duration-s",
+            "60",
+            "--freeze-at-s",
+            "2",
+            "--freeze-ms",
+            "8",
+        ],
+        &link,
+    );
     assert_eq!(path, link.display().to_string());
     let sc = serial_scenario(&t, &path, 10.0);
     let mut passed = false;
@@ -128,21 +189,42 @@ fn self_tuning_closes_the_loop_on_the_emulated_rig_for_10_s() {
             t.join(format!("o{attempt}/serial/trace.units.json"))
                 .exists()
         );
+        // Whatever happened, metrics.json has the link's figures as numbers.
+        let m: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(t.join(format!("o{attempt}/serial/metrics.json"))).unwrap(),
+        )
+        .unwrap();
+        let link_m = check_link_metrics(&m);
+        eprintln!("metrics.json link: {link_m:?}");
         if out.status.success() {
             // 10 s at 400 Hz: ticks 0..=4000.
             assert_eq!(trace.lines().count(), 1 + 4001);
-            let missed: u64 = column(&trace, "missed_deadlines")
-                .last()
-                .unwrap()
-                .parse()
-                .unwrap();
-            eprintln!("missed deadlines in 10 s: {missed}");
+            let last = |c: &str| -> u64 {
+                column(&trace, c)
+                    .last()
+                    .unwrap()
+                    .parse()
+                    .unwrap_or_else(|_| panic!("{c}: a count"))
+            };
+            let host_late = last("host_late_ticks");
+            eprintln!("host_late_ticks in 10 s: {host_late}");
+            // metrics.json's counters are those of the last sample the loop took: the trace's
+            // last row.
+            for c in [
+                "rig_missed_cmds",
+                "rig_late_ticks",
+                "host_late_ticks",
+                "link_lost_samples",
+            ] {
+                assert_eq!(
+                    link_m[c].as_u64(),
+                    Some(last(c)),
+                    "{c}: metrics.json and the trace's last row"
+                );
+            }
+            // The injected freeze 2 s in was a late tick, reported by the rig (since it booted).
+            assert!(last("rig_late_ticks") >= 1, "{link_m:?}");
             // The vibration under the 6 Hz wheels stays suppressed (sim: about 0.1-0.4 mm).
-            let m: serde_json::Value = serde_json::from_str(
-                &std::fs::read_to_string(t.join(format!("o{attempt}/serial/metrics.json")))
-                    .unwrap(),
-            )
-            .unwrap();
             let a2 = m["metrics"]["m2.amplitude_m"].as_f64().unwrap();
             assert!(a2 < 0.001, "M2 amplitude {a2} m under control");
             passed = true;
@@ -379,4 +461,35 @@ fn a_killed_host_latches_the_watchdog_and_clear_fault_brings_the_rig_back() {
         }
     }
     assert!(ok, "--clear-fault never brought the rig back");
+}
+
+#[test]
+fn emulate_refuses_a_watchdog_over_50_ms_or_not_a_whole_number_of_ticks() {
+    for (ms, why) in [
+        ("60", "over 50 ms"),
+        ("11", "whole number of 2.5 ms ticks"),
+        ("0", "whole number"),
+    ] {
+        let out = rig()
+            .args([
+                "emulate",
+                "--quiet",
+                "--duration-s",
+                "0.1",
+                "--watchdog-ms",
+                ms,
+            ])
+            .output()
+            .unwrap();
+        let e = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "--watchdog-ms {ms} accepted");
+        assert!(
+            e.contains(&format!("--watchdog-ms {ms}")) && e.contains(why),
+            "--watchdog-ms {ms}: {e}"
+        );
+        assert!(
+            out.stdout.is_empty(),
+            "no pty was opened for --watchdog-ms {ms}"
+        );
+    }
 }

@@ -230,6 +230,15 @@ fn handshake_arming_and_a_closed_loop_second_on_the_firmware() {
     let st = rig.link_stats();
     assert!(st.samples >= 395, "{st}");
     assert_eq!(st.decode.errors(), 0, "{st}");
+    // The host shows the firmware's watchdog beside its own stale time; the firmware's late
+    // ticks (its tick handler entered more than 1.25 ms late) come with every sample.
+    let link = rig.link().expect("a serial rig has a link");
+    assert_eq!((link.watchdog_us, link.stale_us), (10_000, 20_000));
+    assert!(u64::from(s.status.late_ticks) <= st.rig_late_ticks, "{st}");
+    println!(
+        "firmware rig_late_ticks {} (since boot), rig_missed_cmds {}",
+        st.rig_late_ticks, st.rig_missed_cmds
+    );
 }
 
 #[test]
@@ -238,21 +247,34 @@ fn estop_from_the_host_then_fault_clear_and_rearm() {
     let Some(q) = qemu("estop") else { return };
     let mut rig = connect(&q.path, SerialConfig::default()).expect("connect");
     let cmd = Command { volts: [1.0, 0.0] };
-    run_tolerant(&mut rig, 40, |_| cmd);
-    rig.estop().unwrap();
-    let mut seen = None;
-    for _ in 0..20 {
-        match rig.exchange(&cmd) {
-            Err(RigIoError::Fault { code, text }) => {
-                seen = Some((code, text));
-                break;
+    // A scheduling stall of this 2-core machine can trip the firmware's watchdog just before the
+    // e-stop goes out; then the first fault seen is the watchdog's. Such an attempt is re-armed
+    // and tried again (at most twice, counted); the e-stop itself must always show as ESTOP.
+    let mut watchdog_retries = 0;
+    let (code, text) = loop {
+        run_tolerant(&mut rig, 40, |_| cmd);
+        rig.estop().unwrap();
+        let mut seen = None;
+        for _ in 0..20 {
+            match rig.exchange(&cmd) {
+                Err(RigIoError::Fault { code, text }) => {
+                    seen = Some((code, text));
+                    break;
+                }
+                Ok(_) | Err(RigIoError::LinkStale { .. }) => {}
+                Err(e) => panic!("{e}"),
             }
-            Ok(_) | Err(RigIoError::LinkStale { .. }) => {}
-            Err(e) => panic!("{e}"),
         }
-    }
-    let (code, text) = seen.expect("the e-stop shows as a fault");
-    assert_eq!(code, fault::ESTOP, "{text}");
+        let (code, text) = seen.expect("the e-stop shows as a fault");
+        if code == fault::WATCHDOG && watchdog_retries < 2 {
+            watchdog_retries += 1;
+            println!("attempt {watchdog_retries}: a stall tripped the watchdog first; re-arming");
+            rig.rearm().expect("FAULT_CLEAR then ARM after the stall");
+            continue;
+        }
+        break (code, text);
+    };
+    assert_eq!(code, fault::ESTOP, "{text} (after {watchdog_retries} stall retries)");
     // ARM alone is refused while the fault is latched, and says how to clear it.
     let e = rig.arm().expect_err("ARM refused");
     assert!(e.to_string().contains("FAULT_CLEAR"), "{e}");
@@ -271,8 +293,9 @@ fn estop_from_the_host_then_fault_clear_and_rearm() {
 fn a_host_of_another_protocol_version_is_refused_with_both_versions_named() {
     let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let Some(q) = qemu("version") else { return };
+    // A host of protocol version 1 (before SAMPLE's late_ticks) against the version-2 firmware.
     let cfg = SerialConfig {
-        protocol: Some((2, SCHEMA_HASH)),
+        protocol: Some((1, SCHEMA_HASH)),
         ..SerialConfig::default()
     };
     let err = connect(&q.path, cfg).err().expect("refused");
@@ -282,15 +305,15 @@ fn a_host_of_another_protocol_version_is_refused_with_both_versions_named() {
         matches!(
             err.session(),
             Some(SessionError::ProtocolMismatch {
-                host_version: 2,
-                rig_version: 1,
+                host_version: 1,
+                rig_version: 2,
                 ..
             })
         ),
         "{err:?}"
     );
     assert!(
-        text.contains("version 2") && text.contains("version 1"),
+        text.contains("version 1") && text.contains("version 2"),
         "{text}"
     );
     // The firmware is not left negotiated with the wrong host: a right one still gets in.
@@ -521,7 +544,7 @@ fn garbage_and_corrupted_frames_at_the_firmware_are_counted_and_survived() {
     for _ in 0..100 {
         let _ = rig.exchange(&cmd);
     }
-    let missed_before = rig.link_stats().rig_missed_total;
+    let missed_before = rig.link_stats().rig_missed_cmds;
     // Garbage ending in a delimiter, and a HELLO with a flipped bit, every 25 ms for 2 s.
     let mut corrupt = controller::bridge::codec::encode_wire(&Frame::new(
         0,
@@ -553,7 +576,7 @@ fn garbage_and_corrupted_frames_at_the_firmware_are_counted_and_survived() {
     assert!(d["decode_errors"] >= 160, "{d:?}");
     assert_eq!(d["rx_dropped"], 0, "{d:?}");
     assert_eq!(d["rx_overruns"], 0, "{d:?}");
-    let missed = st.rig_missed_total.saturating_sub(missed_before);
+    let missed = st.rig_missed_cmds.saturating_sub(missed_before);
     println!("commands the firmware missed meanwhile: {missed}");
     drop(rig);
     drop(q);

@@ -179,10 +179,22 @@ fn window_tools() -> Option<()> {
     None
 }
 
+/// The window tests take turns: each draws on lavapipe (software Vulkan, both cores), and the
+/// emulator test below measures whether the loop keeps the rig's deadlines next to one viewer,
+/// not next to three.
+static ONE_WINDOW_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn one_window() -> std::sync::MutexGuard<'static, ()> {
+    ONE_WINDOW_AT_A_TIME
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
 /// Runs `rig view ARGS --screenshot … --exit-after-s S` on a private display; returns the
 /// window's own screenshot, the X display's (`import -window root`, taken while the window
 /// lingers after its screenshot) and the folder holding eframe's saved state.
 fn run_window(name: &str, args: &[&str], exit_after_s: u32) -> (PathBuf, PathBuf, PathBuf) {
+    let _one = one_window();
     let dir = out_dir(name);
     let state = dir.join("state");
     let runtime = dir.join("runtime");
@@ -319,6 +331,78 @@ fn a_replay_opens_in_the_window() {
     assert!(cursor > 150, "the time cursor in the plots: {cursor} px");
 }
 
+/// The emulated rig (`rig emulate`, its own process with its own 400 Hz clock and a 10 ms
+/// watchdog) driven by the viewer's loop for 15 s of wall time while the window draws on
+/// lavapipe: no watchdog trip and no stale link may stop the loop. (The 60 s figures, with and
+/// without real-time scheduling, come from `scripts/bench-view-link`.)
+#[test]
+fn the_viewer_keeps_the_emulated_rigs_deadlines_for_15_s() {
+    if window_tools().is_none() {
+        return;
+    }
+    let _one = one_window();
+    let dir = out_dir("view_emulator");
+    let pty = dir.join("rig.pty");
+    let emu_log = std::fs::File::create(dir.join("emulator.log")).expect("emulator log");
+    let mut emu = Command::new(RIG)
+        .args(["emulate", "--duration-s", "90", "--link"])
+        .arg(&pty)
+        .stdout(Stdio::null())
+        .stderr(emu_log)
+        .spawn()
+        .expect("rig emulate starts");
+    let until = Instant::now() + Duration::from_secs(30);
+    while !pty.exists() {
+        assert!(Instant::now() < until, "the emulator's pty did not appear");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let state = dir.join("state");
+    let runtime = dir.join("runtime");
+    std::fs::create_dir_all(&runtime).expect("runtime dir");
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        let _ = std::fs::set_permissions(&runtime, std::fs::Permissions::from_mode(0o700));
+    }
+    let metrics = dir.join("metrics.json");
+    let x = Xvfb::start();
+    let out = Command::new(RIG)
+        .args(["view", "--reset-settings", "--size", "1280x800", "--port"])
+        .arg(&pty)
+        .args(["--exit-after-s", "15", "--metrics"])
+        .arg(&metrics)
+        .env("DISPLAY", &x.display)
+        .env_remove("WAYLAND_DISPLAY")
+        .env("XDG_DATA_HOME", &state)
+        .env("XDG_CONFIG_HOME", &state)
+        .env("XDG_RUNTIME_DIR", &runtime)
+        .output()
+        .expect("rig view runs");
+    let _ = emu.kill();
+    let _ = emu.wait();
+    let log = std::fs::read_to_string(dir.join("emulator.log")).unwrap_or_default();
+    assert!(
+        out.status.success(),
+        "rig view --port failed ({}):\n{}\n{}\nemulator:\n{log}",
+        out.status,
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(&metrics).expect("rig view wrote --metrics");
+    let m: serde_json::Value = serde_json::from_str(&text).expect("the metrics are JSON");
+    println!("{text}");
+    let n = |v: &serde_json::Value| v.as_u64().unwrap_or(u64::MAX);
+    let stops = &m["stops"];
+    assert_eq!(n(&stops["rig_watchdog"]), 0, "a watchdog trip:\n{text}\n{log}");
+    assert_eq!(n(&stops["link_stale"]), 0, "a stale stop:\n{text}\n{log}");
+    assert!(m["stopped"].is_null(), "the loop stopped:\n{text}\n{log}");
+    // The loop really ran the rig for most of the 15 s (it arms after the handshake), and the
+    // window really drew.
+    assert!(n(&m["ticks"]) >= 400 * 10, "ticks:\n{text}");
+    assert!(m["rtt_us"]["count"].as_u64().unwrap_or(0) >= 400 * 10, "round trips:\n{text}");
+    assert!(n(&m["frames"]["frames"]) >= 15, "frames drawn:\n{text}");
+}
+
 fn walk(d: &Path) -> Vec<PathBuf> {
     let mut out = Vec::new();
     if let Ok(rd) = std::fs::read_dir(d) {
@@ -369,4 +453,51 @@ fn headless_renders_viewer_frames() {
         let img = image::open(dir.join(f)).expect(f).to_rgb8();
         assert_viewer(&img, f, true);
     }
+}
+
+/// `--size` wins over the window size eframe saved when the window last closed (eframe restores
+/// the saved one first; the viewer resizes to the asked-for size on its first frames).
+#[test]
+fn an_explicit_size_wins_over_the_saved_window_size() {
+    if window_tools().is_none() {
+        return;
+    }
+    let _one = one_window();
+    let dir = out_dir("view_size");
+    let state = dir.join("state");
+    let runtime = dir.join("runtime");
+    std::fs::create_dir_all(&runtime).expect("runtime dir");
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        let _ = std::fs::set_permissions(&runtime, std::fs::Permissions::from_mode(0o700));
+    }
+    let x = Xvfb::start();
+    let shot = |name: &str, size: &str| -> (u32, u32) {
+        let png = dir.join(name);
+        let out = Command::new(RIG)
+            .args(["view", "--paused", "--size", size, "--exit-after-s", "4"])
+            .arg("--screenshot")
+            .arg(&png)
+            .env("DISPLAY", &x.display)
+            .env_remove("WAYLAND_DISPLAY")
+            .env("XDG_DATA_HOME", &state)
+            .env("XDG_CONFIG_HOME", &state)
+            .env("XDG_RUNTIME_DIR", &runtime)
+            .output()
+            .expect("rig view runs");
+        assert!(
+            out.status.success(),
+            "rig view --size {size} failed ({}):\n{}\n{}",
+            out.status,
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let img = image::open(&png).expect("the screenshot reads");
+        println!("--size {size}: {}", png.display());
+        (img.width(), img.height())
+    };
+    assert_eq!(shot("first.png", "1000x700"), (1000, 700));
+    // The first run saved 1000 × 700 on exit; the second asks for 800 × 500 and gets it.
+    assert_eq!(shot("second.png", "800x500"), (800, 500));
 }

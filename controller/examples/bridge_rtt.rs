@@ -176,13 +176,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         s.rig_jitter.summary()
     );
     println!(
-        "missed deadlines: {} (late answers {}, skipped samples {}, rig ticks without a fresh \
-         command {}); samples lost {}; loop errors {errors}; emulator overruns {}",
-        s.missed_deadlines(),
-        s.late_answers,
-        s.samples_skipped,
-        s.rig_missed_commands,
-        s.samples_lost,
+        "host_late_ticks {} (late answers {}, skipped samples {}); rig_missed_cmds {}; \
+         rig_late_ticks {}; link_lost_samples {}; loop errors {errors}; emulator overruns {}",
+        s.host_late_ticks(),
+        s.host_late_answers,
+        s.host_skipped_samples,
+        s.rig_missed_cmds,
+        s.rig_late_ticks,
+        s.link_lost_samples,
         st.overruns
     );
     println!("link: {}", s);

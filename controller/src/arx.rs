@@ -382,15 +382,39 @@ impl ArxModel {
         Self::from_toml_str(&text, &file)
     }
 
-    /// Parses a model from TOML text; `file` names the source in errors.
+    /// Parses a model from TOML text; `file` names the source in errors, with the line and
+    /// column of the offending value.
     pub fn from_toml_str(text: &str, file: &str) -> Result<Self, ModelError> {
+        Self::parse_toml(text, file).map_err(|e| match e {
+            ModelError::Field {
+                file,
+                field,
+                message,
+            } => match crate::toml_pos::key_line_col(text, &field) {
+                Some((line, column)) => ModelError::Parse {
+                    file,
+                    line,
+                    column,
+                    message: format!("{field}: {message}"),
+                },
+                None => ModelError::Field {
+                    file,
+                    field,
+                    message,
+                },
+            },
+            other => other,
+        })
+    }
+
+    fn parse_toml(text: &str, file: &str) -> Result<Self, ModelError> {
         let mf: ModelFile = toml::from_str(text).map_err(|e| {
             let (line, column) = crate::toml_pos::error_line_col(text, &e);
             ModelError::Parse {
                 file: file.to_string(),
                 line,
                 column,
-                message: e.message().trim().to_string(),
+                message: crate::toml_pos::short_message(e.message()),
             }
         })?;
         if mf.input_unit != "V" {

@@ -258,6 +258,9 @@ impl ControlLoop {
         let t0 = clock.now_s();
         let command = law.step(&sample, &reference_m);
         let compute_s = (clock.now_s() - t0).max(0.0);
+        // The answer leaves now; recording (and a twin) come after, off the rig's deadline.
+        io.submit(&command)
+            .map_err(|source| LoopError::Rig { tick, source })?;
         self.max_compute_s = self.max_compute_s.max(compute_s);
         self.total_compute_s += compute_s;
         let rec = TickRecord {

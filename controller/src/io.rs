@@ -54,8 +54,12 @@ pub struct RigStatus {
     pub armed: bool,
     /// Per axis: the mass touches its end stop.
     pub end_stop: [bool; AXES],
-    /// Commands the rig expected but did not receive in time (cumulative).
-    pub missed_commands: u32,
+    /// `rig_missed_cmds`: commands the rig expected but did not receive in time, as the rig
+    /// counts them (cumulative since the rig booted; 0 for simulated rigs).
+    pub missed_cmds: u32,
+    /// `rig_late_ticks`: the rig's ticks whose processing started more than half a period after
+    /// schedule, as the rig counts them (cumulative since the rig booted; 0 for simulated rigs).
+    pub late_ticks: u32,
 }
 
 /// What the rig measured at one tick: what a controller sees.
@@ -124,7 +128,9 @@ impl LinkHealth {
     }
 }
 
-/// The link's health at one tick, for traces and the status line (physical rigs only).
+/// The link's health at one tick, for traces and the status line (physical rigs only). The
+/// counters are the host's, cumulative over the session; their names are those of
+/// docs/design.md §11 ("Timing vocabulary").
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct LinkInfo {
     /// The link's state.
@@ -133,14 +139,65 @@ pub struct LinkInfo {
     pub rtt_us: Option<u32>,
     /// Arrival jitter of this sample against the rig's tick interval [µs].
     pub jitter_us: u32,
-    /// Frames rejected so far (CRC, length, COBS, unknown type).
+    /// `frame_errors`: frames rejected so far (CRC, length, COBS, unknown type).
     pub frame_errors: u64,
-    /// Samples lost on the link so far.
-    pub samples_lost: u64,
+    /// `link_lost_samples`: samples lost on the link so far (sequence gaps).
+    pub link_lost_samples: u64,
     /// Reconnections so far.
     pub reconnects: u64,
-    /// Missed deadlines so far (late answers, skipped samples, rig ticks without a fresh command).
-    pub missed_deadlines: u64,
+    /// `host_late_ticks`: samples the host answered after its answer budget, or never answered
+    /// because a newer one was already waiting, so far.
+    pub host_late_ticks: u64,
+    /// The rig's watchdog (HELLO_ACK `watchdog_ticks` × the tick period) [µs]; 0 before the
+    /// first handshake.
+    pub watchdog_us: u64,
+    /// The host's stale time: no sample for this long stops the law [µs].
+    pub stale_us: u64,
+}
+
+/// The link statistics of a whole session with a rig behind a serial link, as numbers: what
+/// `rig run` writes into `metrics.json` as `link`. Counter names are those of docs/design.md
+/// §11 ("Timing vocabulary"); every duration carries its unit in its name.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct LinkSummary {
+    /// SAMPLE frames received.
+    pub samples: u64,
+    /// CMD frames sent.
+    pub commands_sent: u64,
+    /// `host_late_ticks` = `host_late_answers` + `host_skipped_samples`.
+    pub host_late_ticks: u64,
+    /// Answers written after the host's answer budget.
+    pub host_late_answers: u64,
+    /// Samples never answered because a newer one was already waiting.
+    pub host_skipped_samples: u64,
+    /// `rig_missed_cmds` of the last SAMPLE received (the rig's count since it booted).
+    pub rig_missed_cmds: u64,
+    /// `rig_late_ticks` of the last SAMPLE received (the rig's count since it booted).
+    pub rig_late_ticks: u64,
+    /// Samples lost on the link (sequence gaps).
+    pub link_lost_samples: u64,
+    /// Frames the host's decoder rejected.
+    pub frame_errors: u64,
+    /// Times the link went stale.
+    pub stale_events: u64,
+    /// Times the port was lost.
+    pub disconnects: u64,
+    /// Re-handshakes after a disconnect.
+    pub reconnects: u64,
+    /// Round trips the rig measured (commands that started on time).
+    pub rtt_count: u64,
+    /// Median rig-measured round trip [µs].
+    pub rtt_median_us: u64,
+    /// 99th percentile of the round trip [µs].
+    pub rtt_p99_us: u64,
+    /// Longest round trip [µs].
+    pub rtt_max_us: u64,
+    /// The rig's watchdog [ticks] (HELLO_ACK).
+    pub watchdog_ticks: u32,
+    /// The rig's watchdog [ms].
+    pub watchdog_ms: f64,
+    /// The host's stale time [ms].
+    pub stale_ms: f64,
 }
 
 /// Errors a rig can report to the loop. The loop stops the law on any of them.
@@ -181,6 +238,17 @@ pub trait RigIo {
     /// Hands over the command computed from the previous sample and returns the next sample.
     fn exchange(&mut self, command: &Command) -> Result<Sample, RigIoError>;
 
+    /// Hands over the command computed from the last sample *now*, ahead of the next
+    /// [`RigIo::exchange`] (which then sends nothing new). [`crate::ControlLoop`] calls it right
+    /// after the law, before the recorder, so that a rig behind a link gets its answer as early
+    /// as possible: the recorder, the viewer's stores and a shadow twin are then off the
+    /// deadline's path. A no-op for simulated plants, whose `exchange` applies the command at the
+    /// same virtual instant either way (traces are unchanged).
+    fn submit(&mut self, command: &Command) -> Result<(), RigIoError> {
+        let _ = command;
+        Ok(())
+    }
+
     /// The true state of a simulated plant, for traces. `None` for a physical rig.
     fn true_state(&self) -> Option<TrueState> {
         None
@@ -188,6 +256,13 @@ pub trait RigIo {
 
     /// The link's health, for a rig behind a serial link. `None` for simulated plants.
     fn link(&self) -> Option<LinkInfo> {
+        None
+    }
+
+    /// The link statistics of the session so far, for a rig behind a serial link (more work
+    /// than [`RigIo::link`]: quantiles of histograms; call it once, at the end). `None` for
+    /// simulated plants.
+    fn link_summary(&self) -> Option<LinkSummary> {
         None
     }
 
@@ -222,11 +297,17 @@ macro_rules! forward_rig_io {
             fn exchange(&mut self, command: &Command) -> Result<Sample, RigIoError> {
                 (**self).exchange(command)
             }
+            fn submit(&mut self, command: &Command) -> Result<(), RigIoError> {
+                (**self).submit(command)
+            }
             fn true_state(&self) -> Option<TrueState> {
                 (**self).true_state()
             }
             fn link(&self) -> Option<LinkInfo> {
                 (**self).link()
+            }
+            fn link_summary(&self) -> Option<LinkSummary> {
+                (**self).link_summary()
             }
             fn shadow_m(&self) -> Option<Axes> {
                 (**self).shadow_m()

@@ -15,6 +15,7 @@ pub mod bridge;
 pub mod control_loop;
 pub mod design;
 pub mod estimator;
+pub mod freq;
 pub mod io;
 pub mod law;
 pub mod metrics;

@@ -6,12 +6,25 @@
 //! optionally, locks the process's memory so that a page fault never stalls a tick). Where that
 //! is not allowed (no privilege, no rtkit), it says so once per process, with the one command
 //! that grants it, and the thread goes on at normal priority: a busy machine can then delay it.
+//!
+//! **Core pinning.** Priority alone is not enough on a kernel built with `PREEMPT_NONE` (common on
+//! servers and VMs): a real-time thread that wakes while another thread of any priority is inside
+//! the kernel (a page fault, a big `munmap`, a software rasteriser's buffer traffic) waits until
+//! that thread leaves the kernel, measured here at up to 10 ms with the viewer drawing on
+//! lavapipe, as long as four missed ticks. So where the machine has at least two cores, a
+//! real-time thread is also pinned to the last core ([`rt_core`]), and the viewer keeps its UI
+//! thread, and the rasteriser threads it starts, off that core ([`avoid_rt_core`]).
+//! `RIG_NO_PIN=1` turns pinning off.
 
 use std::sync::Mutex;
 
 /// The default `SCHED_FIFO` priority: above ordinary threads and below the kernel's own
 /// interrupt threads (50), like audio servers use.
 pub const DEFAULT_PRIORITY: u8 = 20;
+
+/// The emulator's rig thread (`rig emulate`): above the host loops ([`DEFAULT_PRIORITY`]), as a
+/// microcontroller's timer interrupt is above anything the host does.
+pub const EMULATOR_PRIORITY: u8 = 30;
 
 /// What [`request`] got.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -63,6 +76,9 @@ pub fn request(who: &str, priority: u8, lock_memory: bool) -> RealtimeStatus {
         return RealtimeStatus::Off;
     }
     let status = os::set_fifo(priority, lock_memory);
+    if status.granted() {
+        pin_to_rt_core();
+    }
     if let RealtimeStatus::Refused { reason } = &status
         && let Ok(mut warned) = WARNED.lock()
         && !*warned
@@ -102,8 +118,44 @@ impl Drop for RealtimeScope {
     fn drop(&mut self) {
         if self.status.granted() {
             os::set_normal();
+            os::set_affinity(None);
         }
     }
+}
+
+/// Pinning is on unless `RIG_NO_PIN=1`.
+fn pinning_on() -> bool {
+    !std::env::var("RIG_NO_PIN").is_ok_and(|v| v == "1")
+}
+
+/// The core the real-time threads are pinned to: the highest-numbered core this process may run
+/// on, when it may run on at least two (else `None`: nothing to keep apart).
+pub fn rt_core() -> Option<usize> {
+    let cores = os::allowed_cores();
+    (cores.len() >= 2).then(|| cores.last().copied()).flatten()
+}
+
+/// Pins the calling thread to [`rt_core`]. False when there is no such core, pinning is off, or
+/// the OS refused.
+pub fn pin_to_rt_core() -> bool {
+    match rt_core() {
+        Some(c) if pinning_on() => os::set_affinity(Some(&[c])),
+        _ => false,
+    }
+}
+
+/// Keeps the calling thread, and the threads it creates from now on, off [`rt_core`] (the
+/// viewer's UI thread, before the window and its rasteriser start). False when there is no such
+/// core, pinning is off, or the OS refused.
+pub fn avoid_rt_core() -> bool {
+    let Some(rt) = rt_core() else {
+        return false;
+    };
+    if !pinning_on() {
+        return false;
+    }
+    let others: Vec<usize> = os::allowed_cores().into_iter().filter(|c| *c != rt).collect();
+    !others.is_empty() && os::set_affinity(Some(&others))
 }
 
 #[cfg(target_os = "linux")]
@@ -154,6 +206,47 @@ mod os {
         // SAFETY: mlockall takes flags only and changes no Rust-visible state.
         unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) == 0 }
     }
+
+    /// The cores the process was started on (its affinity mask at the first call), ascending.
+    pub fn allowed_cores() -> Vec<usize> {
+        static START: std::sync::OnceLock<Vec<usize>> = std::sync::OnceLock::new();
+        START
+            .get_or_init(|| {
+                // SAFETY: a zeroed cpu_set_t is a valid empty set; sched_getaffinity writes at
+                // most size_of::<cpu_set_t>() bytes into it.
+                unsafe {
+                    let mut set: libc::cpu_set_t = std::mem::zeroed();
+                    if libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set)
+                        != 0
+                    {
+                        return Vec::new();
+                    }
+                    (0..libc::CPU_SETSIZE as usize)
+                        .filter(|&c| libc::CPU_ISSET(c, &set))
+                        .collect()
+                }
+            })
+            .clone()
+    }
+
+    /// Sets the calling thread's affinity to `cores`, or back to all allowed cores for `None`.
+    pub fn set_affinity(cores: Option<&[usize]>) -> bool {
+        let all = allowed_cores();
+        let cores = cores.unwrap_or(&all);
+        if cores.is_empty() {
+            return false;
+        }
+        // SAFETY: as above; CPU_SET only writes inside the set for c < CPU_SETSIZE.
+        unsafe {
+            let mut set: libc::cpu_set_t = std::mem::zeroed();
+            for &c in cores {
+                if c < libc::CPU_SETSIZE as usize {
+                    libc::CPU_SET(c, &mut set);
+                }
+            }
+            libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) == 0
+        }
+    }
 }
 
 #[cfg(not(target_os = "linux"))]
@@ -165,4 +258,57 @@ mod os {
     }
 
     pub fn set_normal() {}
+
+    pub fn allowed_cores() -> Vec<usize> {
+        Vec::new()
+    }
+
+    pub fn set_affinity(_cores: Option<&[usize]>) -> bool {
+        false
+    }
+}
+
+#[cfg(all(test, target_os = "linux"))]
+mod tests {
+    use super::*;
+
+    /// The calling thread's cores, read back from the OS.
+    fn my_cores() -> Vec<usize> {
+        // SAFETY: as in `os::allowed_cores`.
+        unsafe {
+            let mut set: libc::cpu_set_t = std::mem::zeroed();
+            assert_eq!(
+                libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set),
+                0
+            );
+            (0..libc::CPU_SETSIZE as usize)
+                .filter(|&c| libc::CPU_ISSET(c, &set))
+                .collect()
+        }
+    }
+
+    #[test]
+    fn the_rt_core_is_the_last_allowed_one_and_the_ui_keeps_off_it() {
+        // In a thread of its own: affinity is per thread.
+        std::thread::spawn(|| {
+            let all = os::allowed_cores();
+            match rt_core() {
+                None => assert!(all.len() < 2, "{all:?}"),
+                Some(rt) => {
+                    assert_eq!(Some(&rt), all.last());
+                    if pinning_on() {
+                        assert!(pin_to_rt_core());
+                        assert_eq!(my_cores(), vec![rt]);
+                        assert!(avoid_rt_core());
+                        let mine = my_cores();
+                        assert!(!mine.contains(&rt) && !mine.is_empty(), "{mine:?}");
+                        assert!(os::set_affinity(None));
+                        assert_eq!(my_cores(), all);
+                    }
+                }
+            }
+        })
+        .join()
+        .expect("the probe thread");
+    }
 }

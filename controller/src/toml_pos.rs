@@ -18,6 +18,39 @@ pub fn error_line_col(text: &str, e: &toml::de::Error) -> (usize, usize) {
     e.span().map_or((1, 1), |s| line_col(text, s.start))
 }
 
+/// Line and column (1-based) of a top-level key's value in `text`, or of an element of it:
+/// `field` is `name`, `name[i]` or `name[i][j]` (as model errors name them). `None` when the text
+/// does not parse or has no such key.
+pub fn key_line_col(text: &str, field: &str) -> Option<(usize, usize)> {
+    use toml::de::{DeTable, DeValue};
+    let mut parts = field.split('[');
+    let name = parts.next()?;
+    let root = DeTable::parse(text).ok()?;
+    let (_, mut value) = root
+        .get_ref()
+        .iter()
+        .find(|(k, _)| k.get_ref().as_ref() == name)?;
+    for index in parts {
+        let i: usize = index.trim_end_matches(']').parse().ok()?;
+        match value.get_ref() {
+            DeValue::Array(items) => value = items.get(i)?,
+            _ => break,
+        }
+    }
+    Some(line_col(text, value.span().start))
+}
+
+/// A parser's message cut to a readable length (a wrong-typed value is quoted in it in full).
+pub fn short_message(message: &str) -> String {
+    const MAX: usize = 200;
+    let m = message.trim().replace('\n', "; ");
+    if m.chars().count() <= MAX {
+        return m;
+    }
+    let head: String = m.chars().take(MAX).collect();
+    format!("{head}… ({} bytes)", m.len())
+}
+
 /// The largest char boundary at or before `i` (`str::floor_char_boundary` is unstable).
 fn floor_char_boundary(text: &str, mut i: usize) -> usize {
     while !text.is_char_boundary(i) {
@@ -39,5 +72,15 @@ mod tests {
         assert_eq!(line_col(t, 100), (3, 1));
         let e = toml::from_str::<toml::Table>("a = 1\nb = \n").unwrap_err();
         assert_eq!(error_line_col("a = 1\nb = \n", &e).0, 2);
+    }
+
+    #[test]
+    fn keys_and_elements_are_located() {
+        let t = "a = 1\ntheta = [\n  [1.0, 2.0],\n  [3.0, 4.0],\n]\n";
+        assert_eq!(key_line_col(t, "a"), Some((1, 5)));
+        assert_eq!(key_line_col(t, "theta[1]"), Some((4, 3)));
+        assert_eq!(key_line_col(t, "theta[1][1]"), Some((4, 9)));
+        assert_eq!(key_line_col(t, "nope"), None);
+        assert!(short_message(&"x".repeat(1 << 20)).len() < 260);
     }
 }

@@ -172,8 +172,13 @@ fn closed_loop_self_tuning_over_a_pty() {
     let st = emu.status();
     println!("closed loop, {n} ticks in {wall:.3} s: {}", s);
     println!(
-        "emulator: applied {} commands, rig missed {}, stale cmds {}, max tick lateness {} µs",
-        st.rig.commands_applied, st.rig.missed_commands, st.rig.stale_commands, st.max_tick_late_us
+        "emulator: applied {} commands, rig_missed_cmds {}, stale cmds {}, max tick lateness {} µs, \
+         rig_late_ticks {}",
+        st.rig.commands_applied,
+        st.rig.missed_cmds,
+        st.rig.stale_commands,
+        st.max_tick_late_us,
+        st.rig.late_ticks
     );
     // The rig is the clock master: n ticks take n × 2.5 ms of wall time.
     assert!((2.5..6.0).contains(&wall), "{wall}");
@@ -181,7 +186,21 @@ fn closed_loop_self_tuning_over_a_pty() {
     assert_eq!(st.state, ArmState::Armed);
     assert_eq!(s.decode.errors(), 0);
     // Generous: on an idle machine these are 0; a busy shared one may miss a few.
-    assert!(s.missed_deadlines() < n / 20, "{}", s.missed_deadlines());
+    assert!(s.host_late_ticks() < n / 20, "{}", s.host_late_ticks());
+    assert!(s.rig_missed_cmds < n / 20, "{}", s.rig_missed_cmds);
+    // The host knows the rig's watchdog (HELLO_ACK) and its own stale time.
+    let info = rig.link().unwrap();
+    assert_eq!((info.watchdog_us, info.stale_us), (10_000, 20_000));
+    let sum = rig.link_summary().unwrap();
+    assert_eq!(
+        (sum.watchdog_ticks, sum.watchdog_ms, sum.stale_ms),
+        (4, 10.0, 20.0)
+    );
+    assert!(sum.rtt_median_us <= sum.rtt_p99_us && sum.rtt_p99_us <= sum.rtt_max_us);
+    assert_eq!(
+        sum.host_late_ticks,
+        sum.host_late_answers + sum.host_skipped_samples
+    );
     assert!(st.rig.commands_applied > n * 9 / 10);
     assert!(s.rtt.count() > n * 9 / 10);
     // The trace is consistent: applied voltages lag commands by one tick, exactly (when none
@@ -262,7 +281,7 @@ fn corrupt_frames_are_rejected_counted_and_survived() {
     assert!(s.decode.errors() > 0);
     // Every corrupted frame is rejected (none accepted): lost samples are seen as gaps.
     assert!(
-        s.samples_lost >= s.decode.errors().saturating_sub(2),
+        s.link_lost_samples >= s.decode.errors().saturating_sub(2),
         "{}",
         s.to_string()
     );
@@ -290,15 +309,19 @@ fn dropped_frames_are_counted_as_gaps_and_rig_misses() {
     );
     assert!(st.frames_dropped > 0);
     // Every dropped frame is a sample seen lost (or, during a re-arm, an ACK).
-    assert!(s.samples_lost <= st.frames_dropped, "{}", s.to_string());
     assert!(
-        s.samples_lost + 4 * u64::from(recoveries) >= st.frames_dropped,
+        s.link_lost_samples <= st.frames_dropped,
+        "{}",
+        s.to_string()
+    );
+    assert!(
+        s.link_lost_samples + 4 * u64::from(recoveries) >= st.frames_dropped,
         "{}",
         s.to_string()
     );
     // A sample that never arrived is never answered: the rig holds and counts a miss.
     assert!(
-        u64::from(s.rig_missed_total) >= s.samples_lost,
+        s.rig_missed_cmds >= s.link_lost_samples,
         "{}",
         s.to_string()
     );
@@ -471,7 +494,8 @@ fn a_disconnect_is_reported_and_the_link_reconnects_by_path() {
 #[test]
 fn a_version_mismatch_is_refused_naming_both_versions() {
     let _g = lock();
-    let emu = emulator("version", Some((2, 0x0BAD_F00D)));
+    // A rig of protocol version 1 (its SAMPLE has no late_ticks), version 1's schema hash.
+    let emu = emulator("version", Some((1, 0x458D_D5CE)));
     let err = SerialRig::connect(emu.path().display().to_string(), SerialConfig::default())
         .err()
         .unwrap();
@@ -480,20 +504,20 @@ fn a_version_mismatch_is_refused_naming_both_versions() {
         err,
         BridgeError::Session {
             error: SessionError::ProtocolMismatch {
-                host_version: 1,
+                host_version: 2,
                 host_schema: SCHEMA_HASH,
-                rig_version: 2,
-                rig_schema: 0x0BAD_F00D,
+                rig_version: 1,
+                rig_schema: 0x458D_D5CE,
             },
             ..
         }
     ));
     let text = err.to_string();
     assert!(
-        text.contains("version 1") && text.contains("version 2"),
+        text.contains("version 2") && text.contains("version 1"),
         "{text}"
     );
-    assert!(text.contains(&format!("{SCHEMA_HASH:#010x}")) && text.contains("0x0badf00d"));
+    assert!(text.contains(&format!("{SCHEMA_HASH:#010x}")) && text.contains("0x458dd5ce"));
     // The rig was never armed.
     assert_eq!(emu.status().state, ArmState::Disarmed);
 }
@@ -525,7 +549,7 @@ fn the_rig_watchdog_zeroes_and_latches_within_10_ms_of_the_last_command() {
     assert_eq!(st.fault, fault::WATCHDOG);
     assert_eq!(st.volts_at_fault, [0.0, 0.0]);
     assert_eq!(st.volts, [0.0, 0.0]);
-    assert_eq!(st.rig.missed_commands - before.rig.missed_commands, 4);
+    assert_eq!(st.rig.missed_cmds - before.rig.missed_cmds, 4);
     // Four rig ticks; the rig's clock is the emulator's wall clock, so allow its tick jitter.
     assert!(
         latched - last >= 9_000 && latched - last <= 10_000 + 4 * 2_500,
@@ -624,9 +648,23 @@ fn sample_times_stay_on_the_rigs_tick_schedule_when_the_emulator_runs_late() {
         }
     }
     let st = emu.status();
+    let s = rig.link_stats();
     println!(
-        "emulator overruns {}, max tick lateness {} µs",
-        st.overruns, st.max_tick_late_us
+        "emulator overruns {}, max tick lateness {} µs, rig_late_ticks {} (the host saw {})",
+        st.overruns, st.max_tick_late_us, st.rig.late_ticks, s.rig_late_ticks
+    );
+    // Every 9 ms pause makes the next tick late, and the rig reports it over the link.
+    assert!(st.rig.late_ticks >= 4, "{}", st.rig.late_ticks);
+    assert!(
+        s.rig_late_ticks >= 4 && s.rig_late_ticks <= st.rig.late_ticks,
+        "host {} rig {}",
+        s.rig_late_ticks,
+        st.rig.late_ticks
+    );
+    assert_eq!(
+        samples.last().map(|x| u64::from(x.status.late_ticks)),
+        Some(s.rig_late_ticks),
+        "the loop's sample carries the counter the host keeps"
     );
     assert!(
         st.overruns >= 4,
@@ -644,4 +682,78 @@ fn sample_times_stay_on_the_rigs_tick_schedule_when_the_emulator_runs_late() {
             s.t_s
         );
     }
+}
+
+#[test]
+fn a_frozen_rig_reports_its_late_ticks_and_the_host_sees_them() {
+    let _g = lock();
+    let emu = emulator("freeze", None);
+    let mut rig = connect(&emu);
+    let mut run = Run::new();
+    run.ticks_tolerant(&mut rig, 100);
+    let before = rig.link_stats().rig_late_ticks;
+    // Three freezes of the rig itself (8 ms: past half a period, short of the 20 ms stale time).
+    let freezes = 3;
+    for _ in 0..freezes {
+        emu.freeze(Duration::from_millis(8));
+        run.ticks_tolerant(&mut rig, 80);
+    }
+    let s = rig.link_stats();
+    let st = emu.status();
+    println!(
+        "freeze: rig_late_ticks {} at the rig, {} seen by the host (before {before}); {}",
+        st.rig.late_ticks, s.rig_late_ticks, s
+    );
+    assert!(
+        s.rig_late_ticks >= before + freezes,
+        "each freeze is a late tick: {} after {before}",
+        s.rig_late_ticks
+    );
+    // The host keeps the counter of the last SAMPLE: never ahead of the rig's own.
+    assert!(s.rig_late_ticks <= st.rig.late_ticks);
+    assert_eq!(st.late_ticks, st.rig.late_ticks);
+    assert_eq!(rig.link_summary().unwrap().rig_late_ticks, s.rig_late_ticks);
+    assert_eq!(st.fault, fault::NONE);
+}
+
+#[test]
+fn the_emulator_refuses_a_watchdog_over_50_ms_and_reports_a_shorter_one() {
+    let _g = lock();
+    let cfg = RigConfig {
+        watchdog_ticks: 21,
+        ..rig_config()
+    };
+    let e = PtyEmulator::spawn(
+        ArxPlant::new(table1(), cfg.m_per_count()),
+        EmulatorConfig {
+            rig: cfg,
+            ..EmulatorConfig::default()
+        },
+    )
+    .err()
+    .expect("a 52.5 ms watchdog is refused");
+    let text = e.to_string();
+    println!("refused: {text}");
+    assert!(
+        text.contains("watchdog_ticks = 21") && text.contains("50000 µs"),
+        "{text}"
+    );
+    // A 2-tick (5 ms) watchdog: the host learns it from HELLO_ACK.
+    let cfg = RigConfig {
+        watchdog_ticks: 2,
+        ..rig_config()
+    };
+    let emu = PtyEmulator::spawn(
+        ArxPlant::new(table1(), cfg.m_per_count()),
+        EmulatorConfig {
+            rig: cfg,
+            link_path: Some(link_path("watchdog-2")),
+            ..EmulatorConfig::default()
+        },
+    )
+    .unwrap();
+    let rig = connect(&emu);
+    assert_eq!(rig.watchdog_us(), 5_000);
+    let info = rig.link().unwrap();
+    assert_eq!((info.watchdog_us, info.stale_us), (5_000, 20_000));
 }

@@ -2,8 +2,9 @@
 //! between the UART rings and a [`Board`].
 //!
 //! * **Tick** ([`App::on_tick`], 400 Hz timer interrupt): read the encoders, take in the bytes
-//!   received so far, check the e-stop, end stops and driver, run [`RigSide::on_tick`], apply its
-//!   voltages, set the LED, queue the frames for the UART.
+//!   received so far, check the e-stop, end stops and driver, note a late tick (the handler
+//!   started more than half a period after the timer's period ended: SAMPLE `late_ticks`), run
+//!   [`RigSide::on_tick`], apply its voltages, set the LED, queue the frames for the UART.
 //! * **Between ticks** ([`App::poll`], thread mode): take in received bytes as they come, so ACKs
 //!   go out at once and the CMD arrival time (`cmd_latency_us`) is measured to the byte.
 //! * **UART** ([`UartIrq::on_interrupt`], the most urgent interrupt): received bytes into the RX
@@ -181,12 +182,14 @@ pub struct App<B: Board> {
 }
 
 /// Builds the application and the UART interrupt's state around the two static rings. `None`
-/// when called a second time (the rings are handed out once).
+/// when called a second time (the rings are handed out once), or when `cfg` is one a rig must not
+/// run ([`RigConfig::validate`]: a watchdog of 0 ticks or over 50 ms).
 pub fn init<B: Board, S: SerialPort>(
     mut board: B,
     port: S,
     cfg: RigConfig,
 ) -> Option<(App<B>, UartIrq<S>)> {
+    cfg.validate().ok()?;
     let (rx_prod, rx_cons) = RX_RING.split()?;
     let (tx_prod, tx_cons) = TX_RING.split()?;
     // Boot state: disarmed, output stage off, 0 V.
@@ -235,6 +238,11 @@ impl<B: Board> App<B> {
         self.take_rx(now_us);
         self.check_inputs();
         let t_us = self.schedule();
+        // The handler started more than half a period after the period ended: a late tick. A
+        // tick the timer lost entirely (held off past a whole period) is not seen here.
+        if now_us.saturating_sub(t_us) > self.period_us / 2 {
+            self.rig.note_late_tick();
+        }
         let out = self.rig.on_tick(t_us, counts);
         self.apply(out.state, out.mv);
         let ticks = self.rig.stats().ticks;
@@ -268,7 +276,7 @@ impl<B: Board> App<B> {
         set(&d.fault, u64::from(out.fault));
         let st = self.rig.stats();
         set(&d.commands_applied, st.commands_applied);
-        set(&d.commands_missed, st.missed_commands);
+        set(&d.commands_missed, st.missed_cmds);
         set(&d.commands_stale, st.stale_commands);
         set(&d.decode_errors, self.rig.decode_stats().errors());
     }

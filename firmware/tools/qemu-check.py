@@ -22,7 +22,8 @@ import tty
 
 HELLO, ARM, DISARM, ESTOP, FAULT_CLEAR, CMD = 0x01, 0x02, 0x03, 0x04, 0x05, 0x10
 HELLO_ACK, ACK, SAMPLE = 0x81, 0x82, 0x90
-SCHEMA_HASH = 0x458DD5CE
+PROTOCOL_VERSION = 2
+SCHEMA_HASH = 0xD4041A5A
 PERIOD_US = 2500
 
 
@@ -123,9 +124,10 @@ class Link:
 
 
 def sample(payload: bytes) -> dict:
-    t_us, c0, c1, aseq, a0, a1, missed, lat, fault, status = struct.unpack("<IiiHhhHHBB", payload)
+    t_us, c0, c1, aseq, a0, a1, missed, lat, fault, status, late = struct.unpack(
+        "<IiiHhhHHBBH", payload)
     return dict(t_us=t_us, counts=(c0, c1), applied_seq=aseq, applied_mv=(a0, a1),
-                missed=missed, latency_us=lat, fault=fault, status=status)
+                missed=missed, latency_us=lat, fault=fault, status=status, late_ticks=late)
 
 
 def stats_us(xs):
@@ -155,7 +157,7 @@ def main() -> int:
     ack = None
     deadline = time.monotonic() + 2.0
     while ack is None and time.monotonic() < deadline:
-        link.send(b"\x00" + frame(HELLO, 0, struct.pack("<HI", 1, SCHEMA_HASH)))
+        link.send(b"\x00" + frame(HELLO, 0, struct.pack("<HI", PROTOCOL_VERSION, SCHEMA_HASH)))
         for _, t, seq, p in link.frames(0.1):
             if t == HELLO_ACK:
                 ack = p
@@ -164,7 +166,7 @@ def main() -> int:
     if ack is None:
         return 1
     ver, hsh, result, axes, serial, rate, cpr, umpr, dac_bits, wd = struct.unpack("<HIBBIHIIBB", ack[:24])
-    expect(result == 0 and ver == 1 and hsh == SCHEMA_HASH,
+    expect(result == 0 and ver == PROTOCOL_VERSION and hsh == SCHEMA_HASH,
            f"negotiated: version {ver}, hash {hsh:#010x}, result {result}, {axes} axes, "
            f"{rate} Hz, {cpr} counts/rev, {umpr} µm/rev, {dac_bits}-bit DAC, watchdog {wd} ticks")
 
@@ -234,9 +236,10 @@ def main() -> int:
     expect(s_last["counts"][0] > 10, f"counts moved from {first['counts']} to {s_last['counts']}")
     print(f"      rig-measured command latency: {stats_us(lat)}")
     print(f"      missed commands while answering: {s_last['missed'] - missed0}; SAMPLEs left "
-          f"unanswered because a newer one was already here: {skipped_old}")
+          f"unanswered because a newer one was already here: {skipped_old}; the rig's late "
+          f"ticks since boot: {s_last['late_ticks']}")
 
-    # 4. Silence: the watchdog trips after 4 missed commands, 0 V at once.
+    # 4. Silence: the watchdog trips after watchdog_ticks (4) missed commands, 0 V at once.
     trip = None
     after = []
     for _, t, seq, p in link.frames(0.5):
@@ -252,7 +255,7 @@ def main() -> int:
     if trip:
         ticks = (trip[0] - last_answered_seq) % 65536
         # The CMD answering sample k is applied from tick k+1: the watchdog ticks count from there.
-        expect(ticks - 1 == 4, f"watchdog tripped {ticks - 1} ticks after the last command started "
+        expect(ticks - 1 == wd, f"watchdog tripped {ticks - 1} ticks after the last command started "
                f"(SAMPLE {trip[0]}, last answered {last_answered_seq}): "
                f"{(ticks - 1) * PERIOD_US / 1000:.1f} ms")
         next_samples = [s for q, s in after if (q - trip[0]) % 65536 == 1]

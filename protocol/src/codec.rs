@@ -13,13 +13,14 @@ use crc::{CRC_16_IBM_3740, CRC_32_ISO_HDLC, Crc};
 use thiserror::Error;
 
 /// The protocol version this code speaks. HELLO and HELLO_ACK carry it; both ends must agree.
-pub const PROTOCOL_VERSION: u16 = 1;
+/// Version 2 added SAMPLE's `late_ticks` (and named `missed_commands` `missed_cmds`).
+pub const PROTOCOL_VERSION: u16 = 2;
 
 /// The canonical message table. Its CRC-32/ISO-HDLC is [`SCHEMA_HASH`], carried by HELLO and
 /// HELLO_ACK so that two ends with the same version number but different layouts refuse each
 /// other. `docs/protocol.md` reproduces this text verbatim; a test keeps them equal.
 pub const SCHEMA: &str = "\
-rigbridge v1
+rigbridge v2
 frame: cobs(type:u8 flags:u8 seq:u16 payload crc:u16) 00; le; crc16/ibm-3740 over type..payload
 01 HELLO: protocol_version:u16 schema_hash:u32
 02 ARM:
@@ -29,7 +30,7 @@ frame: cobs(type:u8 flags:u8 seq:u16 payload crc:u16) 00; le; crc16/ibm-3740 ove
 10 CMD: volts_mv:i16[2]
 81 HELLO_ACK: protocol_version:u16 schema_hash:u32 result:u8 axes:u8 rig_serial:u32 sample_rate_hz:u16 counts_per_rev:u32 um_per_rev:u32 dac_bits:u8 watchdog_ticks:u8 dac_full_scale_mv:u16 v_clamp_mv:u16 limit_lo_counts:i32[2] limit_hi_counts:i32[2]
 82 ACK: acked_type:u8 result:u8 fault:u8 status:u8
-90 SAMPLE: t_us:u32 counts:i32[2] applied_seq:u16 applied_mv:i16[2] missed_commands:u16 cmd_latency_us:u16 fault:u8 status:u8
+90 SAMPLE: t_us:u32 counts:i32[2] applied_seq:u16 applied_mv:i16[2] missed_cmds:u16 cmd_latency_us:u16 fault:u8 status:u8 late_ticks:u16
 ";
 
 const CRC16: Crc<u16> = Crc::<u16>::new(&CRC_16_IBM_3740);
@@ -82,7 +83,7 @@ pub const HELLO_ACK_LEN: usize = 44;
 /// Payload length [bytes] of ACK.
 pub const ACK_LEN: usize = 4;
 /// Payload length [bytes] of SAMPLE.
-pub const SAMPLE_LEN: usize = 24;
+pub const SAMPLE_LEN: usize = 26;
 
 /// Largest decoded frame (header + HELLO_ACK payload + CRC) [bytes].
 pub const MAX_RAW_FRAME: usize = HEADER_LEN + HELLO_ACK_LEN + CRC_LEN;
@@ -121,7 +122,7 @@ impl Status {
     pub const LIMIT_M1: u8 = 1 << 4;
     /// Axis 1 (M2) is outside its soft travel limits.
     pub const LIMIT_M2: u8 = 1 << 5;
-    /// Bits that must be zero in protocol version 1.
+    /// Bits that must be zero (reserved in protocol versions 1 and 2).
     pub const RESERVED: u8 = 0b1100_0000;
 
     /// Status from raw bits; `None` when a reserved bit is set.
@@ -215,7 +216,8 @@ pub struct HelloAck {
     pub um_per_rev: u32,
     /// DAC resolution [bits]; 0 = the rig applies millivolts unquantised.
     pub dac_bits: u8,
-    /// Consecutive missed commands that trip the watchdog (4).
+    /// Consecutive missed commands that trip the watchdog [ticks] (default 4; a rig refuses 0 and
+    /// more than 50 ms, see `RigConfig::validate`).
     pub watchdog_ticks: u8,
     /// DAC full scale [mV]: the output range is ±this.
     pub dac_full_scale_mv: u16,
@@ -294,8 +296,9 @@ pub struct SampleMsg {
     pub applied_seq: u16,
     /// Voltages applied over the interval that ended at this tick [mV], after clamp and DAC.
     pub applied_mv: [i16; 2],
-    /// Commands the rig expected but did not receive in time, cumulative, saturating.
-    pub missed_commands: u16,
+    /// Commands the rig expected but did not receive in time, cumulative since the rig booted,
+    /// saturating at 65535 (the host's `rig_missed_cmds`).
+    pub missed_cmds: u16,
     /// Rig-measured latency of the CMD that starts being applied at this tick: its arrival minus
     /// the tick of the SAMPLE it answers [µs]. [`NO_LATENCY`] (65535) when no command starts at
     /// this tick (not armed, missed, first tick after ARM).
@@ -304,6 +307,10 @@ pub struct SampleMsg {
     pub fault: u8,
     /// Status bits after this tick's decisions.
     pub status: Status,
+    /// Ticks whose rig-side processing started more than half a period after their scheduled
+    /// time, cumulative since the rig booted, saturating at 65535 (the host's `rig_late_ticks`).
+    /// Firmware that cannot tell reports 0.
+    pub late_ticks: u16,
 }
 
 /// One protocol message.
@@ -416,7 +423,7 @@ pub enum FrameError {
     /// An unknown message type.
     #[error("unknown message type {0:#04x}")]
     UnknownType(u8),
-    /// The flags byte is not zero (reserved in version 1).
+    /// The flags byte is not zero (reserved in versions 1 and 2).
     #[error("reserved flags {0:#04x} set")]
     Flags(u8),
     /// A field holds a value outside its range.
@@ -612,10 +619,11 @@ pub fn raw_frame(frame: &Frame, out: &mut [u8; MAX_RAW_FRAME]) -> usize {
             w.u16(s.applied_seq);
             w.i16(s.applied_mv[0]);
             w.i16(s.applied_mv[1]);
-            w.u16(s.missed_commands);
+            w.u16(s.missed_cmds);
             w.u16(s.cmd_latency_us);
             w.u8(s.fault);
             w.u8(s.status.bits());
+            w.u16(s.late_ticks);
         }
     }
     let body = w.pos;
@@ -743,19 +751,21 @@ pub fn decode_raw(raw: &[u8]) -> Result<Frame, FrameError> {
             let counts = [r.i32(), r.i32()];
             let applied_seq = r.u16();
             let applied_mv = [r.i16(), r.i16()];
-            let missed_commands = r.u16();
+            let missed_cmds = r.u16();
             let cmd_latency_us = r.u16();
             let fault = r.u8();
             let status = Status::from_bits(r.u8()).ok_or(field("status"))?;
+            let late_ticks = r.u16();
             Message::Sample(SampleMsg {
                 t_us,
                 counts,
                 applied_seq,
                 applied_mv,
-                missed_commands,
+                missed_cmds,
                 cmd_latency_us,
                 fault,
                 status,
+                late_ticks,
             })
         }
         other => return Err(FrameError::UnknownType(other)),
@@ -929,7 +939,7 @@ mod tests {
             Frame::new(
                 0,
                 Message::HelloAck(HelloAck {
-                    protocol_version: 1,
+                    protocol_version: PROTOCOL_VERSION,
                     schema_hash: SCHEMA_HASH,
                     result: HelloResult::Ok,
                     axes: 2,
@@ -961,10 +971,11 @@ mod tests {
                     counts: [-12, 345_678],
                     applied_seq: 0xFFFD,
                     applied_mv: [-71, 8929],
-                    missed_commands: 3,
+                    missed_cmds: 3,
                     cmd_latency_us: 42,
                     fault: 0,
                     status: Status(Status::ARMED | Status::NEGOTIATED),
+                    late_ticks: 0x0102,
                 }),
             ),
         ]
@@ -996,6 +1007,28 @@ mod tests {
             );
             assert_eq!(decode_frame(&wire[..wire.len() - 1]), Ok(f));
         }
+    }
+
+    #[test]
+    fn sample_late_ticks_round_trips_at_payload_offset_24() {
+        let s = SampleMsg {
+            missed_cmds: 7,
+            late_ticks: 0xBEEF,
+            ..SampleMsg::default()
+        };
+        let f = Frame::new(5, Message::Sample(s));
+        let mut raw = [0u8; MAX_RAW_FRAME];
+        let n = raw_frame(&f, &mut raw);
+        assert_eq!(n, HEADER_LEN + SAMPLE_LEN + CRC_LEN);
+        assert_eq!(raw[HEADER_LEN + 18..HEADER_LEN + 20], [7, 0], "missed_cmds");
+        assert_eq!(
+            raw[HEADER_LEN + 24..HEADER_LEN + 26],
+            [0xEF, 0xBE],
+            "late_ticks"
+        );
+        assert_eq!(decode_raw(&raw[..n]), Ok(f));
+        let wire = encode_frame_vec(&f);
+        assert_eq!(decode_frame(&wire[..wire.len() - 1]), Ok(f));
     }
 
     #[test]
@@ -1152,20 +1185,21 @@ mod tests {
                 any::<[i32; 2]>(),
                 any::<u16>(),
                 any::<[i16; 2]>(),
-                any::<(u16, u16, u8)>(),
+                any::<(u16, u16, u8, u16)>(),
                 arb_status()
             )
                 .prop_map(
-                    |(t_us, counts, applied_seq, applied_mv, (m, l, fault), status)| {
+                    |(t_us, counts, applied_seq, applied_mv, (m, l, fault, late), status)| {
                         Message::Sample(SampleMsg {
                             t_us,
                             counts,
                             applied_seq,
                             applied_mv,
-                            missed_commands: m,
+                            missed_cmds: m,
                             cmd_latency_us: l,
                             fault,
                             status,
+                            late_ticks: late,
                         })
                     }
                 ),

@@ -51,7 +51,9 @@ pub const EVENTS: usize = 16;
 /// Timing of a [`HostSession`], all in µs. Defaults in the field docs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct HostConfig {
-    /// No sample for this long marks the link stale [µs]. Default 20 000 (8 ticks).
+    /// No sample for this long marks the link stale [µs] (the host's stale time, `stale_ms` in
+    /// `metrics.json` and the viewer). Default 20 000 (8 ticks). `rig run` and `rig commission`
+    /// accept 5–500 ms (`[serial] stale_ms`, `--stale-ms`).
     pub stale_after_us: u64,
     /// How long a handshake waits for HELLO_ACK [µs]. Default 1 500 000: a rig that answers is
     /// up at once; a port slow to come up (QEMU's pty polls for a newly opened peer once a
@@ -657,7 +659,7 @@ impl HostSession {
             let dtick = tick.saturating_sub(prev_tick);
             if dtick > 1 {
                 self.stats.seq_gaps += 1;
-                self.stats.samples_lost += dtick - 1;
+                self.stats.link_lost_samples += dtick - 1;
                 lt.gap = (dtick - 1) as u32;
             }
             if dtick >= 1 {
@@ -676,9 +678,10 @@ impl HostSession {
             lt.rtt_us = Some(u32::from(msg.cmd_latency_us));
         }
         if lt.rig_cmd_missed {
-            self.stats.rig_missed_commands += 1;
+            self.stats.rig_missed_cmds_seen += 1;
         }
-        self.stats.rig_missed_total = msg.missed_commands;
+        self.stats.rig_missed_cmds = u64::from(msg.missed_cmds);
+        self.stats.rig_late_ticks = u64::from(msg.late_ticks);
         self.stats.samples += 1;
         self.stats.last = lt;
         self.last = Some((tick, t_us, now_us));
@@ -895,7 +898,7 @@ impl HostSession {
         self.stats.answer.record(answer_us);
         self.stats.last.answer_us = u32::try_from(answer_us).unwrap_or(u32::MAX);
         if answer_us > self.cfg.answer_budget_us {
-            self.stats.late_answers += 1;
+            self.stats.host_late_answers += 1;
         }
         true
     }
@@ -911,7 +914,7 @@ impl HostSession {
         let p = self.newest.take()?;
         let skipped = self.waiting.saturating_sub(1);
         self.waiting = 0;
-        self.stats.samples_skipped += u64::from(skipped);
+        self.stats.host_skipped_samples += u64::from(skipped);
         let mut link = p.link;
         link.skipped = skipped;
         link.answer_us = self.stats.last.answer_us;

@@ -29,4 +29,6 @@ pub mod rig_side;
 pub use codec::{Decoder, Frame, Message, PROTOCOL_VERSION, SCHEMA_HASH, WireFrame};
 pub use host::{HostConfig, HostEvent, HostSession, SessionError};
 pub use link::{LinkState, LinkStats, LinkTick, RigInfo};
-pub use rig_side::{ArmState, RigConfig, RigSide, RigSideStats, TickOutput, fault};
+pub use rig_side::{
+    ArmState, MAX_WATCHDOG_US, RigConfig, RigConfigError, RigSide, RigSideStats, TickOutput, fault,
+};

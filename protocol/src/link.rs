@@ -51,6 +51,11 @@ impl RigInfo {
         }
     }
 
+    /// The rig's watchdog [s]: `watchdog_ticks` tick periods.
+    pub fn watchdog_s(&self) -> f64 {
+        f64::from(self.hello.watchdog_ticks) * self.dt_s
+    }
+
     /// A command in volts as CMD millivolts: clamped to the rig's clamp (the host checks too),
     /// NaN and infinities as 0.
     pub fn command_mv(&self, volts: &[f64; AXES]) -> [i16; 2] {
@@ -284,17 +289,27 @@ pub struct LinkStats {
     pub commands_sent: u64,
     /// Sequence gaps seen (events).
     pub seq_gaps: u64,
-    /// Samples missing in those gaps (lost or corrupted on the link, or stalled).
-    pub samples_lost: u64,
-    /// Samples never answered because a newer one was already waiting: the host missed their
-    /// deadline.
-    pub samples_skipped: u64,
-    /// Answers written later than the answer budget after their sample arrived.
-    pub late_answers: u64,
-    /// Ticks at which the rig reported a missing command (CMD_MISSED bit).
-    pub rig_missed_commands: u64,
-    /// The rig's own cumulative missed-command counter, last seen.
-    pub rig_missed_total: u16,
+    /// `link_lost_samples`: samples missing in those gaps (lost or corrupted on the link, or
+    /// suppressed by a stalled link), cumulative over the session.
+    pub link_lost_samples: u64,
+    /// Samples never answered because a newer one was already waiting (the host was late),
+    /// cumulative. Part of [`LinkStats::host_late_ticks`].
+    pub host_skipped_samples: u64,
+    /// Answers written later than the answer budget (2 ms) after their sample arrived,
+    /// cumulative. Part of [`LinkStats::host_late_ticks`].
+    pub host_late_answers: u64,
+    /// SAMPLEs received with the CMD_MISSED bit set, this session (the rig's own counter is
+    /// [`LinkStats::rig_missed_cmds`]; the two differ by misses in samples lost on the link and
+    /// by misses before the session).
+    pub rig_missed_cmds_seen: u64,
+    /// `rig_missed_cmds`: the rig's cumulative count of commands that did not arrive in time, as
+    /// of the last SAMPLE received (SAMPLE `missed_cmds`: counted by the rig since it booted,
+    /// saturating at 65535).
+    pub rig_missed_cmds: u64,
+    /// `rig_late_ticks`: the rig's cumulative count of its own late ticks (processing started
+    /// more than half a period after schedule), as of the last SAMPLE received (SAMPLE
+    /// `late_ticks`: counted by the rig since it booted, saturating at 65535).
+    pub rig_late_ticks: u64,
     /// Frames rejected by the host's decoder, by kind.
     pub decode: DecodeStats,
     /// Times the link went stale.
@@ -320,30 +335,39 @@ pub struct LinkStats {
 }
 
 impl LinkStats {
-    /// Missed deadlines of any kind: late answers, skipped samples and ticks the rig ran without
-    /// a fresh command.
-    pub fn missed_deadlines(&self) -> u64 {
-        self.late_answers + self.samples_skipped + self.rig_missed_commands
+    /// `host_late_ticks`: ticks the host did not answer in time, cumulative over the session:
+    /// answers written after the answer budget ([`LinkStats::host_late_answers`]) plus samples
+    /// never answered because a newer one was waiting ([`LinkStats::host_skipped_samples`]).
+    pub fn host_late_ticks(&self) -> u64 {
+        self.host_late_answers + self.host_skipped_samples
+    }
+
+    /// `frame_errors`: frames the host's decoder rejected, all kinds.
+    pub fn frame_errors(&self) -> u64 {
+        self.decode.errors()
     }
 }
 
-/// A one-paragraph human-readable report.
+/// A one-paragraph human-readable report, in the names of docs/design.md's timing vocabulary.
 impl fmt::Display for LinkStats {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(
             f,
-            "samples {}, commands {}, lost {} in {} gaps, skipped {}, late answers {}, \
-             rig missed {} (rig counter {}), decode errors {} (crc {}, cobs {}, length {}, type {}, \
-             field {}, oversize {}), stale {}, disconnects {}, reconnects {}, write timeouts {}; \
-             rtt [{}]; host answer [{}]; arrival jitter [{}]; rig jitter [{}]",
+            "samples {}, commands {}, host_late_ticks {} (late answers {}, skipped samples {}), \
+             rig_missed_cmds {} (seen in this session's samples {}), rig_late_ticks {}, \
+             link_lost_samples {} in {} gaps, frame_errors {} (crc {}, cobs {}, length {}, \
+             type {}, field {}, oversize {}), stale {}, disconnects {}, reconnects {}, write \
+             timeouts {}; rtt [{}]; host answer [{}]; arrival jitter [{}]; rig jitter [{}]",
             self.samples,
             self.commands_sent,
-            self.samples_lost,
+            self.host_late_ticks(),
+            self.host_late_answers,
+            self.host_skipped_samples,
+            self.rig_missed_cmds,
+            self.rig_missed_cmds_seen,
+            self.rig_late_ticks,
+            self.link_lost_samples,
             self.seq_gaps,
-            self.samples_skipped,
-            self.late_answers,
-            self.rig_missed_commands,
-            self.rig_missed_total,
             self.decode.errors(),
             self.decode.crc_errors,
             self.decode.cobs_errors,

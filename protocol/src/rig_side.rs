@@ -10,8 +10,12 @@
 //! * boots disarmed at 0 V; ARM only after a HELLO with a matching version and schema, with no
 //!   latched fault and both axes inside their soft limits;
 //! * tick n applies the CMD answering sample n − 1 from t(n) to t(n + 1); a missing one holds the
-//!   previous voltage and counts a miss; [`RigConfig::watchdog_ticks`] (4) consecutive misses,
-//!   10 ms at 400 Hz, give 0 V and a latched WATCHDOG fault;
+//!   previous voltage and counts a miss; [`RigConfig::watchdog_ticks`] (default 4) consecutive
+//!   misses, 10 ms at 400 Hz, give 0 V and a latched WATCHDOG fault ([`RigConfig::validate`]
+//!   refuses a watchdog of 0 ticks or longer than [`MAX_WATCHDOG_US`], 50 ms);
+//! * the rig's own late ticks: the firmware (or the emulator) calls [`RigSide::note_late_tick`]
+//!   before a tick whose processing started more than half a period after its schedule, and
+//!   every SAMPLE reports the count (`late_ticks`);
 //! * soft travel limits while armed (0 V and a latched fault), the voltage clamp and the DAC
 //!   quantisation;
 //! * ESTOP latches a fault; FAULT_CLEAR clears it and leaves the rig disarmed; ARM re-arms.
@@ -20,6 +24,11 @@ use crate::codec::{
     Ack, AckResult, Cmd, DecodeStats, Decoder, Frame, Hello, HelloAck, HelloResult, Message,
     NO_LATENCY, PROTOCOL_VERSION, SCHEMA_HASH, SampleMsg, Status, WireFrame, encode_wire, msg_type,
 };
+use thiserror::Error;
+
+/// The longest watchdog a rig accepts [µs]: 50 ms, 20 ticks at 400 Hz. A longer one would let a
+/// dead host hold a voltage on the rig for longer than the masses take to reach an end stop.
+pub const MAX_WATCHDOG_US: u32 = 50_000;
 
 /// Frames the rig side queues between two drains ([`RigSide::pop_frame`]). A tick queues one
 /// SAMPLE and each control message one reply, so 8 is ample when the firmware drains after every
@@ -31,7 +40,7 @@ pub const OUTBOX_FRAMES: usize = 8;
 pub mod fault {
     /// No fault.
     pub const NONE: u8 = 0;
-    /// The host missed `watchdog_ticks` (4) consecutive commands.
+    /// The host missed `watchdog_ticks` (default 4) consecutive commands.
     pub const WATCHDOG: u8 = 1;
     /// The host sent ESTOP.
     pub const ESTOP: u8 = 2;
@@ -50,7 +59,9 @@ pub mod fault {
     pub const fn text(code: u8) -> &'static str {
         match code {
             NONE => "no fault",
-            WATCHDOG => "watchdog: the host missed 4 consecutive commands (10 ms)",
+            WATCHDOG => {
+                "watchdog: the host missed watchdog_ticks consecutive commands (default 4 = 10 ms)"
+            }
             ESTOP => "e-stop message from the host",
             SOFT_LIMIT_M1 => "soft travel limit of M1 (axis 0)",
             SOFT_LIMIT_M2 => "soft travel limit of M2 (axis 1)",
@@ -85,8 +96,38 @@ pub struct RigConfig {
     pub limit_lo_counts: [i32; 2],
     /// Soft travel limits, high side, per axis [counts]. Default +1273 (+50 mm).
     pub limit_hi_counts: [i32; 2],
-    /// Consecutive missed commands that trip the watchdog. Default 4 (10 ms at 400 Hz).
+    /// Consecutive missed commands that trip the watchdog [ticks]. Default 4 (10 ms at 400 Hz);
+    /// at least 1, and at most [`MAX_WATCHDOG_US`] (50 ms: 20 ticks at 400 Hz), see
+    /// [`RigConfig::validate`].
     pub watchdog_ticks: u8,
+}
+
+/// Why a [`RigConfig`] is refused ([`RigConfig::validate`]).
+#[derive(Clone, Copy, Debug, Error, PartialEq, Eq)]
+pub enum RigConfigError {
+    /// The tick rate is 0 Hz.
+    #[error("sample_rate_hz = 0: the rig needs a tick rate")]
+    ZeroRate,
+    /// A watchdog of 0 ticks (it would never trip, or trip at once).
+    #[error("watchdog_ticks = 0: the watchdog must be at least 1 tick")]
+    WatchdogZero,
+    /// A watchdog longer than [`MAX_WATCHDOG_US`].
+    #[error(
+        "watchdog_ticks = {ticks} ({us} µs at {rate_hz} Hz): longer than the {max_us} µs a rig \
+         accepts (at most {max_ticks} ticks)"
+    )]
+    WatchdogTooLong {
+        /// The configured watchdog [ticks].
+        ticks: u8,
+        /// Its length [µs].
+        us: u32,
+        /// The tick rate [Hz].
+        rate_hz: u16,
+        /// [`MAX_WATCHDOG_US`].
+        max_us: u32,
+        /// The most ticks allowed at this rate.
+        max_ticks: u32,
+    },
 }
 
 impl Default for RigConfig {
@@ -107,6 +148,47 @@ impl Default for RigConfig {
 }
 
 impl RigConfig {
+    /// The tick period [µs] (0 for a rate of 0 Hz).
+    pub fn period_us(&self) -> u32 {
+        if self.sample_rate_hz == 0 {
+            0
+        } else {
+            1_000_000 / u32::from(self.sample_rate_hz)
+        }
+    }
+
+    /// The watchdog's length [µs]: `watchdog_ticks` tick periods.
+    pub fn watchdog_us(&self) -> u32 {
+        u32::from(self.watchdog_ticks) * self.period_us()
+    }
+
+    /// The longest watchdog this rate allows [ticks]: [`MAX_WATCHDOG_US`] / period.
+    pub fn max_watchdog_ticks(&self) -> u32 {
+        MAX_WATCHDOG_US.checked_div(self.period_us()).unwrap_or(0)
+    }
+
+    /// Refuses a configuration a rig must not run: a tick rate of 0, or a watchdog of 0 ticks or
+    /// longer than [`MAX_WATCHDOG_US`] (50 ms, 20 ticks at 400 Hz). The firmware and the emulator
+    /// check their configuration with it before they start.
+    pub fn validate(&self) -> Result<(), RigConfigError> {
+        if self.sample_rate_hz == 0 {
+            return Err(RigConfigError::ZeroRate);
+        }
+        if self.watchdog_ticks == 0 {
+            return Err(RigConfigError::WatchdogZero);
+        }
+        if self.watchdog_us() > MAX_WATCHDOG_US {
+            return Err(RigConfigError::WatchdogTooLong {
+                ticks: self.watchdog_ticks,
+                us: self.watchdog_us(),
+                rate_hz: self.sample_rate_hz,
+                max_us: MAX_WATCHDOG_US,
+                max_ticks: self.max_watchdog_ticks(),
+            });
+        }
+        Ok(())
+    }
+
     /// Metres per encoder count.
     pub fn m_per_count(&self) -> f64 {
         if self.counts_per_rev == 0 {
@@ -205,8 +287,12 @@ pub struct RigSideStats {
     pub ticks: u64,
     /// Commands applied on time.
     pub commands_applied: u64,
-    /// Commands expected but missing at their tick (cumulative, not saturating).
-    pub missed_commands: u64,
+    /// Commands expected but missing at their tick (cumulative, not saturating; SAMPLE's
+    /// `missed_cmds` is this, saturated to 16 bits).
+    pub missed_cmds: u64,
+    /// Ticks noted late by [`RigSide::note_late_tick`] (cumulative, not saturating; SAMPLE's
+    /// `late_ticks` is this, saturated to 16 bits).
+    pub late_ticks: u64,
     /// CMDs that arrived after their tick or answered an older sample (discarded).
     pub stale_commands: u64,
     /// CMDs received while not armed (ignored).
@@ -346,6 +432,13 @@ impl RigSide {
         }
         self.state = ArmState::Faulted;
         self.zero_output();
+    }
+
+    /// Notes that the tick about to run ([`RigSide::on_tick`]) started more than half a period
+    /// after its scheduled time (a timer overrun, a descheduled emulator). Counted once per call;
+    /// every later SAMPLE reports the count in `late_ticks`.
+    pub fn note_late_tick(&mut self) {
+        self.stats.late_ticks += 1;
     }
 
     fn zero_output(&mut self) {
@@ -498,7 +591,7 @@ impl RigSide {
                 self.stats.commands_applied += 1;
             } else if self.expect_answer {
                 cmd_missed = true;
-                self.stats.missed_commands += 1;
+                self.stats.missed_cmds += 1;
                 self.consecutive_missed += 1;
                 self.output_clamped = false;
                 if self.consecutive_missed >= u32::from(self.cfg.watchdog_ticks.max(1)) {
@@ -527,10 +620,11 @@ impl RigSide {
             counts,
             applied_seq,
             applied_mv,
-            missed_commands: u16::try_from(self.stats.missed_commands).unwrap_or(u16::MAX),
+            missed_cmds: u16::try_from(self.stats.missed_cmds).unwrap_or(u16::MAX),
             cmd_latency_us: latency_us,
             fault: self.fault,
             status,
+            late_ticks: u16::try_from(self.stats.late_ticks).unwrap_or(u16::MAX),
         };
         self.send(seq, Message::Sample(msg));
         self.last_sample_seq = Some(seq);
@@ -739,7 +833,7 @@ mod tests {
         // Latched: commands are ignored, ARM is refused until FAULT_CLEAR.
         let (k, s) = last_sample(&from_rig(&mut rig));
         assert_eq!(s.fault, fault::WATCHDOG);
-        assert_eq!(s.missed_commands, 4);
+        assert_eq!(s.missed_cmds, 4);
         to_rig(&mut rig, t + 5, 40, Message::Arm);
         assert_eq!(
             ack_of(&from_rig(&mut rig), msg_type::ARM).result,
@@ -848,6 +942,113 @@ mod tests {
             let (a, _) = full.apply_dac(mv);
             assert!((i32::from(a) - i32::from(mv)).abs() <= 36, "{mv} -> {a}");
         }
+    }
+
+    #[test]
+    fn a_watchdog_of_0_ticks_or_over_50_ms_is_refused() {
+        let with = |watchdog_ticks| RigConfig {
+            watchdog_ticks,
+            ..RigConfig::default()
+        };
+        assert_eq!(RigConfig::default().validate(), Ok(()));
+        assert_eq!(RigConfig::default().watchdog_us(), 10_000);
+        assert_eq!(with(1).validate(), Ok(()));
+        assert_eq!(with(20).validate(), Ok(()), "20 ticks = 50 ms is the limit");
+        assert_eq!(with(0).validate(), Err(RigConfigError::WatchdogZero));
+        let e = with(21).validate().unwrap_err();
+        assert_eq!(
+            e,
+            RigConfigError::WatchdogTooLong {
+                ticks: 21,
+                us: 52_500,
+                rate_hz: 400,
+                max_us: 50_000,
+                max_ticks: 20,
+            }
+        );
+        let text = std::format!("{e}");
+        assert!(
+            text.contains("52500 µs") && text.contains("20 ticks"),
+            "{text}"
+        );
+        assert!(with(255).validate().is_err());
+        // At 100 Hz, 50 ms is 5 ticks.
+        let slow = RigConfig {
+            sample_rate_hz: 100,
+            watchdog_ticks: 6,
+            ..RigConfig::default()
+        };
+        assert!(matches!(
+            slow.validate(),
+            Err(RigConfigError::WatchdogTooLong { max_ticks: 5, .. })
+        ));
+        let zero = RigConfig {
+            sample_rate_hz: 0,
+            ..RigConfig::default()
+        };
+        assert_eq!(zero.validate(), Err(RigConfigError::ZeroRate));
+    }
+
+    #[test]
+    fn a_watchdog_of_n_ticks_trips_at_the_nth_miss() {
+        for n in [1u8, 7, 20] {
+            let mut rig = RigSide::new(RigConfig {
+                watchdog_ticks: n,
+                ..RigConfig::default()
+            });
+            let mut t = 0;
+            rig.on_tick(t, [0, 0]);
+            to_rig(&mut rig, 100, 0, Message::Hello(Hello::CURRENT));
+            to_rig(&mut rig, 200, 1, Message::Arm);
+            let f = from_rig(&mut rig);
+            assert_eq!(ack_of(&f, msg_type::ARM).result, AckResult::Ok);
+            let Some(Message::HelloAck(a)) = f
+                .iter()
+                .map(|f| f.msg)
+                .find(|m| matches!(m, Message::HelloAck(_)))
+            else {
+                panic!("{f:?}")
+            };
+            assert_eq!(a.watchdog_ticks, n, "HELLO_ACK tells the host");
+            t += DT_US;
+            rig.on_tick(t, [0, 0]);
+            for miss in 1..=u32::from(n) {
+                t += DT_US;
+                let out = rig.on_tick(t, [0, 0]);
+                assert!(out.cmd_missed);
+                assert_eq!(
+                    out.fault == fault::WATCHDOG,
+                    miss == u32::from(n),
+                    "n {n}, miss {miss}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn late_ticks_are_counted_and_reported_in_every_sample() {
+        let mut rig = RigSide::new(RigConfig::default());
+        rig.on_tick(0, [0, 0]);
+        assert_eq!(last_sample(&from_rig(&mut rig)).1.late_ticks, 0);
+        rig.note_late_tick();
+        rig.on_tick(DT_US, [0, 0]);
+        assert_eq!(last_sample(&from_rig(&mut rig)).1.late_ticks, 1);
+        rig.on_tick(2 * DT_US, [0, 0]);
+        assert_eq!(
+            last_sample(&from_rig(&mut rig)).1.late_ticks,
+            1,
+            "cumulative"
+        );
+        assert_eq!(rig.stats().late_ticks, 1);
+        for _ in 0..70_000 {
+            rig.note_late_tick();
+        }
+        rig.on_tick(3 * DT_US, [0, 0]);
+        assert_eq!(
+            last_sample(&from_rig(&mut rig)).1.late_ticks,
+            u16::MAX,
+            "saturates"
+        );
     }
 
     #[test]

@@ -203,16 +203,18 @@ fn a_lost_hello_is_resent_within_the_retry_period() {
 
 #[test]
 fn a_rig_of_another_version_is_refused_naming_both() {
-    let mut b = Bench::new(rig().with_protocol(2, 0x0BAD_F00D));
+    // A rig of version 1 (no `late_ticks` in its SAMPLE), with version 1's schema hash.
+    let mut b = Bench::new(rig().with_protocol(1, 0x458D_D5CE));
     b.connect();
     let e = b.handshake_failure().expect("a handshake failure");
+    assert_eq!(protocol::PROTOCOL_VERSION, 2);
     assert_eq!(
         e,
         SessionError::ProtocolMismatch {
-            host_version: 1,
+            host_version: 2,
             host_schema: protocol::SCHEMA_HASH,
-            rig_version: 2,
-            rig_schema: 0x0BAD_F00D
+            rig_version: 1,
+            rig_schema: 0x458D_D5CE
         }
     );
     let text = e.to_string();
@@ -229,7 +231,7 @@ fn a_rig_of_another_version_is_refused_naming_both() {
 fn a_host_of_another_version_is_refused_by_the_rig() {
     let mut b = Bench::new(rig());
     b.host = HostSession::new(HostConfig {
-        protocol_version: 2,
+        protocol_version: 3,
         ..HostConfig::default()
     });
     b.connect();
@@ -238,8 +240,8 @@ fn a_host_of_another_version_is_refused_by_the_rig() {
         matches!(
             e,
             SessionError::ProtocolMismatch {
-                host_version: 2,
-                rig_version: 1,
+                host_version: 3,
+                rig_version: 2,
                 ..
             }
         ),
@@ -251,7 +253,7 @@ fn a_host_of_another_version_is_refused_by_the_rig() {
 
 #[test]
 fn a_hello_ack_to_an_earlier_hosts_hello_is_not_taken_for_ours() {
-    // An earlier host of version 2 left a HELLO queued at the rig; the rig answers it (refusing)
+    // An earlier host of version 3 left a HELLO queued at the rig; the rig answers it (refusing)
     // just before it answers ours.
     let mut b = Bench::new(rig());
     b.host = HostSession::new(HostConfig {
@@ -261,7 +263,7 @@ fn a_hello_ack_to_an_earlier_hosts_hello_is_not_taken_for_ours() {
     let stale = Frame::new(
         7,
         Message::Hello(protocol::codec::Hello {
-            protocol_version: 2,
+            protocol_version: 3,
             schema_hash: protocol::SCHEMA_HASH,
         }),
     );
@@ -308,18 +310,18 @@ fn arming_answers_every_sample_so_the_watchdog_never_starves() {
         b.tick();
     }
     assert_eq!(b.rig.state(), ArmState::Armed);
-    assert_eq!(b.rig.stats().missed_commands, 0);
+    assert_eq!(b.rig.stats().missed_cmds, 0);
     for _ in 0..400 {
         if let Some(r) = b.loop_tick([1.0, -1.0]) {
             r.unwrap();
         }
     }
     assert_eq!(b.rig.state(), ArmState::Armed);
-    assert_eq!(b.rig.stats().missed_commands, 0);
+    assert_eq!(b.rig.stats().missed_cmds, 0);
     // 1 V through the 8-bit DAC: level round(1000·127/9000) = 14, 14·9000/127 = 992.1 mV.
     assert_eq!(b.rig.output_mv(), [992, -992]);
     assert!(b.host.stats().commands_sent >= 400);
-    assert_eq!(b.host.stats().samples_lost, 0);
+    assert_eq!(b.host.stats().link_lost_samples, 0);
 }
 
 #[test]
@@ -343,7 +345,7 @@ fn a_lost_arm_ack_is_recovered_from_the_rigs_samples() {
     }
     assert_eq!(b.rig.state(), ArmState::Armed, "no watchdog trip");
     assert_eq!(b.rig.fault(), fault::NONE);
-    assert_eq!(b.rig.stats().missed_commands, 0);
+    assert_eq!(b.rig.stats().missed_cmds, 0);
 }
 
 #[test]
@@ -407,9 +409,41 @@ fn a_lost_cmd_is_one_rig_miss_and_no_fault() {
             r.unwrap();
         }
     }
-    assert_eq!(b.rig.stats().missed_commands, 1);
+    assert_eq!(b.rig.stats().missed_cmds, 1);
     assert_eq!(b.rig.state(), ArmState::Armed);
-    assert_eq!(b.host.stats().rig_missed_commands, 1);
+    assert_eq!(b.host.stats().rig_missed_cmds_seen, 1);
+    assert_eq!(b.host.stats().rig_missed_cmds, 1, "the rig's own counter");
+}
+
+#[test]
+fn the_host_sees_the_rigs_late_ticks_in_every_sample() {
+    let mut b = Bench::new(rig());
+    b.connect();
+    b.arm();
+    for _ in 0..20 {
+        if let Some(r) = b.loop_tick([0.1, 0.0]) {
+            r.unwrap();
+        }
+    }
+    assert_eq!(b.host.stats().rig_late_ticks, 0);
+    // Three of the rig's ticks start late (a timer overrun, a descheduled emulator).
+    for _ in 0..3 {
+        b.rig.note_late_tick();
+        if let Some(r) = b.loop_tick([0.1, 0.0]) {
+            r.unwrap();
+        }
+    }
+    for _ in 0..20 {
+        if let Some(r) = b.loop_tick([0.1, 0.0]) {
+            r.unwrap();
+        }
+    }
+    assert_eq!(b.rig.stats().late_ticks, 3);
+    assert_eq!(b.host.stats().rig_late_ticks, 3);
+    assert_eq!(b.host.stats().rig_missed_cmds, 0);
+    assert_eq!(b.rig.state(), ArmState::Armed);
+    let text = b.host.stats().to_string();
+    assert!(text.contains("rig_late_ticks 3"), "{text}");
 }
 
 #[test]
@@ -434,7 +468,10 @@ fn a_host_stall_trips_the_rig_watchdog_and_the_host_sees_the_fault() {
             code: fault::WATCHDOG
         })
     );
-    assert!(b.host.stats().samples_skipped >= 4, "the host was late");
+    assert!(
+        b.host.stats().host_skipped_samples >= 4,
+        "the host was late"
+    );
     // FAULT_CLEAR, then ARM, recovers.
     let seq = b.host.control(b.t_us, Message::FaultClear).unwrap();
     b.settle();
@@ -546,7 +583,7 @@ fn byte_by_byte_delivery_changes_nothing() {
             r.unwrap();
         }
     }
-    assert_eq!(b.rig.stats().missed_commands, 0);
+    assert_eq!(b.rig.stats().missed_cmds, 0);
     assert_eq!(b.host.decode_stats().errors(), 0);
     assert!(b.host.stats().samples >= 200);
 }
@@ -576,9 +613,9 @@ fn garbage_between_frames_is_counted_and_survived() {
         "{:?}",
         b.rig.decode_stats()
     );
-    assert_eq!(b.rig.stats().missed_commands, 0);
+    assert_eq!(b.rig.stats().missed_cmds, 0);
     assert_eq!(b.rig.state(), ArmState::Armed);
-    assert_eq!(b.host.stats().samples_lost, 0);
+    assert_eq!(b.host.stats().link_lost_samples, 0);
 }
 
 #[test]

@@ -1,10 +1,11 @@
-//! The test vectors of `docs/protocol.md` §10, checked against the codec both ways: encoding
+//! The test vectors of `docs/protocol.md` §12, checked against the codec both ways: encoding
 //! each message gives the document's bytes, and decoding the document's bytes gives the message.
 //! Also checks that the schema text and hash printed in the document are the code's.
 
 use protocol::codec::{
     Ack, AckResult, Cmd, Decoder, Frame, Hello, HelloResult, MAX_RAW_FRAME, Message, NO_LATENCY,
-    SCHEMA, SCHEMA_HASH, SampleMsg, Status, crc16, decode_raw, encode_wire, msg_type, raw_frame,
+    PROTOCOL_VERSION, SCHEMA, SCHEMA_HASH, SampleMsg, Status, crc16, decode_raw, encode_wire,
+    msg_type, raw_frame,
 };
 use protocol::rig_side::RigConfig;
 use std::collections::BTreeMap;
@@ -17,7 +18,7 @@ fn status(bits: u8) -> Status {
 
 /// The vectors, by the names the document uses.
 fn vectors() -> Vec<(&'static str, Frame)> {
-    let ack = RigConfig::default().hello_ack(1, SCHEMA_HASH, HelloResult::Ok);
+    let ack = RigConfig::default().hello_ack(PROTOCOL_VERSION, SCHEMA_HASH, HelloResult::Ok);
     vec![
         ("HELLO", Frame::new(0, Message::Hello(Hello::CURRENT))),
         ("HELLO_ACK", Frame::new(0, Message::HelloAck(ack))),
@@ -43,10 +44,11 @@ fn vectors() -> Vec<(&'static str, Frame)> {
                     counts: [100, -200],
                     applied_seq: 0x0100,
                     applied_mv: [992, -496],
-                    missed_commands: 0,
+                    missed_cmds: 0,
                     cmd_latency_us: 85,
                     fault: 0,
                     status: status(Status::ARMED | Status::NEGOTIATED),
+                    late_ticks: 0,
                 }),
             ),
         ),
@@ -71,10 +73,11 @@ fn vectors() -> Vec<(&'static str, Frame)> {
                     counts: [101, -199],
                     applied_seq: 0x0102,
                     applied_mv: [1488, -9000],
-                    missed_commands: 4,
+                    missed_cmds: 4,
                     cmd_latency_us: NO_LATENCY,
                     fault: 1,
                     status: status(Status::NEGOTIATED | Status::CMD_MISSED),
+                    late_ticks: 2,
                 }),
             ),
         ),

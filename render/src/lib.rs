@@ -10,6 +10,7 @@
 //! - [`display`]: whether a window can open here.
 
 pub mod demo;
+pub mod freq_plot;
 pub mod display;
 pub mod live;
 pub mod offscreen;

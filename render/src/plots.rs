@@ -179,7 +179,8 @@ impl PlotsPanel {
 
     /// The controls row: window length, follow / pause view, latest time.
     pub fn controls_ui(&mut self, ui: &mut Ui) {
-        ui.horizontal(|ui| {
+        // Wrapped, so that a narrow plot column takes two lines instead of growing.
+        ui.horizontal_wrapped(|ui| {
             let label = ui.label("Window");
             egui::ComboBox::from_id_salt("plot-window")
                 .selected_text(window_label(self.view.window_s))

@@ -34,7 +34,7 @@ pub enum ReportError {
 
 static FONT: Once = Once::new();
 
-fn register_font() {
+pub(crate) fn register_font() {
     FONT.call_once(|| {
         // The bytes are a valid TTF shipped with egui; failure would only lose the labels.
         let _ = plotters::style::register_font(
@@ -384,7 +384,7 @@ impl AxisTicks {
 
 /// A plotters axis (linear or log) with our own tick values: the grid and the labels go exactly
 /// where [`AxisTicks`] or [`log_ticks`] put them, labelled by the mesh's formatter.
-struct Ticked<R: Ranged<ValueType = f64>> {
+pub(crate) struct Ticked<R: Ranged<ValueType = f64>> {
     inner: R,
     ticks: Vec<f64>,
 }
@@ -414,14 +414,14 @@ impl<R: Ranged<ValueType = f64>> Ranged for Ticked<R> {
     }
 }
 
-fn linear_axis(lo: f64, hi: f64, ticks: &[f64]) -> Ticked<RangedCoordf64> {
+pub(crate) fn linear_axis(lo: f64, hi: f64, ticks: &[f64]) -> Ticked<RangedCoordf64> {
     Ticked {
         inner: (lo..hi).into(),
         ticks: ticks.to_vec(),
     }
 }
 
-fn log_axis(lo: f64, hi: f64, ticks: &[f64]) -> Ticked<LogCoord<f64>> {
+pub(crate) fn log_axis(lo: f64, hi: f64, ticks: &[f64]) -> Ticked<LogCoord<f64>> {
     Ticked {
         inner: (lo..hi).log_scale().into(),
         ticks: ticks.to_vec(),
@@ -468,7 +468,7 @@ pub fn log_label(v: f64) -> String {
     }
 }
 
-fn draw_err<E: std::fmt::Debug>(path: &Path) -> impl Fn(E) -> ReportError + '_ {
+pub(crate) fn draw_err<E: std::fmt::Debug>(path: &Path) -> impl Fn(E) -> ReportError + '_ {
     move |e| ReportError::Draw {
         path: path.display().to_string(),
         message: format!("{e:?}"),

@@ -30,7 +30,7 @@
 //! The core ([`SampleStore`]) is plain Rust with no egui types.
 
 use std::collections::VecDeque;
-use std::sync::{Arc, RwLock, RwLockReadGuard, RwLockWriteGuard, TryLockError};
+use std::sync::{Arc, Mutex, RwLock, RwLockReadGuard, RwLockWriteGuard, TryLockError};
 
 /// Rows per chunk (2^15 = 32 768 rows, 82 s at 400 Hz).
 pub const CHUNK_ROWS: usize = 1 << 15;
@@ -298,6 +298,25 @@ impl ChannelChunk {
         }
     }
 
+    /// Writes every byte of the capacity once (then empties again), so that the pages are
+    /// mapped now, by the caller, and not one page fault at a time by whoever fills them.
+    fn prefault(&mut self) {
+        let n = self.values.capacity();
+        self.values.resize(n, 0.0);
+        self.values.clear();
+        let zero = Bucket {
+            min: 0.0,
+            max: 0.0,
+            imin: 0,
+            imax: 0,
+        };
+        for l in &mut self.levels {
+            let n = l.capacity();
+            l.resize(n, zero);
+            l.clear();
+        }
+    }
+
     fn clear(&mut self) {
         self.values.clear();
         for l in &mut self.levels {
@@ -392,6 +411,18 @@ impl Chunk {
         for c in &mut self.channels {
             c.clear();
         }
+    }
+
+    /// A chunk whose memory is already mapped ([`ChannelChunk::prefault`]).
+    fn prefaulted(n_channels: usize) -> Self {
+        let mut c = Chunk::new(n_channels);
+        let n = c.t_s.capacity();
+        c.t_s.resize(n, 0.0);
+        c.t_s.clear();
+        for ch in &mut c.channels {
+            ch.prefault();
+        }
+        c
     }
 
     fn bytes(&self) -> usize {
@@ -815,6 +846,10 @@ impl SampleStore {
 pub struct SharedStore {
     inner: Arc<RwLock<SampleStore>>,
     n_channels: usize,
+    /// A chunk allocated and page-faulted by a reader ([`SharedStore::prepare_spare`]), for the
+    /// writer to take when it needs a new chunk: a real-time loop thread then never allocates
+    /// (about 10 MB per chunk of the diagnostics store) or takes page faults for the store.
+    ready: Arc<Mutex<Option<Chunk>>>,
 }
 
 impl SharedStore {
@@ -824,7 +859,24 @@ impl SharedStore {
         Self {
             inner: Arc::new(RwLock::new(SampleStore::new(config))),
             n_channels,
+            ready: Arc::default(),
         }
+    }
+
+    /// Prepares the next chunk off the writer's thread (the viewer's UI thread calls it every
+    /// frame; a no-op while one is ready). Allocating and touching a chunk takes milliseconds.
+    pub fn prepare_spare(&self) {
+        let Ok(mut slot) = self.ready.lock() else {
+            return;
+        };
+        if slot.is_none() {
+            *slot = Some(Chunk::prefaulted(self.n_channels));
+        }
+    }
+
+    /// Whether a prepared chunk is waiting for the writer.
+    pub fn spare_ready(&self) -> bool {
+        self.ready.lock().is_ok_and(|s| s.is_some())
     }
 
     /// A writer for the loop thread. Use one writer per store: rows from several writers would
@@ -888,7 +940,16 @@ impl StoreWriter {
         self.pending_rows += 1;
         let n = self.shared.n_channels;
         match self.shared.inner.try_write() {
-            Ok(mut s) => drain(&mut self.pending, &mut self.pending_rows, n, &mut s),
+            Ok(mut s) => {
+                // A prepared chunk goes in before it is needed (never waiting for its lock).
+                if s.spare.is_none()
+                    && let Ok(mut slot) = self.shared.ready.try_lock()
+                    && let Some(c) = slot.take()
+                {
+                    s.spare = Some(c);
+                }
+                drain(&mut self.pending, &mut self.pending_rows, n, &mut s)
+            }
             Err(TryLockError::Poisoned(e)) => {
                 drain(
                     &mut self.pending,
@@ -948,6 +1009,33 @@ impl Drop for StoreWriter {
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    #[test]
+    fn the_writer_takes_a_chunk_the_reader_prepared() {
+        let shared = SharedStore::new(StoreConfig::new(vec![ChannelSpec::new("a", "V")]));
+        let mut w = shared.writer();
+        assert!(!shared.spare_ready());
+        shared.prepare_spare();
+        assert!(shared.spare_ready());
+        // The next push (lock free) moves it into the store, where the first row needs it as the
+        // first chunk.
+        w.push(0.0, &[1.0]).expect("push");
+        assert!(!shared.spare_ready());
+        assert!(shared.read().spare.is_none());
+        // The next one waits as the spare for the second chunk.
+        shared.prepare_spare();
+        w.push(0.0025, &[1.0]).expect("push");
+        assert!(!shared.spare_ready());
+        assert!(shared.read().spare.is_some());
+        // Rows past one chunk use it: the store allocates nothing itself.
+        for k in 2..=CHUNK_ROWS {
+            w.push(k as f64 * 0.0025, &[k as f64]).expect("push");
+        }
+        assert_eq!(shared.read().len(), CHUNK_ROWS + 1);
+        assert!(shared.read().spare.is_none(), "the prepared chunk became the second chunk");
+        shared.prepare_spare();
+        assert!(shared.spare_ready());
+    }
 
     fn store_with(ts: &[f64], vs: &[f64]) -> SampleStore {
         let mut s = SampleStore::new(StoreConfig::new(vec![ChannelSpec::new("a", "V")]));

@@ -13,7 +13,7 @@ use crate::trace::{TraceLayout, TraceWriter};
 use controller::control_loop::{
     Clock, ControlLoop, NoClock, RecordError, Recorder, References, TickRecord,
 };
-use controller::io::{AXES, RigIo, TICK_S};
+use controller::io::{AXES, LinkSummary, RigIo, TICK_S};
 use controller::metrics::{
     Window, amplitude_m, crossing_region_rms_error_m, peak_error_m, peak_region_rms_error_m,
     rail_flips_per_s, rms_error_m, saturation_fraction, suppression_ratio,
@@ -58,6 +58,9 @@ pub struct RunOutput {
     pub identified: Option<Identified>,
     /// Wall time of the run [s] (not deterministic; never part of the metrics).
     pub wall_s: f64,
+    /// The link statistics of a run against a rig behind a serial link, taken when the loop
+    /// ended (`metrics.json`'s `link`); `None` for simulated runs.
+    pub link: Option<LinkSummary>,
 }
 
 /// Errors of a run (the scenario was already checked when loaded).
@@ -68,7 +71,7 @@ pub enum RunError {
     Scenario(#[from] crate::scenario::ScenarioError),
     /// The plant could not be built.
     #[error("plant: {0}")]
-    Plant(#[from] ConfigError),
+    Plant(ConfigError),
     /// The shadow twin beside a physical rig could not be built.
     #[error("plant: shadow twin: {0}")]
     Twin(ConfigError),
@@ -92,6 +95,13 @@ pub enum RunError {
     /// The identification failed.
     #[error(transparent)]
     Identify(#[from] crate::identify::IdentifyError),
+}
+
+/// The plant's error is said once: it is the run error's text, not also its source.
+impl From<ConfigError> for RunError {
+    fn from(e: ConfigError) -> Self {
+        RunError::Plant(e)
+    }
 }
 
 fn out_err(p: &Path) -> impl Fn(std::io::Error) -> RunError + '_ {
@@ -333,6 +343,9 @@ pub fn run_with_rig(
         true,
         opts.progress,
     )?;
+    // Taken before anything else talks to the rig: its counters are those of the last sample
+    // the loop saw (the trace's last row).
+    let link = mirrored.link_summary();
     let dt = mirrored.dt_s();
     let metrics = axis_metrics(&cols, sc.metrics.window, sc.law.u_max_v(), dt);
     let output = RunOutput {
@@ -344,6 +357,7 @@ pub fn run_with_rig(
         baseline_trace: None,
         identified: None,
         wall_s: start.elapsed().as_secs_f64(),
+        link,
     };
     if let Some(d) = &out {
         write_outputs(loaded, &output, d)?;
@@ -455,6 +469,7 @@ pub fn run(loaded: &LoadedScenario, opts: RunOptions<'_>) -> Result<RunOutput, R
         baseline_trace: base_path,
         identified,
         wall_s,
+        link: None,
     };
     if let Some(d) = &out {
         write_outputs(loaded, &output, d)?;
@@ -462,7 +477,9 @@ pub fn run(loaded: &LoadedScenario, opts: RunOptions<'_>) -> Result<RunOutput, R
     Ok(output)
 }
 
-/// `metrics.json`: the document written beside each trace (schema `rig-metrics/1`).
+/// `metrics.json`: the document written beside each trace (schema `rig-metrics/1`). A run
+/// against a serial rig adds `link`: its link statistics as numbers ([`LinkSummary`], names of
+/// docs/design.md §11's timing vocabulary).
 #[derive(Serialize)]
 struct MetricsDoc<'a> {
     schema: &'static str,
@@ -473,6 +490,8 @@ struct MetricsDoc<'a> {
     stopped: Option<&'a str>,
     metrics: &'a Metrics,
     wall_time_s: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    link: Option<&'a LinkSummary>,
 }
 
 fn write_outputs(loaded: &LoadedScenario, o: &RunOutput, dir: &Path) -> Result<(), RunError> {
@@ -486,6 +505,7 @@ fn write_outputs(loaded: &LoadedScenario, o: &RunOutput, dir: &Path) -> Result<(
         stopped: o.stopped.as_deref(),
         metrics: &o.metrics,
         wall_time_s: o.wall_s,
+        link: o.link.as_ref(),
     };
     let p = dir.join("metrics.json");
     let text = serde_json::to_string_pretty(&doc).map_err(|e| RunError::Output {

@@ -4,7 +4,7 @@
 use crate::trace::{TraceError, TraceReader};
 use controller::arx::{ArxModel, OutputUnit, Regressor, pole_decay_per_s, pole_frequency_hz};
 use controller::estimator::{BatchLeastSquares, EstimatorError};
-use controller::io::AXES;
+use controller::io::{AXES, TICK_S};
 use controller::metrics::fit_percent;
 use nalgebra::{Complex, DMatrix};
 use serde::Serialize;
@@ -61,6 +61,8 @@ pub struct Identified {
     pub samples: usize,
     /// Gaps in the rig's tick sequence (skipped samples); no equation spans one.
     pub gaps: usize,
+    /// What is unusual about the data (a step that is not the loop's 2.5 ms, say), to show.
+    pub warnings: Vec<String>,
 }
 
 /// Errors of identification.
@@ -69,12 +71,19 @@ pub enum IdentifyError {
     /// The trace could not be read or lacks a column.
     #[error(transparent)]
     Trace(#[from] TraceError),
-    /// Least squares failed (too short, no excitation).
+    /// Least squares failed (too short, no excitation). The estimator's message is said once:
+    /// it is this error's text, not also its source.
     #[error("identification: {0}")]
-    Estimator(#[from] EstimatorError),
+    Estimator(EstimatorError),
     /// The data are unusable.
     #[error("identification: {0}")]
     Data(String),
+}
+
+impl From<EstimatorError> for IdentifyError {
+    fn from(e: EstimatorError) -> Self {
+        IdentifyError::Estimator(e)
+    }
 }
 
 /// Identifies a 2-output ARX(na, nb) from per-tick columns: `y_m[i][k]` the measured position
@@ -205,6 +214,7 @@ pub fn identify(
         poles,
         samples: equations,
         gaps,
+        warnings: Vec::new(),
     })
 }
 
@@ -354,17 +364,12 @@ pub fn identify_trace(
             t.len()
         )));
     }
-    // The tick period from the rig's ticks (rows may skip ticks), else from the rows.
-    let span_ticks = trace
-        .column("tick")
-        .map_or((t.len() - 1) as f64, |c| c[c.len() - 1] - c[0]);
-    let dt = (t[t.len() - 1] - t[0]) / span_ticks;
-    if !(dt > 0.0 && dt.is_finite()) {
-        return Err(IdentifyError::Data("t_s does not increase".into()));
-    }
+    // The tick period from the rig's ticks (rows may skip ticks), else from the rows, after
+    // checking that time increases on a uniform grid.
+    let (dt, warnings) = time_step(t, trace.column("tick"))?;
     let skip = t.partition_point(|v| *v < t[0] + skip_s);
     let ticks = trace_ticks(trace);
-    identify(
+    let mut id = identify(
         [trace.require("y1_m")?, trace.require("y2_m")?],
         [
             trace.require("u1_applied_v")?,
@@ -375,7 +380,136 @@ pub fn identify_trace(
         nb,
         dt,
         skip,
-    )
+    )?;
+    id.warnings = warnings;
+    Ok(id)
+}
+
+/// A step may differ from the grid's by this fraction of a tick (rounding of printed times).
+const STEP_TOLERANCE: f64 = 0.01;
+
+/// At most this many rows are listed in a message.
+const LISTED_ROWS: usize = 5;
+
+/// Rows as the user counts them: the first data row (after the header) is row 1.
+fn row_list(rows: &[usize], total: usize) -> String {
+    let mut s: Vec<String> = rows
+        .iter()
+        .take(LISTED_ROWS)
+        .map(|k| format!("{}", k + 1))
+        .collect();
+    if total > LISTED_ROWS {
+        s.push(format!("… ({total} in all)"));
+    }
+    s.join(", ")
+}
+
+/// The tick period of a trace's time column `t` [s] (`tick` its rig ticks, when present), and
+/// warnings. Time must be finite and increase, and every step must be one tick, or, where the
+/// `tick` column jumps (samples the host skipped, docs/design.md §10), that many ticks. Time that
+/// does not increase is an error that lists the rows (row 1 is the first data row); steps off the
+/// grid are a warning that lists them when they are few (at most 1 % of the steps), an error
+/// otherwise. A step other than the loop's 2.5 ms is a warning: the model would be sampled at
+/// another rate than the loop's.
+pub fn time_step(t: &[f64], tick: Option<&[f64]>) -> Result<(f64, Vec<String>), IdentifyError> {
+    let n = t.len();
+    if n < 2 {
+        return Err(IdentifyError::Data(format!(
+            "{n} rows cannot give a time step"
+        )));
+    }
+    let bad: Vec<usize> = (0..n).filter(|&k| !t[k].is_finite()).collect();
+    if !bad.is_empty() {
+        return Err(IdentifyError::Data(format!(
+            "t_s is empty or not a number in row(s) {}",
+            row_list(&bad, bad.len())
+        )));
+    }
+    if let Some(c) = tick {
+        let bad: Vec<usize> = (1..n.min(c.len()))
+            .filter(|&k| {
+                c[k].partial_cmp(&c[k - 1]) != Some(std::cmp::Ordering::Greater)
+                    || c[k] != c[k].round()
+            })
+            .collect();
+        if !bad.is_empty() {
+            let k = bad[0];
+            return Err(IdentifyError::Data(format!(
+                "the tick column does not increase by whole ticks at row(s) {} (row {}: tick {}                  after {}): the trace is damaged or joins several runs",
+                row_list(&bad, bad.len()),
+                k + 1,
+                c[k],
+                c[k - 1]
+            )));
+        }
+    }
+    let back: Vec<usize> = (1..n).filter(|&k| t[k] <= t[k - 1]).collect();
+    if !back.is_empty() {
+        let k = back[0];
+        return Err(IdentifyError::Data(format!(
+            "t_s does not increase at row(s) {} (row {}: t_s = {} after {}): the rows are out of \
+             order, repeated or from several runs; the step would be wrong and so every pole",
+            row_list(&back, back.len()),
+            k + 1,
+            t[k],
+            t[k - 1]
+        )));
+    }
+    // Ticks per step: from the tick column, else one.
+    let ticks_at = |k: usize| {
+        tick.and_then(|c| Some(c.get(k)? - c.get(k - 1)?))
+            .unwrap_or(1.0)
+    };
+    let mut per_tick: Vec<f64> = (1..n).map(|k| (t[k] - t[k - 1]) / ticks_at(k)).collect();
+    per_tick.sort_by(f64::total_cmp);
+    let dt = per_tick[per_tick.len() / 2];
+    // Times printed with finite digits: the loop's own period when they round to it.
+    let dt = if ((dt - TICK_S) / TICK_S).abs() < 1e-6 {
+        TICK_S
+    } else {
+        dt
+    };
+    if !(dt > 0.0 && dt.is_finite()) {
+        return Err(IdentifyError::Data("t_s does not increase".into()));
+    }
+    let uneven: Vec<usize> = (1..n)
+        .filter(|&k| ((t[k] - t[k - 1]) - ticks_at(k) * dt).abs() > STEP_TOLERANCE * dt)
+        .collect();
+    let mut warnings = Vec::new();
+    if !uneven.is_empty() {
+        let k = uneven[0];
+        let hint = if tick.is_some() {
+            "the tick column does not explain it"
+        } else {
+            "without a tick column, skipped samples cannot be told from a change of rate"
+        };
+        let text = format!(
+            "the time step is not uniform at row(s) {} (row {}: a step of {} s where the grid's \
+             is {} s): {hint}",
+            row_list(&uneven, uneven.len()),
+            k + 1,
+            t[k] - t[k - 1],
+            dt
+        );
+        // A few odd steps (a lost timer period on a real rig) bias a few equations: a warning.
+        // More than one in a hundred: the rows are not on one grid at all.
+        if uneven.len() * 100 > n {
+            return Err(IdentifyError::Data(text));
+        }
+        warnings.push(format!(
+            "{text}; the equations across them are used as they are"
+        ));
+    }
+    if ((dt - TICK_S) / TICK_S).abs() > STEP_TOLERANCE {
+        warnings.push(format!(
+            "the trace's step is {} ms, not the loop's {} ms: the model is sampled at {:.1} Hz, \
+             and a scenario's 400 Hz loop refuses it",
+            dt * 1e3,
+            TICK_S * 1e3,
+            1.0 / dt
+        ));
+    }
+    Ok((dt, warnings))
 }
 
 /// The model's simulated outputs [m] on a trace's applied inputs, one per row ([`simulate_rows`]:
@@ -589,6 +723,75 @@ mod tests {
                 i + 1
             );
         }
+    }
+
+    #[test]
+    fn time_must_increase_on_a_uniform_grid_and_the_rows_are_named() {
+        let grid: Vec<f64> = (0..100).map(|k| k as f64 * TICK_S).collect();
+        let (dt, w) = time_step(&grid, None).expect("uniform");
+        assert!((dt - TICK_S).abs() < 1e-15 && w.is_empty(), "{dt} {w:?}");
+        // Two rows swapped: rows 51 and 52 (1-based) break the order.
+        let mut swapped = grid.clone();
+        swapped.swap(50, 51);
+        let e = time_step(&swapped, None).unwrap_err().to_string();
+        assert!(e.contains("does not increase at row(s) 52"), "{e}");
+        // A repeated block (two runs joined): the first offending row is named.
+        let mut joined = grid.clone();
+        joined.extend(grid.iter().copied());
+        let e = time_step(&joined, None).unwrap_err().to_string();
+        assert!(e.contains("row(s) 101"), "{e}");
+        // A jump without a tick column is not a documented gap.
+        let mut jump = grid.clone();
+        for v in &mut jump[60..] {
+            *v += 3.0 * TICK_S;
+        }
+        let (_, w) = time_step(&jump, None).expect("one odd step: a warning");
+        assert!(
+            w.len() == 1 && w[0].contains("not uniform at row(s) 61"),
+            "{w:?}"
+        );
+        // Many odd steps: refused.
+        let jittered: Vec<f64> = (0..100)
+            .map(|k| k as f64 * TICK_S + if k % 3 == 0 { 0.2 * TICK_S } else { 0.0 })
+            .collect();
+        let e = time_step(&jittered, None).unwrap_err().to_string();
+        assert!(
+            e.contains("not uniform at row(s) 2, 4, 5, 7, 8, … (66 in all)"),
+            "{e}"
+        );
+        // The same jump with the tick column saying so is a gap, allowed.
+        let ticks: Vec<f64> = (0..100)
+            .map(|k| if k < 60 { k as f64 } else { k as f64 + 3.0 })
+            .collect();
+        let (dt, w) = time_step(&jump, Some(&ticks)).expect("documented gap");
+        assert!((dt - TICK_S).abs() < 1e-12 && w.is_empty(), "{dt} {w:?}");
+        // Ticks that go back are refused.
+        let mut back = ticks.clone();
+        back[70] = 10.0;
+        let e = time_step(&jump, Some(&back)).unwrap_err().to_string();
+        assert!(e.contains("row(s) 71"), "{e}");
+        // A 1 kHz trace identifies, with a warning that the loop will refuse the model.
+        let fast: Vec<f64> = (0..100).map(|k| k as f64 * 1e-3).collect();
+        let (dt, w) = time_step(&fast, None).expect("uniform");
+        assert!((dt - 1e-3).abs() < 1e-15, "{dt}");
+        assert!(w.len() == 1 && w[0].contains("1000.0 Hz"), "{w:?}");
+        let mut nan = grid;
+        nan[5] = f64::NAN;
+        let e = time_step(&nan, None).unwrap_err().to_string();
+        assert!(e.contains("row(s) 6"), "{e}");
+    }
+
+    #[test]
+    fn a_least_squares_failure_is_said_once() {
+        // As anyhow's `{:#}` prints it: the error, then each source.
+        let e = IdentifyError::from(EstimatorError::Batch("3 samples".into()));
+        let mut text = e.to_string();
+        let mut source = std::error::Error::source(&e);
+        while let Some(s) = source {
+            text.push_str(&format!(": {s}"));
+            source = s.source();
+        }
+        assert_eq!(text.matches("3 samples").count(), 1, "{text}");
     }
 
     #[test]

@@ -3,7 +3,9 @@
 //! (their residual tells how good the model is).
 
 use crate::plant::SimPlant;
-use controller::io::{AXES, Axes, Command, LinkInfo, RigIo, RigIoError, Sample, TrueState};
+use controller::io::{
+    AXES, Axes, Command, LinkInfo, LinkSummary, RigIo, RigIoError, Sample, TrueState,
+};
 
 /// Most rig ticks the twin catches up in one exchange (a longer gap is a stale link anyway).
 const MAX_CATCH_UP_TICKS: u64 = 400;
@@ -17,6 +19,9 @@ pub struct MirroredRig<R: RigIo> {
     twin_ok: bool,
     /// The rig tick of the last sample, to step the twin over skipped samples too.
     last_tick: Option<u64>,
+    /// Twin steps owed for the last sample, and the voltage to hold over them: taken in
+    /// [`RigIo::submit`], after the rig has its answer (or at the next exchange).
+    owed: Option<(u64, Axes)>,
 }
 
 impl<R: RigIo> MirroredRig<R> {
@@ -30,6 +35,24 @@ impl<R: RigIo> MirroredRig<R> {
             twin_y_m: [0.0; AXES],
             twin_ok: true,
             last_tick: None,
+            owed: None,
+        }
+    }
+
+    /// Steps the twin over the ticks owed for the last sample.
+    fn pay_twin(&mut self) {
+        let Some((steps, volts)) = self.owed.take() else {
+            return;
+        };
+        for _ in 0..steps {
+            if !self.twin_ok {
+                break;
+            }
+            // The twin's own failure (a diverging simulation) never stops the real rig.
+            match self.twin.exchange(&Command { volts }) {
+                Ok(t) => self.twin_y_m = t.y_m,
+                Err(_) => self.twin_ok = false,
+            }
         }
     }
 
@@ -54,6 +77,7 @@ impl<R: RigIo> MirroredRig<R> {
         self.twin_y_m = [0.0; AXES];
         self.twin_ok = true;
         self.last_tick = None;
+        self.owed = None;
     }
 }
 
@@ -63,6 +87,8 @@ impl<R: RigIo> RigIo for MirroredRig<R> {
     }
 
     fn exchange(&mut self, command: &Command) -> Result<Sample, RigIoError> {
+        // Steps still owed (a caller that never submits): the twin lags one sample then.
+        self.pay_twin();
         let s = self.rig.exchange(command)?;
         // The rig's ticks since the last sample: more than one when the host skipped samples
         // (it was late and took the newest). The twin steps over every one of them, so it stays
@@ -75,17 +101,15 @@ impl<R: RigIo> RigIo for MirroredRig<R> {
             None => u64::from(s.tick > 0),
         };
         self.last_tick = Some(s.tick);
-        for _ in 0..steps {
-            if !self.twin_ok {
-                break;
-            }
-            // The twin's own failure (a diverging simulation) never stops the real rig.
-            match self.twin.exchange(&Command { volts: s.applied_v }) {
-                Ok(t) => self.twin_y_m = t.y_m,
-                Err(_) => self.twin_ok = false,
-            }
-        }
+        // The twin steps once the rig has its answer ([`RigIo::submit`]): off the deadline.
+        self.owed = Some((steps, s.applied_v));
         Ok(s)
+    }
+
+    fn submit(&mut self, command: &Command) -> Result<(), RigIoError> {
+        let r = self.rig.submit(command);
+        self.pay_twin();
+        r
     }
 
     fn true_state(&self) -> Option<TrueState> {
@@ -94,6 +118,10 @@ impl<R: RigIo> RigIo for MirroredRig<R> {
 
     fn link(&self) -> Option<LinkInfo> {
         self.rig.link()
+    }
+
+    fn link_summary(&self) -> Option<LinkSummary> {
+        self.rig.link_summary()
     }
 
     fn shadow_m(&self) -> Option<Axes> {
@@ -234,7 +262,13 @@ mod tests {
         for k in 0..400 {
             let v = [2.0 * ((k as f64) * 0.1).sin(), 1.0];
             let s = m.exchange(&Command { volts: v }).unwrap();
+            // The twin steps once the answer is handed over (submit), not before.
+            let before = m.shadow_m().unwrap();
+            m.submit(&Command { volts: v }).unwrap();
             let twin = m.shadow_m().unwrap();
+            if k > 1 && s.y_m != before {
+                assert_ne!(before, twin, "tick {k}: the twin stepped in submit");
+            }
             for i in 0..AXES {
                 assert!(
                     (s.y_m[i] - twin[i]).abs() < 1e-12,
@@ -287,6 +321,7 @@ mod tests {
                 -1.5 * ((k as f64) * 0.02).cos(),
             ];
             let s = m.exchange(&Command { volts: v }).unwrap();
+            m.submit(&Command { volts: v }).unwrap();
             if k > 0 && s.tick > last_tick + 1 {
                 skips += 1;
             }

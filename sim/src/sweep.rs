@@ -58,14 +58,14 @@ pub enum SweepError {
     #[error("grid: {0}")]
     Grid(String),
     /// A grid point makes an invalid scenario.
-    #[error("grid point {index} ({point}): {source}")]
+    #[error("grid point {index} ({point}): {error}")]
     Point {
         /// The point's index.
         index: usize,
         /// `name=value, …`.
         point: String,
-        /// The scenario's complaint.
-        source: ScenarioError,
+        /// The scenario's complaint (said once: part of this error's text, not its source).
+        error: ScenarioError,
     },
     /// A run failed.
     #[error("grid point {index}: {message}")]
@@ -237,21 +237,28 @@ pub fn point_scenario(
     let mut doc: toml::Table = toml::from_str(base_text).map_err(|e| SweepError::Point {
         index,
         point: label.clone(),
-        source: ScenarioError {
-            file: base_path.display().to_string(),
-            line: 1,
-            column: 1,
-            message: e.message().to_string(),
-        },
+        error: crate::scenario::diag::parse_error(&base_path.display().to_string(), base_text, &e),
     })?;
     for (a, v) in grid.axes.iter().zip(&values) {
         set_path(&mut doc, &a.path, *v).map_err(SweepError::Grid)?;
     }
     let text = toml::to_string(&doc).map_err(|e| SweepError::Grid(e.to_string()))?;
-    LoadedScenario::from_str(&text, base_path).map_err(|source| SweepError::Point {
-        index,
-        point: label,
-        source,
+    LoadedScenario::from_str(&text, base_path).map_err(|mut error| {
+        // The position in the base file the user wrote, not in the text made for the point.
+        let key = error.message.split([' ', ':']).next().unwrap_or("");
+        let path: Vec<&str> = key
+            .split('.')
+            .map(|s| s.split('[').next().unwrap_or(s))
+            .collect();
+        let at = crate::scenario::load::locate(base_text, &path)
+            .filter(|r| base_text.get(r.clone()).is_some())
+            .map(|r| controller::toml_pos::line_col(base_text, r.start));
+        (error.line, error.column) = at.unwrap_or((1, 1));
+        SweepError::Point {
+            index,
+            point: label,
+            error,
+        }
     })
 }
 
@@ -501,6 +508,19 @@ mod tests {
         ] {
             assert_eq!(parse_shard_csv_name(bad), None, "{bad}");
         }
+    }
+
+    #[test]
+    fn a_grid_point_error_is_said_once() {
+        let base = "name = \"t\"\nduration_s = 1.0\n[plant]\nkind = \"linear\"\n[law]\nkind = \
+                    \"fixed_rst\"\nmodel = \"builtin:table1\"\n";
+        let g = Grid::parse("zeta=-1").unwrap();
+        let e = point_scenario(base, Path::new("/tmp/s.toml"), &g, 0).unwrap_err();
+        // anyhow's `{:#}` prints the error, then its sources: none, so the message is said once.
+        assert!(std::error::Error::source(&e).is_none(), "{e}");
+        assert_eq!(e.to_string().matches("law.zeta").count(), 1, "{e}");
+        // Positioned in the base file: `zeta` is not in it, so at its table `[law]` (line 5).
+        assert!(e.to_string().contains("/tmp/s.toml:5:"), "{e}");
     }
 
     #[test]

@@ -38,7 +38,8 @@
 //! | `ctrl_pole_max_abs` | 1 | largest \|z\| of the roots of det R (> 1: R⁻¹ unstable) |
 //! | `model_f{j}_hz`, `model_z{j}_abs` | Hz, 1 | the estimate's open-loop pole pairs, by frequency |
 //! | `law_compute_s` | s | the law's compute time, wall clock (only where measured: rig runs, viewer recordings) |
-//! | `rig_missed_commands`, `rig_fault_code` | 1 | the rig's count of commands it missed, its fault code (rig traces) |
+//! | `event` | text | what changed before this tick's step, `;`-separated (`law=pid`, `zeta_m1=0.9`, `estop=on`, `reset=rig`); empty on most rows (viewer recordings only) |
+//! | `rig_missed_cmds`, `rig_late_ticks`, `rig_fault_code` | 1 | the rig's own counts of the commands it missed and of its late ticks, its fault code (rig traces) |
 //! | link columns | s, 1 | [`LINK_COLUMNS`] (rig traces) |
 //! | `y{i}_twin_m`, `y{i}_residual_m` | m | the shadow twin's position and measured minus twin (rig traces) |
 //!
@@ -47,8 +48,14 @@
 //! rig trace no true state, a law without an estimator no `trP`/`e`/`dz`. A viewer recording
 //! keeps every law column, since the law can be switched while it records (empty cells then).
 //!
-//! Traces written before these names ([`LEGACY_COLUMNS`]: `e1_mm`, `compute_us`, `b11`, …) are
-//! read under the new names, converted to the new units.
+//! Traces written before these names ([`LEGACY_COLUMNS`]: `e1_mm`, `compute_us`, `b11`,
+//! `rig_missed_commands`, `samples_lost`, `missed_deadlines`, …) are read under the new names,
+//! converted to the new units. The counters' names are docs/design.md §11's timing vocabulary.
+//!
+//! The one text column, `event` ([`TEXT_COLUMNS`]), is written only by recordings made in the
+//! viewer, where the user changes things while the loop runs; a `rig run` trace has nothing to
+//! note (its settings are the scenario's throughout) and leaves the column out. Traces without
+//! it read as before.
 
 use controller::arx::{OutputUnit, pole_frequency_hz};
 use controller::control_loop::{RecordError, Recorder, TickRecord};
@@ -60,36 +67,46 @@ use std::path::{Path, PathBuf};
 
 /// The link columns of a rig trace: state (0 disconnected, 1 handshaking, 2 up, 3 stale), the
 /// rig-measured round trip [s] (empty on ticks that started no command), arrival jitter [s], and
-/// cumulative frame errors, samples lost, reconnections and missed deadlines.
+/// the host's cumulative `frame_errors`, `link_lost_samples`, `reconnects` and `host_late_ticks`
+/// (docs/design.md §11).
 pub const LINK_COLUMNS: [&str; 7] = [
     "link_state",
     "rtt_s",
     "jitter_s",
     "frame_errors",
-    "samples_lost",
+    "link_lost_samples",
     "reconnects",
-    "missed_deadlines",
+    "host_late_ticks",
 ];
 
 /// Column names of older traces, what they are called now, and how many old units make one new
 /// one (the value is divided by it). [`TraceReader`] renames and converts them on reading.
-/// (`b11` … of the paper's θ become `b11_mm_per_v` … by rule, unchanged.)
-pub const LEGACY_COLUMNS: [(&str, &str, f64); 7] = [
+/// (`b11` … of the paper's θ become `b11_mm_per_v` … by rule, unchanged.) An old
+/// `missed_deadlines` also counted the ticks the rig reported without a fresh command, so read as
+/// `host_late_ticks` it is an upper bound of it.
+pub const LEGACY_COLUMNS: [(&str, &str, f64); 10] = [
     ("e1_mm", "e1_m", 1e3),
     ("e2_mm", "e2_m", 1e3),
     ("compute_us", "law_compute_s", 1e6),
     ("rtt_us", "rtt_s", 1e6),
     ("jitter_us", "jitter_s", 1e6),
-    ("missed", "rig_missed_commands", 1.0),
+    ("missed", "rig_missed_cmds", 1.0),
+    ("rig_missed_commands", "rig_missed_cmds", 1.0),
+    ("samples_lost", "link_lost_samples", 1.0),
+    ("missed_deadlines", "host_late_ticks", 1.0),
     ("fault", "rig_fault_code", 1.0),
 ];
+
+/// Columns that hold text rather than numbers: [`TraceReader::text_column`] reads them (their
+/// numeric [`TraceReader::column`] is all NaN).
+pub const TEXT_COLUMNS: [&str; 1] = ["event"];
 
 /// Rows between flushes: 100 ticks = 0.25 s at 400 Hz.
 pub const FLUSH_EVERY_TICKS: u64 = 100;
 
 /// Unit names of the dictionary and the name suffix each one asks for (`"1"`: a pure number, no
 /// suffix).
-pub const UNIT_SUFFIXES: [(&str, &str); 10] = [
+pub const UNIT_SUFFIXES: [(&str, &str); 11] = [
     ("s", "_s"),
     ("m", "_m"),
     ("m/s", "_m_per_s"),
@@ -100,6 +117,7 @@ pub const UNIT_SUFFIXES: [(&str, &str); 10] = [
     ("mm/V", "_mm_per_v"),
     ("m/V", "_m_per_v"),
     ("1", ""),
+    ("text", ""),
 ];
 
 /// When in the tick a value holds.
@@ -122,6 +140,9 @@ pub mod timing {
     pub const CUMULATIVE: &str = "cumulative, from the start of the run up to tick k";
     /// Measured while the law stepped on sample k.
     pub const DURING_STEP: &str = "measured while the law stepped on the sample of tick k";
+    /// Applied between tick k-1 and tick k: the law's step on sample k ran with it.
+    pub const BEFORE_STEP: &str =
+        "applied after tick k-1 and before the law's step on the sample of tick k";
 }
 
 /// One column of a trace: its name, unit, meaning and timing. [`TraceLayout::dictionary`] lists
@@ -177,6 +198,9 @@ pub struct TraceLayout {
     pub link: bool,
     /// Shadow-twin columns (a simulator run in lockstep beside a physical rig).
     pub twin: bool,
+    /// The `event` text column, last (viewer recordings: law and parameter changes, e-stops,
+    /// resets). Default off.
+    pub events: bool,
 }
 
 impl TraceLayout {
@@ -192,6 +216,7 @@ impl TraceLayout {
             compute_time: false,
             link: false,
             twin: false,
+            events: false,
         }
     }
 
@@ -240,6 +265,14 @@ impl TraceLayout {
     #[must_use]
     pub fn with_compute_time(mut self) -> Self {
         self.compute_time = true;
+        self
+    }
+
+    /// With the `event` text column (what the user changed, at the tick it applied from): for
+    /// recordings of an interactive run.
+    #[must_use]
+    pub fn with_events(mut self) -> Self {
+        self.events = true;
         self
     }
 
@@ -497,9 +530,18 @@ impl TraceLayout {
         if self.link {
             col(
                 &mut c,
-                "rig_missed_commands",
+                "rig_missed_cmds",
                 "1",
-                "commands the rig expected but did not receive in time, as the rig counts them",
+                "rig_missed_cmds: commands the rig expected but did not receive in time, as the \
+                 rig counts them (since it booted)",
+                CUMULATIVE,
+            );
+            col(
+                &mut c,
+                "rig_late_ticks",
+                "1",
+                "rig_late_ticks: the rig's ticks whose processing started more than half a \
+                 period after schedule, as the rig counts them (since it booted)",
                 CUMULATIVE,
             );
             col(
@@ -535,13 +577,19 @@ impl TraceLayout {
                     "frames rejected (CRC, length, COBS, unknown type)",
                     CUMULATIVE,
                 ),
-                ("samples_lost", "1", "samples lost on the link", CUMULATIVE),
+                (
+                    "link_lost_samples",
+                    "1",
+                    "link_lost_samples: samples lost on the link (sequence gaps), as the host \
+                     counts them",
+                    CUMULATIVE,
+                ),
                 ("reconnects", "1", "reconnections", CUMULATIVE),
                 (
-                    "missed_deadlines",
+                    "host_late_ticks",
                     "1",
-                    "missed deadlines: late answers, skipped samples, rig ticks without a fresh \
-                     command",
+                    "host_late_ticks: samples the host answered after its answer budget (2 ms) \
+                     or never answered because a newer one was already waiting",
                     CUMULATIVE,
                 ),
             ];
@@ -566,6 +614,18 @@ impl TraceLayout {
                 AT_SAMPLE,
             );
         }
+        if self.events {
+            col(
+                &mut c,
+                "event",
+                "text",
+                "what the user changed, `;`-separated `key=value` items: `law=KIND`, a \
+                 parameter (`zeta_m1=0.9`, `estimator.delta=0.001`), `ref_m1=KIND`, \
+                 `dist_m1=KIND`, `estop=on|off`, `reset=rig|estimator`, `rec=start` (the first \
+                 row); empty when nothing changed",
+                BEFORE_STEP,
+            );
+        }
         c
     }
 
@@ -583,7 +643,8 @@ impl TraceLayout {
             naming: "SI units; each name ends in its unit (_s, _m, _m_per_s, _v, _n, _rad, _hz; \
                      the ARX b coefficients _mm_per_v); a name without a unit suffix is a pure \
                      number (flag 0/1, count, code, ratio, |z|, condition number, a coefficient, \
-                     tr P). Empty cells: no value at that tick.",
+                     tr P); unit `text`: the `event` column's words. Empty cells: no value at \
+                     that tick.",
             columns: &cols,
         };
         // Serialising plain strings cannot fail.
@@ -712,6 +773,8 @@ pub struct TraceWriter {
     row: Vec<String>,
     /// Model units per metre (prediction errors are written in metres).
     per_m: f64,
+    /// The `event` text of the next row.
+    event: String,
 }
 
 fn fmt(v: f64) -> String {
@@ -761,7 +824,27 @@ impl TraceWriter {
             layout,
             rows: 0,
             row: Vec::with_capacity(cols.len()),
+            event: String::new(),
         })
+    }
+
+    /// Notes `text` in the next row's `event` column (appended with `;` when something is noted
+    /// already). Characters a CSV cell would need quotes for (`,`, `"`, line breaks) become
+    /// `_`. Ignored without the column ([`TraceLayout::with_events`]).
+    pub fn note_event(&mut self, text: &str) {
+        if !self.layout.events || text.is_empty() {
+            return;
+        }
+        if !self.event.is_empty() {
+            self.event.push(';');
+        }
+        self.event.extend(text.chars().map(|c| {
+            if matches!(c, ',' | '"' | '\n' | '\r') {
+                '_'
+            } else {
+                c
+            }
+        }));
     }
 
     /// The layout.
@@ -876,7 +959,8 @@ impl TraceWriter {
             r.push(fmt(rec.compute_s));
         }
         if l.link {
-            r.push(s.status.missed_commands.to_string());
+            r.push(s.status.missed_cmds.to_string());
+            r.push(s.status.late_ticks.to_string());
             r.push(s.status.fault_code.to_string());
             match &rec.link {
                 Some(k) => {
@@ -884,9 +968,9 @@ impl TraceWriter {
                     r.push(k.rtt_us.map_or(String::new(), |v| fmt(f64::from(v) / 1e6)));
                     r.push(fmt(f64::from(k.jitter_us) / 1e6));
                     r.push(k.frame_errors.to_string());
-                    r.push(k.samples_lost.to_string());
+                    r.push(k.link_lost_samples.to_string());
                     r.push(k.reconnects.to_string());
-                    r.push(k.missed_deadlines.to_string());
+                    r.push(k.host_late_ticks.to_string());
                 }
                 None => r.extend(std::iter::repeat_n(String::new(), LINK_COLUMNS.len())),
             }
@@ -899,6 +983,9 @@ impl TraceWriter {
                 }
                 None => r.extend(std::iter::repeat_n(String::new(), 2 * AXES)),
             }
+        }
+        if l.events {
+            r.push(std::mem::take(&mut self.event));
         }
         debug_assert_eq!(r.len(), self.ncols);
     }
@@ -935,6 +1022,8 @@ pub struct TraceReader {
     path: String,
     names: Vec<String>,
     columns: Vec<Vec<f64>>,
+    /// The text columns ([`TEXT_COLUMNS`]) present: index in `names` and cells.
+    texts: Vec<(usize, Vec<String>)>,
     truncated: bool,
     legacy: usize,
 }
@@ -996,6 +1085,12 @@ impl TraceReader {
             });
         }
         let mut columns: Vec<Vec<f64>> = vec![Vec::new(); names.len()];
+        let mut texts: Vec<(usize, Vec<String>)> = names
+            .iter()
+            .enumerate()
+            .filter(|(_, n)| TEXT_COLUMNS.contains(&n.as_str()))
+            .map(|(k, _)| (k, Vec::new()))
+            .collect();
         let mut truncated = false;
         let all: Vec<(usize, &str)> = lines.collect();
         let last = all.len();
@@ -1019,6 +1114,11 @@ impl TraceReader {
                 });
             }
             for (k, c) in cells.iter().enumerate() {
+                if let Some((_, t)) = texts.iter_mut().find(|(i, _)| *i == k) {
+                    t.push((*c).to_string());
+                    columns[k].push(f64::NAN);
+                    continue;
+                }
                 let v = if c.is_empty() {
                     f64::NAN
                 } else {
@@ -1039,9 +1139,20 @@ impl TraceReader {
             path: path.into(),
             names,
             columns,
+            texts,
             truncated,
             legacy,
         })
+    }
+
+    /// A text column ([`TEXT_COLUMNS`], e.g. `event`) by name, one cell per row (empty where
+    /// nothing was written); `None` when the trace has no such column.
+    pub fn text_column(&self, name: &str) -> Option<&[String]> {
+        let k = self.names.iter().position(|n| n == name)?;
+        self.texts
+            .iter()
+            .find(|(i, _)| *i == k)
+            .map(|(_, t)| t.as_slice())
     }
 
     /// The column names.
@@ -1192,6 +1303,7 @@ mod tests {
         ] {
             v.push(base.clone());
             v.push(base.clone().with_compute_time());
+            v.push(base.clone().with_compute_time().with_events());
             v.push(base.with_rig_columns().with_compute_time());
         }
         v
@@ -1262,7 +1374,17 @@ mod tests {
             // Rig layouts have what they measure, simulated ones none of it.
             let has = |c: &str| header.contains(&c);
             assert_eq!(has("law_compute_s"), layout.compute_time);
-            assert_eq!(has("rtt_s") && has("rig_missed_commands"), layout.link);
+            assert_eq!(
+                has("rtt_s")
+                    && has("rig_missed_cmds")
+                    && has("rig_late_ticks")
+                    && has("host_late_ticks")
+                    && has("link_lost_samples"),
+                layout.link
+            );
+            for old in ["rig_missed_commands", "samples_lost", "missed_deadlines"] {
+                assert!(!has(old), "`{old}` is an old name");
+            }
             assert_eq!(has("x1_true_m"), layout.truth);
             if layout.compute_time {
                 let k = header.iter().position(|h| *h == "law_compute_s").unwrap();
@@ -1284,16 +1406,96 @@ mod tests {
         assert_eq!(v("b11_mm_per_v"), 0.05);
         assert_eq!(v("b42_mm_per_v"), -0.0127);
         assert_eq!(v("law_compute_s"), 40e-6);
-        assert_eq!(v("rig_missed_commands"), 3.0);
+        assert_eq!(v("rig_missed_cmds"), 3.0);
         assert_eq!(v("rig_fault_code"), 0.0);
         assert_eq!(v("rtt_s"), 250e-6);
         assert_eq!(v("jitter_s"), 12e-6);
         assert!(r.column("e1_mm").is_none());
+        // The link counters' names before the timing vocabulary (issue 11).
+        let text = "tick,t_s,rig_missed_commands,samples_lost,missed_deadlines\n0,0,4,2,7\n";
+        let r = TraceReader::parse(text, "v1-link.csv").unwrap();
+        assert_eq!(r.legacy_columns(), 3);
+        let v = |c: &str| r.require(c).unwrap()[0];
+        assert_eq!(
+            (
+                v("rig_missed_cmds"),
+                v("link_lost_samples"),
+                v("host_late_ticks")
+            ),
+            (4.0, 2.0, 7.0)
+        );
         // A current trace is read as it is.
         let now = "tick,t_s,e1_m,b11_mm_per_v\n0,0,0.0025,0.05\n";
         let r = TraceReader::parse(now, "new.csv").unwrap();
         assert_eq!(r.legacy_columns(), 0);
         assert_eq!(r.require("e1_m").unwrap()[0], 0.0025);
+    }
+
+    #[test]
+    fn events_are_written_at_their_tick_and_read_back_as_text() {
+        let model = ArxModel::from_toml_str(TABLE1, "t").unwrap();
+        let law = FixedRst::new(model, DesignSpec::default()).unwrap();
+        let path = tmp("events");
+        let layout = TraceLayout::for_arx(2, 2, 2, 0.0025)
+            .with_compute_time()
+            .with_events();
+        assert_eq!(layout.columns().last().map(String::as_str), Some("event"));
+        let mut w = TraceWriter::create(&path, layout).unwrap();
+        for k in 0..5u64 {
+            match k {
+                0 => w.note_event("rec=start"),
+                2 => {
+                    w.note_event("law=pid");
+                    w.note_event("zeta_m1=0.9, \"odd\"");
+                }
+                4 => w.note_event("estop=on"),
+                _ => {}
+            }
+            let s = Sample {
+                tick: k,
+                t_s: k as f64 * 0.0025,
+                ..Default::default()
+            };
+            w.record(&TickRecord {
+                sample: &s,
+                reference_m: [0.0; AXES],
+                command: Command::ZERO,
+                diagnostics: law.diagnostics(),
+                truth: None,
+                compute_s: 1e-6,
+                law: &law,
+                link: None,
+                shadow_m: None,
+            })
+            .unwrap();
+        }
+        drop(w);
+        let r = TraceReader::open(&path).unwrap();
+        assert_eq!(r.len(), 5);
+        let ev = r.text_column("event").expect("the event column");
+        assert_eq!(
+            ev,
+            [
+                "rec=start",
+                "",
+                "law=pid;zeta_m1=0.9_ _odd_",
+                "",
+                "estop=on"
+            ]
+        );
+        // The numbers around it read as before.
+        assert_eq!(r.require("t_s").unwrap()[4], 0.01);
+        // Its unit is text, in the dictionary beside the trace.
+        let json = std::fs::read_to_string(units_beside(&path)).unwrap();
+        assert!(json.contains("\"unit\": \"text\""), "{json}");
+        // A trace without the column (every `rig run` trace) has no events.
+        let old = TraceReader::parse("tick,t_s\n0,0\n", "old.csv").unwrap();
+        assert!(old.text_column("event").is_none());
+        // Writers without the column ignore notes.
+        let path = tmp("no-events");
+        let mut w = TraceWriter::create(&path, TraceLayout::without_model(0.0025)).unwrap();
+        w.note_event("law=pid");
+        assert!(w.event.is_empty());
     }
 
     #[test]

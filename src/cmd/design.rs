@@ -6,6 +6,7 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 use controller::arx::{ArxModel, pole_decay_per_s, pole_frequency_hz};
 use controller::design::{AxisPoles, DEFAULT_CONDITION_LIMIT, DesignSpec, design};
+use controller::freq::{F_MIN_HZ, LoopAnalysis, POINTS_PER_DECADE, analyse_loop, log_grid};
 use nalgebra::{Complex, DMatrix};
 use serde::Serialize;
 use std::path::PathBuf;
@@ -42,6 +43,11 @@ pub struct DesignArgs {
     /// Print JSON (schema `rig-design/1`, see docs/design-json.md) instead of text.
     #[arg(long)]
     pub json: bool,
+    /// The designed loop in frequency: write a Bode-style PNG of the singular values of S, T and
+    /// S·G with the margins (default file `design-freq.png`), print the margins, and add the
+    /// curves and margins to `--json` (`frequency`).
+    #[arg(long, value_name = "PNG", num_args = 0..=1, default_missing_value = "design-freq.png")]
+    pub freq: Option<PathBuf>,
 }
 
 /// A complex number with its z-plane readings.
@@ -137,6 +143,112 @@ pub struct DesignJson {
     pub model_poles: Vec<PoleJson>,
     /// Transmission zeros of the model (roots of det B without its delay).
     pub model_zeros: Vec<PoleJson>,
+    /// The designed loop in frequency (with `--freq` only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub frequency: Option<FrequencyJson>,
+}
+
+/// One transfer matrix over the grid.
+#[derive(Serialize, Debug)]
+pub struct TransferJson {
+    /// σ_max at each grid frequency [dB].
+    pub sigma_max_db: Vec<f64>,
+    /// σ_min at each grid frequency [dB].
+    pub sigma_min_db: Vec<f64>,
+    /// Element (i, j) magnitude [dB], `mag_db[i][j][k]` at grid point k.
+    pub mag_db: Vec<Vec<Vec<f64>>>,
+    /// Element (i, j) phase [°], wrapped to (−180°, 180°].
+    pub phase_deg: Vec<Vec<Vec<f64>>>,
+}
+
+/// One loop's margins, broken at output i with the others closed.
+#[derive(Serialize, Debug)]
+pub struct LoopMarginsJson {
+    /// The output (1-based: 1 = M1).
+    pub output: usize,
+    /// Gain margin [dB] at the worst phase crossover (null: none on the grid).
+    pub gain_margin_db: Option<f64>,
+    /// Its frequency [Hz].
+    pub phase_crossover_hz: Option<f64>,
+    /// Phase margin [°] at the worst gain crossover (null: none on the grid).
+    pub phase_margin_deg: Option<f64>,
+    /// Its frequency [Hz].
+    pub gain_crossover_hz: Option<f64>,
+    /// Delay margin [s] (null without a positive phase margin).
+    pub delay_margin_s: Option<f64>,
+    /// Delay margin in ticks of T.
+    pub delay_margin_ticks: Option<f64>,
+}
+
+/// The `frequency` part of the JSON (docs/design-json.md).
+#[derive(Serialize, Debug)]
+pub struct FrequencyJson {
+    /// The grid [Hz] (log-spaced, 100 points per decade, 0.1 Hz to Nyquist).
+    pub f_hz: Vec<f64>,
+    /// Output sensitivity S = (I + GK)⁻¹.
+    pub sensitivity: TransferJson,
+    /// Complementary sensitivity T = I − S.
+    pub complementary: TransferJson,
+    /// Input sensitivity (I + KG)⁻¹.
+    pub input_sensitivity: TransferJson,
+    /// Motor-input disturbance [V] to outputs [model unit]: S·G.
+    pub disturbance_to_output: TransferJson,
+    /// 1 / max σ_max(S).
+    pub modulus_margin: f64,
+    /// Where σ_max(S) peaks [Hz].
+    pub modulus_margin_f_hz: f64,
+    /// Loop-at-a-time margins.
+    pub loops: Vec<LoopMarginsJson>,
+}
+
+fn transfer_json(r: &controller::freq::TransferResponse, m: usize) -> TransferJson {
+    let db = |v: f64| 20.0 * v.max(1e-300).log10();
+    let sv = r.singular_values();
+    let el = |f: &dyn Fn(Complex<f64>) -> f64| -> Vec<Vec<Vec<f64>>> {
+        (0..m)
+            .map(|i| (0..m).map(|j| r.element(i, j).into_iter().map(f).collect()).collect())
+            .collect()
+    };
+    TransferJson {
+        sigma_max_db: sv.iter().map(|s| db(s.first().copied().unwrap_or(0.0))).collect(),
+        sigma_min_db: sv.iter().map(|s| db(s.last().copied().unwrap_or(0.0))).collect(),
+        mag_db: el(&|c| db(c.norm())),
+        phase_deg: el(&|c| c.arg().to_degrees()),
+    }
+}
+
+/// The frequency part of the document.
+pub fn frequency_json(an: &LoopAnalysis, m: usize, dt_s: f64) -> FrequencyJson {
+    FrequencyJson {
+        f_hz: an.f_hz.clone(),
+        sensitivity: transfer_json(&an.sensitivity, m),
+        complementary: transfer_json(&an.complementary, m),
+        input_sensitivity: transfer_json(&an.input_sensitivity, m),
+        disturbance_to_output: transfer_json(&an.disturbance_to_output, m),
+        modulus_margin: an.modulus_margin,
+        modulus_margin_f_hz: an.modulus_margin_f_hz,
+        loops: an
+            .loops
+            .iter()
+            .enumerate()
+            .map(|(i, l)| LoopMarginsJson {
+                output: i + 1,
+                gain_margin_db: l.gain_margin_db,
+                phase_crossover_hz: l.phase_crossover_hz,
+                phase_margin_deg: l.phase_margin_deg,
+                gain_crossover_hz: l.gain_crossover_hz,
+                delay_margin_s: l.delay_margin_s,
+                delay_margin_ticks: l.delay_margin_s.map(|d| d / dt_s),
+            })
+            .collect(),
+    }
+}
+
+/// The frequency analysis of the design of `model` under `spec`.
+pub fn loop_analysis(model: &ArxModel, spec: &DesignSpec) -> Result<LoopAnalysis> {
+    let rep = design(model, spec).context("pole placement failed")?;
+    let grid = log_grid(F_MIN_HZ, model.sample_rate_hz(), POINTS_PER_DECADE);
+    analyse_loop(model, &rep.rst, spec.d, &grid).context("the frequency analysis failed")
 }
 
 /// Builds the design document.
@@ -172,6 +284,7 @@ pub fn design_json(model: &ArxModel, source: &str, spec: &DesignSpec) -> Result<
         controller_poles: list(&rep.controller_poles),
         model_poles: list(&rep.model_poles),
         model_zeros: list(&rep.model_zeros),
+        frequency: None,
     })
 }
 
@@ -239,7 +352,27 @@ fn print_matrices(name: &str, ms: &[Vec<Vec<f64>>]) {
 pub fn run(args: &DesignArgs) -> Result<()> {
     let (model, source) = load_model(args.model.as_ref())?;
     let spec = spec_from(args, 1.0 / model.sample_rate_hz())?;
-    let doc = design_json(&model, &source, &spec)?;
+    let mut doc = design_json(&model, &source, &spec)?;
+    let freq = match &args.freq {
+        Some(png) => {
+            let an = loop_analysis(&model, &spec)?;
+            let title = format!(
+                "{}: ζ {:?}, ωn {:?} rad/s, d = {}",
+                if doc.model.name.is_empty() { &doc.model.source } else { &doc.model.name },
+                doc.spec.zeta,
+                doc.spec.wn_rad_per_s,
+                spec.d
+            );
+            if let Some(dir) = png.parent().filter(|d| !d.as_os_str().is_empty()) {
+                std::fs::create_dir_all(dir)
+                    .with_context(|| format!("creating {}", dir.display()))?;
+            }
+            render::freq_plot::frequency_plot(&an, &title, png)?;
+            doc.frequency = Some(frequency_json(&an, model.outputs(), spec.dt_s));
+            Some((an, png.clone()))
+        }
+        None => None,
+    };
     if args.json {
         println!("{}", serde_json::to_string_pretty(&doc)?);
         return Ok(());
@@ -311,6 +444,13 @@ pub fn run(args: &DesignArgs) -> Result<()> {
     println!("Model zeros (det B, delay removed):");
     for p in &doc.model_zeros {
         println!("  {}", fmt_z(p));
+    }
+    if let Some((an, png)) = &freq {
+        println!("\nThe loop in frequency (0.1 Hz to Nyquist):");
+        for l in render::freq_plot::margins_text(an) {
+            println!("  {l}");
+        }
+        println!("  plot: {}", png.display());
     }
     Ok(())
 }

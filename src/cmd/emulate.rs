@@ -49,6 +49,17 @@ pub struct EmulateArgs {
     /// Length of the unplug [ms].
     #[arg(long, default_value_t = 500)]
     pub disconnect_ms: u64,
+    /// Fault injection: at this time [s], freeze the rig itself for --freeze-ms (its ticks run
+    /// late, as a firmware whose tick interrupt is held off; SAMPLE `late_ticks` counts them).
+    #[arg(long)]
+    pub freeze_at_s: Option<f64>,
+    /// Length of the freeze [ms].
+    #[arg(long, default_value_t = 8)]
+    pub freeze_ms: u64,
+    /// The rig's watchdog [ms]: this many ms of consecutive missed commands give 0 V and a
+    /// latched fault. A whole number of 2.5 ms ticks, from 2.5 to 50 ms. Default 10 (4 ticks).
+    #[arg(long, default_value_t = 10.0)]
+    pub watchdog_ms: f64,
     /// Seed of the fault-injection draws.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -73,12 +84,46 @@ pub fn rig_config(params: &RigParams) -> Result<RigConfig> {
     sim::mirror::rig_side_config(params).map_err(anyhow::Error::msg)
 }
 
-/// Starts the emulator of `loaded`'s rig.
+/// `cfg` with a watchdog of `watchdog_ms` [ms]: refused unless it is a whole number of tick
+/// periods and one the rig accepts ([`RigConfig::validate`]: 1 tick to 50 ms).
+pub fn with_watchdog_ms(cfg: RigConfig, watchdog_ms: f64) -> Result<RigConfig> {
+    let period_ms = f64::from(cfg.period_us()) * 1e-3;
+    let max_ms = f64::from(controller::bridge::rig_side::MAX_WATCHDOG_US) * 1e-3;
+    if !(watchdog_ms.is_finite() && period_ms > 0.0) {
+        bail!("--watchdog-ms {watchdog_ms}: must be a number of milliseconds");
+    }
+    let ticks = watchdog_ms / period_ms;
+    if (ticks - ticks.round()).abs() > 1e-6 || ticks.round() < 1.0 {
+        bail!(
+            "--watchdog-ms {watchdog_ms}: must be a whole number of {period_ms} ms ticks, from \
+             {period_ms} to {max_ms} ms"
+        );
+    }
+    if watchdog_ms > max_ms + 1e-9 {
+        bail!(
+            "--watchdog-ms {watchdog_ms}: the rig refuses a watchdog over {max_ms} ms ({} ticks \
+             of {period_ms} ms): a dead host would hold a voltage on the rig for too long",
+            cfg.max_watchdog_ticks()
+        );
+    }
+    let cfg = RigConfig {
+        watchdog_ticks: u8::try_from(ticks.round() as u64)
+            .map_err(|_| anyhow::anyhow!("--watchdog-ms {watchdog_ms}: too many ticks"))?,
+        ..cfg
+    };
+    cfg.validate()
+        .map_err(|e| anyhow::anyhow!("--watchdog-ms {watchdog_ms}: {e}"))?;
+    Ok(cfg)
+}
+
+/// Starts the emulator of `loaded`'s rig, with a watchdog of `watchdog_ms` [ms]
+/// ([`with_watchdog_ms`]).
 pub fn spawn(
     loaded: &LoadedScenario,
     link: Option<PathBuf>,
     seed: u64,
     reversed_encoders: [bool; 2],
+    watchdog_ms: f64,
 ) -> Result<PtyEmulator> {
     let mut plant_cfg = loaded.scenario.plant.clone();
     // The rig side's DAC quantises; the simulated output stage must not do it twice.
@@ -86,7 +131,7 @@ pub fn spawn(
     let plant = plant_cfg
         .build_with_model(&loaded.params, loaded.plant_model.clone())
         .map_err(|e| anyhow::anyhow!("emulated plant: {e}"))?;
-    let rig = rig_config(&loaded.params)?;
+    let rig = with_watchdog_ms(rig_config(&loaded.params)?, watchdog_ms)?;
     let m_per_count = loaded.params.metres_per_count(0);
     let emu = PtyEmulator::spawn(
         EmulatedSim::new(plant, m_per_count),
@@ -114,6 +159,8 @@ pub fn run(args: &EmulateArgs) -> Result<()> {
         (None, Ok(d)) => d.join("scenarios/paper/05-vibration-suppression.toml"),
     };
     let loaded = LoadedScenario::load(&path)?;
+    // Refuse a bad watchdog before anything starts.
+    with_watchdog_ms(rig_config(&loaded.params)?, args.watchdog_ms)?;
     for (name, v) in [
         ("--drop-percent", args.drop_percent),
         ("--corrupt-percent", args.corrupt_percent),
@@ -127,6 +174,7 @@ pub fn run(args: &EmulateArgs) -> Result<()> {
         args.link.clone(),
         args.seed,
         args.reversed_encoders(),
+        args.watchdog_ms,
     )?;
     emu.set_faults(LinkFaults {
         drop_percent: args.drop_percent,
@@ -136,17 +184,20 @@ pub fn run(args: &EmulateArgs) -> Result<()> {
     println!("{}", emu.path().display());
     if !args.quiet {
         eprintln!(
-            "rig emulator: the {} rig of {} on {} at 400 Hz; boots disarmed at 0 V.\n\
+            "rig emulator: the {} rig of {} on {} at 400 Hz, watchdog {} ms; boots disarmed at \
+             0 V.\n\
              Drive it with: rig run SCENARIO (with [serial] port = \"{}\") or rig view --port {}",
             loaded.scenario.plant.kind.name(),
             path.display(),
             emu.path().display(),
+            args.watchdog_ms,
             emu.path().display(),
             emu.path().display()
         );
     }
     let start = Instant::now();
     let mut stalled = false;
+    let mut frozen = false;
     let mut unplugged = false;
     let mut last_print = 0u64;
     loop {
@@ -161,6 +212,13 @@ pub fn run(args: &EmulateArgs) -> Result<()> {
                 eprintln!("[{t:7.2} s] injected: link stall of {} ms", args.stall_ms);
             }
         }
+        if !frozen && args.freeze_at_s.is_some_and(|s| t >= s) {
+            emu.freeze(Duration::from_millis(args.freeze_ms));
+            frozen = true;
+            if !args.quiet {
+                eprintln!("[{t:7.2} s] injected: rig freeze of {} ms", args.freeze_ms);
+            }
+        }
         if !unplugged && args.disconnect_at_s.is_some_and(|s| t >= s) {
             emu.disconnect(Duration::from_millis(args.disconnect_ms));
             unplugged = true;
@@ -173,7 +231,7 @@ pub fn run(args: &EmulateArgs) -> Result<()> {
             last_print = sec;
             let s = emu.status();
             eprintln!(
-                "[{t:7.2} s] {:?} fault {} | {:+.2} V {:+.2} V | counts {:+6} {:+6} | frames sent {} dropped {} corrupted {} | late ticks {}",
+                "[{t:7.2} s] {:?} fault {} | {:+.2} V {:+.2} V | counts {:+6} {:+6} | frames sent {} dropped {} corrupted {} | rig_late_ticks {} | rig_missed_cmds {}",
                 s.state,
                 s.fault,
                 s.volts[0],
@@ -183,7 +241,8 @@ pub fn run(args: &EmulateArgs) -> Result<()> {
                 s.frames_sent,
                 s.frames_dropped,
                 s.frames_corrupted,
-                s.overruns
+                s.late_ticks,
+                s.rig.missed_cmds
             );
         }
         std::thread::sleep(Duration::from_millis(20));
@@ -191,9 +250,34 @@ pub fn run(args: &EmulateArgs) -> Result<()> {
     let s = emu.stop();
     if !args.quiet {
         eprintln!(
-            "rig emulator stopped: {} frames sent, worst tick lateness {} µs, {} overruns, fault {}",
-            s.frames_sent, s.max_tick_late_us, s.overruns, s.fault
+            "rig emulator stopped: {} frames sent, worst tick lateness {} µs, rig_late_ticks {}, \
+             {} overruns (re-anchored schedules), rig_missed_cmds {}, fault {}",
+            s.frames_sent, s.max_tick_late_us, s.late_ticks, s.overruns, s.rig.missed_cmds, s.fault
         );
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_watchdog_is_a_whole_number_of_ticks_up_to_50_ms() {
+        let d = RigConfig::default();
+        assert_eq!(with_watchdog_ms(d, 10.0).unwrap().watchdog_ticks, 4);
+        assert_eq!(with_watchdog_ms(d, 2.5).unwrap().watchdog_ticks, 1);
+        assert_eq!(with_watchdog_ms(d, 50.0).unwrap().watchdog_ticks, 20);
+        let e = with_watchdog_ms(d, 52.5).unwrap_err().to_string();
+        assert!(
+            e.contains("--watchdog-ms 52.5") && e.contains("over 50 ms") && e.contains("20 ticks"),
+            "{e}"
+        );
+        for bad in [11.0, 0.0, -5.0, 1.0, f64::NAN] {
+            let e = with_watchdog_ms(d, bad).unwrap_err().to_string();
+            assert!(e.contains("--watchdog-ms"), "{bad}: {e}");
+        }
+        let e = with_watchdog_ms(d, 11.0).unwrap_err().to_string();
+        assert!(e.contains("whole number of 2.5 ms ticks"), "{e}");
+    }
 }

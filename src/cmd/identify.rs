@@ -48,6 +48,9 @@ pub fn run(args: &IdentifyArgs) -> Result<()> {
     }
     let id = identify_trace(&trace, args.na, args.nb, args.skip_s)
         .with_context(|| format!("identifying from {}", args.data.display()))?;
+    for w in &id.warnings {
+        eprintln!("warning: {}: {w}", args.data.display());
+    }
     let out = args.out.clone().unwrap_or_else(|| {
         args.data
             .parent()

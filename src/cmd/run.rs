@@ -207,6 +207,9 @@ pub fn run(args: &RunArgs) -> Result<()> {
                 continue;
             }
         };
+        for w in &loaded.warnings {
+            eprintln!("warning: {w}");
+        }
         let dir = args.out.join(&loaded.scenario.name);
         match run_one(&loaded, &dir, args.no_plots, args.quiet, args.clear_fault) {
             Ok(out) => {
@@ -234,14 +237,25 @@ pub fn check(args: &CheckArgs) -> Result<()> {
     let mut failures = 0;
     for path in &args.scenarios {
         match LoadedScenario::load(path) {
-            Ok(l) => println!(
-                "ok    {}  ({}, law {}, plant {}, {} s)",
-                path.display(),
-                l.scenario.name,
-                l.scenario.law.kind(),
-                l.scenario.plant.kind.name(),
-                l.scenario.duration_s
-            ),
+            Ok(l) => {
+                let n = l.warnings.len();
+                println!(
+                    "ok    {}  ({}, law {}, plant {}, {} s{})",
+                    path.display(),
+                    l.scenario.name,
+                    l.scenario.law.kind(),
+                    l.scenario.plant.kind.name(),
+                    l.scenario.duration_s,
+                    match n {
+                        0 => String::new(),
+                        1 => ", 1 warning".to_string(),
+                        _ => format!(", {n} warnings"),
+                    }
+                );
+                for w in &l.warnings {
+                    println!("warning {w}");
+                }
+            }
             Err(e) => {
                 println!("error {e}");
                 failures += 1;

@@ -359,7 +359,9 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     let grid_text = args.grid.as_ref().context("--grid is required")?;
     let grid = Grid::parse(grid_text)?;
     // The base scenario must be valid on its own: its errors then carry its own lines.
-    LoadedScenario::load(scenario)?;
+    for w in &LoadedScenario::load(scenario)?.warnings {
+        eprintln!("warning: {w}");
+    }
     let text = std::fs::read_to_string(scenario)
         .with_context(|| format!("reading {}", scenario.display()))?;
     let shard = resolve_shard(args.shard.as_deref(), args.shards, &process_env)?;

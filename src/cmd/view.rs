@@ -35,9 +35,10 @@ pub struct ViewArgs {
     /// Output folder of --headless.
     #[arg(long, default_value = "frames", requires = "headless")]
     pub out: PathBuf,
-    /// Window or frame size in points, WIDTHxHEIGHT.
-    #[arg(long, default_value = "1280x800", value_parser = parse_size)]
-    pub size: [f32; 2],
+    /// Window or frame size in points, WIDTHxHEIGHT. The window: default the size it had when
+    /// last closed, else 1280x800; given, it wins over the saved one. Frames: default 1280x800.
+    #[arg(long, value_parser = parse_size)]
+    pub size: Option<[f32; 2]>,
     /// Pacing of the loop: 0.1, 1 or max (default: the last one used, else 1).
     #[arg(long, value_parser = parse_speed)]
     pub speed: Option<Speed>,
@@ -50,6 +51,11 @@ pub struct ViewArgs {
     /// Close the window after this many seconds.
     #[arg(long)]
     pub exit_after_s: Option<f64>,
+    /// Write the session's figures to this JSON file when the window closes: frames drawn
+    /// (rate, frame-to-frame p50/p99/max), the throttle's levels, the loop's late ticks and
+    /// stops by cause, and the rig's round trip and missed commands (scripts/bench-view-link).
+    #[arg(long, value_name = "FILE.json", conflicts_with = "headless")]
+    pub metrics: Option<PathBuf>,
     /// The assets directory (the default scenario, the fallback model, models a scenario names).
     #[command(flatten)]
     pub assets: AssetsArg,
@@ -124,11 +130,12 @@ pub fn run(a: &ViewArgs) -> Result<()> {
         Err(_) => sim::scenario::BUILTIN_TABLE1.to_string(),
     };
     let opts = WindowOptions {
-        size_pt: Some(a.size),
+        size_pt: a.size,
         screenshot: a.screenshot.clone(),
         exit_after_s: a.exit_after_s,
         reset_settings: a.reset_settings,
         persistence_path: None,
+        metrics: a.metrics.clone(),
     };
     if let Some(trace) = &a.replay {
         if a.headless {
@@ -155,7 +162,7 @@ pub fn run(a: &ViewArgs) -> Result<()> {
             bail!("--frames 0: ask for at least one frame");
         }
         let mut o = HeadlessOptions::new(a.frames, a.out.clone());
-        o.size_pt = a.size;
+        o.size_pt = a.size.unwrap_or([1280.0, 800.0]);
         o.fallback_model = fallback;
         let paths = render_frames(loaded, ViewerSettings::default(), &o)?;
         println!(

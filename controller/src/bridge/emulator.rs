@@ -8,8 +8,15 @@
 //! simulated unplug, like `/dev/serial/by-id/...`; otherwise the slave's `/dev/pts/N`.
 //!
 //! Faults, one call each: drop or corrupt a share of the rig's frames, delay them, stall the link
-//! (nothing read or written while the rig keeps ticking, so its watchdog trips), disconnect for a
-//! while (the pair is destroyed and recreated), inject garbage bytes, trip a rig-side fault.
+//! (nothing read or written while the rig keeps ticking, so its watchdog trips), freeze the rig
+//! itself (its ticks run late, as a microcontroller whose tick interrupt is held off: SAMPLE
+//! `late_ticks`), disconnect for a while (the pair is destroyed and recreated), inject garbage
+//! bytes, trip a rig-side fault.
+//!
+//! The rig counts its own late ticks the way a firmware does: a tick whose processing starts more
+//! than half a period after its scheduled time is noted ([`RigSide::note_late_tick`]), and so is
+//! the tick after one whose processing overran its period (a firmware's next handler would start
+//! late; the emulator re-anchors its schedule instead); every SAMPLE reports the count.
 
 use super::codec::DecodeStats;
 use super::plant::EmulatedPlant;
@@ -99,6 +106,10 @@ pub struct EmulatorStatus {
     pub write_timeouts: u64,
     /// Worst lateness of a tick against its schedule [µs].
     pub max_tick_late_us: u64,
+    /// Ticks that started more than half a period after their schedule, or followed a tick that
+    /// overran its period (the rig's own late ticks, also in `rig.late_ticks` and every SAMPLE's
+    /// `late_ticks`).
+    pub late_ticks: u64,
     /// Ticks so late that the schedule was re-anchored (the emulator thread was descheduled).
     pub overruns: u64,
     /// Rig time of the last tick that applied a fresh command [µs].
@@ -112,6 +123,7 @@ pub struct EmulatorStatus {
 enum Control {
     Faults(LinkFaults),
     Stall(Duration),
+    Freeze(Duration),
     Disconnect(Duration),
     Inject(Vec<u8>),
     Trip(u8),
@@ -168,11 +180,16 @@ fn open_pty(link: Option<&Path>) -> Result<Pty, BridgeError> {
 }
 
 impl PtyEmulator {
-    /// Creates the pty and starts ticking at the rig's sample rate.
+    /// Creates the pty and starts ticking at the rig's sample rate. A rig configuration that
+    /// [`RigConfig::validate`] refuses (a watchdog of 0 ticks or over 50 ms) is an error.
     pub fn spawn<P: EmulatedPlant + 'static>(
         plant: P,
         cfg: EmulatorConfig,
     ) -> Result<Self, BridgeError> {
+        cfg.rig.validate().map_err(|e| BridgeError::Open {
+            path: "emulated rig".into(),
+            message: format!("rig configuration refused: {e}"),
+        })?;
         let pty = open_pty(cfg.link_path.as_deref())?;
         let status = Arc::new(Mutex::new(EmulatorStatus {
             path: pty.path.clone(),
@@ -184,11 +201,20 @@ impl PtyEmulator {
         let thread = std::thread::Builder::new()
             .name("pty-emulator".into())
             .spawn(move || {
-                // It stands in for a microcontroller with its own clock.
-                let _rt = crate::realtime::RealtimeScope::enter(
-                    "the emulator's rig thread",
-                    crate::realtime::DEFAULT_PRIORITY,
-                );
+                // It stands in for a microcontroller's timer, but at real-time priority on the
+                // same machine as a real-time host loop it made the link worse, not better: on
+                // this project's 2-core PREEMPT_NONE machine with the viewer drawing, 3 of 4
+                // runs of 40-60 s tripped the watchdog with both threads at SCHED_FIFO, none in
+                // 5 runs with the emulator at normal priority (docs/design.md §3). So it is
+                // opt-in: RIG_EMULATOR_RT=1, above the host's priority when asked for.
+                let _rt = std::env::var("RIG_EMULATOR_RT")
+                    .is_ok_and(|v| v == "1")
+                    .then(|| {
+                        crate::realtime::RealtimeScope::enter(
+                            "the emulator's rig thread",
+                            crate::realtime::EMULATOR_PRIORITY,
+                        )
+                    });
                 run(plant, cfg, pty, rx, st)
             })
             .map_err(|e| BridgeError::Open {
@@ -220,6 +246,13 @@ impl PtyEmulator {
     /// Stalls the link for `d`: nothing read or sent, the rig keeps ticking.
     pub fn stall(&self, d: Duration) {
         let _ = self.ctl.send(Control::Stall(d));
+    }
+
+    /// Freezes the rig itself for `d`: its thread stops, as a firmware whose tick interrupt is
+    /// held off, so the next tick starts `d` late (and counts as a late tick when `d` is over
+    /// half a period); the link stays up.
+    pub fn freeze(&self, d: Duration) {
+        let _ = self.ctl.send(Control::Freeze(d));
     }
 
     /// Unplugs for `d`: the pty pair is destroyed (the host sees a hang-up) and recreated.
@@ -290,6 +323,11 @@ fn run<P: EmulatedPlant>(
     // rig's clock: SAMPLE times stay k · period, consistent with the plant, and only the link
     // (arrival times on the host) shows the emulator's lateness.
     let mut slip_us: u64 = 0;
+    // The last tick's processing overran into the next period (the schedule was re-anchored
+    // after a tick that had started on time): the next tick serves a slot that passed, so it
+    // starts more than half a period after that slot, as a firmware's next tick handler does
+    // after an overrunning one. It counts as late.
+    let mut overran = false;
     let mut buf = [0u8; 512];
     let mut next = start;
     loop {
@@ -304,6 +342,7 @@ fn run<P: EmulatedPlant>(
                 }
                 Control::Faults(f) => faults = f,
                 Control::Stall(d) => stalled_until = Some(Instant::now() + d),
+                Control::Freeze(d) => std::thread::sleep(d),
                 Control::Disconnect(d) => {
                     pty = None;
                     queue.clear();
@@ -360,7 +399,14 @@ fn run<P: EmulatedPlant>(
         }
         // The tick.
         let now = Instant::now();
-        st.max_tick_late_us = st.max_tick_late_us.max(us(now).saturating_sub(us(next)));
+        let late_us = us(now).saturating_sub(us(next));
+        st.max_tick_late_us = st.max_tick_late_us.max(late_us);
+        let late = late_us > dt.as_micros() as u64 / 2 || overran;
+        overran = false;
+        if late {
+            rig.note_late_tick();
+            st.late_ticks += 1;
+        }
         // The scheduled time of this tick on the rig's clock.
         let t_us = us(next).saturating_sub(slip_us);
         let mut counts = plant.counts();
@@ -412,8 +458,13 @@ fn run<P: EmulatedPlant>(
         st.counts = counts;
         st.rig = *rig.stats();
         st.decode = *rig.decode_stats();
-        if let Ok(mut s) = status.lock() {
-            *s = st.clone();
+        // Never wait for the reader of the status (the process's main thread, at normal
+        // priority): holding the lock while descheduled, it would make this real-time "timer"
+        // late (no priority inheritance). A busy lock skips one update; the next tick writes.
+        match status.try_lock() {
+            Ok(mut s) => *s = st.clone(),
+            Err(std::sync::TryLockError::Poisoned(p)) => *p.into_inner() = st.clone(),
+            Err(std::sync::TryLockError::WouldBlock) => {}
         }
         // The next tick. A late tick (a descheduled thread) never runs its successor back to back:
         // the host must get at least half a period to answer, as from a real rig's timer.
@@ -423,6 +474,8 @@ fn run<P: EmulatedPlant>(
             st.overruns += 1;
             slip_us += us(now + dt).saturating_sub(us(next));
             next = now + dt;
+            // A tick that started late is counted already; one that overran makes the next late.
+            overran = !late;
         }
     }
 }

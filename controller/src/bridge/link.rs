@@ -23,7 +23,8 @@ pub fn to_io_sample(info: &RigInfo, msg: &SampleMsg, tick: u64, t_s: f64) -> Sam
                 msg.status.has(Status::LIMIT_M1),
                 msg.status.has(Status::LIMIT_M2),
             ],
-            missed_commands: u32::from(msg.missed_commands),
+            missed_cmds: u32::from(msg.missed_cmds),
+            late_ticks: u32::from(msg.late_ticks),
         },
     }
 }

@@ -50,10 +50,11 @@ use thiserror::Error;
 /// Settings of a [`SerialRig`]. Defaults in the field docs.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SerialConfig {
-    /// Baud rate. Default 1 000 000. A SAMPLE is 32 bytes on the wire, 12.8 kB/s at 400 Hz, so a
+    /// Baud rate. Default 1 000 000. A SAMPLE is 34 bytes on the wire, 13.6 kB/s at 400 Hz, so a
     /// UART needs at least 230 400 baud; ptys and USB CDC ignore it.
     pub baud: u32,
-    /// No sample for this long marks the link stale [s]. Default 0.020.
+    /// No sample for this long marks the link stale [s] (the host's stale time). Default 0.020;
+    /// `[serial] stale_ms` and `--stale-ms` accept 5–500 ms.
     pub stale_after_s: f64,
     /// How long a blocking handshake waits for HELLO_ACK [s] (HELLO is resent every 100 ms).
     /// Default 1.5: a rig that answers returns at once; a port that is slow to come up (QEMU's
@@ -291,6 +292,14 @@ impl SerialRig {
         let mut s = self.session.stats().clone();
         s.decode = self.decode_totals();
         s
+    }
+
+    /// The rig's watchdog [µs]: HELLO_ACK's `watchdog_ticks` × the tick period; 0 before the
+    /// first handshake.
+    pub fn watchdog_us(&self) -> u64 {
+        self.session
+            .rig_info()
+            .map_or(0, |i| (i.watchdog_s() * 1e6).round() as u64)
     }
 
     /// The figures of the latest sample (cheap, `Copy`: one trace row per tick).
@@ -706,10 +715,52 @@ impl RigIo for SerialRig {
             rtt_us: last.rtt_us,
             jitter_us: last.arrival_jitter_us,
             frame_errors: self.decode_totals().errors(),
-            samples_lost: stats.samples_lost,
+            link_lost_samples: stats.link_lost_samples,
             reconnects: stats.reconnects,
-            missed_deadlines: stats.missed_deadlines(),
+            host_late_ticks: stats.host_late_ticks(),
+            watchdog_us: self.watchdog_us(),
+            stale_us: self.session.config().stale_after_us,
         })
+    }
+
+    fn link_summary(&self) -> Option<crate::io::LinkSummary> {
+        let s = self.link_stats();
+        let rtt = s.rtt.summary();
+        let watchdog_ticks = self
+            .session
+            .rig_info()
+            .map_or(0, |i| u32::from(i.hello.watchdog_ticks));
+        Some(crate::io::LinkSummary {
+            samples: s.samples,
+            commands_sent: s.commands_sent,
+            host_late_ticks: s.host_late_ticks(),
+            host_late_answers: s.host_late_answers,
+            host_skipped_samples: s.host_skipped_samples,
+            rig_missed_cmds: s.rig_missed_cmds,
+            rig_late_ticks: s.rig_late_ticks,
+            link_lost_samples: s.link_lost_samples,
+            frame_errors: s.frame_errors(),
+            stale_events: s.stale_events,
+            disconnects: s.disconnects,
+            reconnects: s.reconnects,
+            rtt_count: rtt.count,
+            rtt_median_us: rtt.median_us,
+            rtt_p99_us: rtt.p99_us,
+            rtt_max_us: rtt.max_us,
+            watchdog_ticks,
+            watchdog_ms: self.watchdog_us() as f64 * 1e-3,
+            stale_ms: self.session.config().stale_after_us as f64 * 1e-3,
+        })
+    }
+
+    /// Answers the sample the loop took last, at once (the next exchange then sends nothing for
+    /// it): the recorder and the viewer's work come after the CMD is on the wire.
+    fn submit(&mut self, command: &Command) -> Result<(), RigIoError> {
+        let now = self.now_us();
+        if self.session.answer(now, command.volts) {
+            self.flush().map_err(RigIoError::from)?;
+        }
+        Ok(())
     }
 
     fn exchange(&mut self, command: &Command) -> Result<Sample, RigIoError> {

@@ -71,7 +71,7 @@ pub enum SelfTuningError {
     Estimator(#[from] EstimatorError),
     /// The initial model gives no controller (θ(0) must yield a design).
     #[error("initial design from theta(0): {0}")]
-    Design(#[from] DesignError),
+    Design(DesignError),
     /// A law parameter breaks its rule.
     #[error("self-tuning parameter `{name}` = {value}: {rule}")]
     Parameter {
@@ -82,6 +82,13 @@ pub enum SelfTuningError {
         /// The rule.
         rule: &'static str,
     },
+}
+
+/// The design's error is said once: it is this error's text, not also its source.
+impl From<DesignError> for SelfTuningError {
+    fn from(e: DesignError) -> Self {
+        SelfTuningError::Design(e)
+    }
 }
 
 /// Pole-placement self-tuning control, every tick:

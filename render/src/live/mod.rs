@@ -24,6 +24,6 @@ pub use channels::ViewerStores;
 pub use command::{Commands, LoopCommand, LoopEvent, Speed};
 pub use replay::Replay;
 pub use runner::{LiveError, LoopConfig, LoopHandle, StartError, StepError};
-pub use snapshot::{LinkStatus, LiveSnapshot, LoopTiming, ZPlaneData};
+pub use snapshot::{LinkStatus, LiveSnapshot, LoopTiming, RttQuantiles, StopCounts, ZPlaneData};
 pub use source::{SerialConnection, Source, SourceError};
 pub use tuning::Tuning;

@@ -4,6 +4,10 @@
 //! Traces of every age replay: the reader gives older column names (`e1_mm`, `compute_us`,
 //! `b11`, …) under the current ones, in the current units ([`sim::trace::LEGACY_COLUMNS`]).
 //!
+//! A recording made in the viewer also has an `event` column (what the user changed, at the tick
+//! it applied from): [`Replay::events`]. Traces without it (every `rig run` trace, and older
+//! recordings) replay as before, with no events.
+//!
 //! The z-plane needs the design (ζ, ωn, d), which a trace does not hold: it is read from the
 //! scenario recorded beside the trace (`<trace>.scenario.toml`, written by `rig view`, or
 //! `scenario.resolved.toml`, written by `rig run`). Without one, only the estimated model's poles
@@ -46,6 +50,15 @@ pub struct Replay {
     pub truncated: bool,
     /// First and last sample time [s].
     pub span_s: (f64, f64),
+    /// The trace's events (the `event` column of a viewer recording): time [s] and text
+    /// (`law=pid`, `zeta_m1=0.9`, …), in order; empty without the column.
+    pub events: Vec<(f64, String)>,
+    /// The trace has θ (a law with a model).
+    pub has_theta: bool,
+    /// The trace has estimator columns with values (prediction errors, tr P).
+    pub has_estimator: bool,
+    /// The trace has a pole-placement design (condition numbers).
+    pub has_design: bool,
     t_s: Vec<f64>,
     theta: Vec<Vec<f64>>,
     model0: Option<ArxModel>,
@@ -247,12 +260,29 @@ impl Replay {
                 .find(|t| t.is_finite())
                 .unwrap_or(0.0),
         );
+        let events = r.text_column("event").map_or_else(Vec::new, |ev| {
+            ev.iter()
+                .zip(&t_s)
+                .filter(|(e, t)| !e.is_empty() && t.is_finite())
+                .map(|(e, t)| (*t, e.clone()))
+                .collect()
+        });
+        let any = |c: &[f64]| c.iter().any(|v| v.is_finite());
+        let has_theta = theta.iter().any(|c| any(c.as_slice()));
+        let has_estimator = ["e1_m", "trP1"]
+            .iter()
+            .any(|n| r.column(n).is_some_and(any));
+        let has_design = any(cond.as_slice());
         Ok(Replay {
             path: path.to_path_buf(),
             stores,
             scenario,
             truncated: r.truncated(),
             span_s,
+            events,
+            has_theta,
+            has_estimator,
+            has_design,
             t_s,
             theta,
             model0,
@@ -412,6 +442,32 @@ mod tests {
             let r = Replay::open(&p).unwrap_or_else(|e| panic!("{name}: {e}"));
             check(&r, name);
         }
+        let _ = std::fs::remove_dir_all(&d);
+    }
+
+    #[test]
+    fn a_recordings_events_replay_and_traces_without_them_still_open() {
+        let d = tmp("events");
+        let p = d.join("rec.csv");
+        std::fs::write(
+            &p,
+            "tick,t_s,y1_m,y2_m,event\n0,0,0,0,rec=start;law=pid\n1,0.0025,0,0,\n\
+             2,0.005,0,0,zeta_m1=0.9\n",
+        )
+        .unwrap();
+        let r = Replay::open(&p).expect("opens");
+        assert_eq!(
+            r.events,
+            vec![
+                (0.0, "rec=start;law=pid".to_string()),
+                (0.005, "zeta_m1=0.9".to_string())
+            ]
+        );
+        assert!(!r.has_theta && !r.has_estimator && !r.has_design);
+        let p = d.join("old.csv");
+        std::fs::write(&p, "tick,t_s,y1_m\n0,0,0\n1,0.0025,0\n").unwrap();
+        let r = Replay::open(&p).expect("an old trace opens");
+        assert!(r.events.is_empty());
         let _ = std::fs::remove_dir_all(&d);
     }
 

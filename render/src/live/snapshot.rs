@@ -21,9 +21,11 @@ pub enum LinkStatus {
         port: String,
         /// Samples arrive on time.
         ok: bool,
-        /// Commands the rig missed (cumulative, from the rig's status).
+        /// `rig_missed_cmds`: commands the rig did not receive in time, as the rig counts them
+        /// (cumulative since it booted, from the last sample).
         missed_commands: u32,
-        /// A short description of the last problem, if any.
+        /// The link's figures for the tooltip (state, round trip, the rig's watchdog and the
+        /// host's stale time, the rig's and the host's counters), if known.
         detail: Option<String>,
     },
     /// A recorded trace (replay).
@@ -43,20 +45,19 @@ impl LinkStatus {
                 ..
             } => {
                 let state = if *ok { "ok" } else { "LOST" };
-                format!("link {port}: {state} · rig missed {missed_commands}")
+                format!("link {port}: {state} · rig_missed_cmds {missed_commands}")
             }
         }
     }
 
-    /// The full text (for a tooltip): the label plus the host's link statistics.
+    /// The full text (for a tooltip): the label, then the link's figures (the serial source
+    /// writes them in docs/design.md §11's names: watchdog and stale time, `rig_missed_cmds`,
+    /// `rig_late_ticks`, `host_late_ticks`, `link_lost_samples`, …).
     pub fn detail(&self) -> String {
         match self {
             LinkStatus::Serial {
                 detail: Some(d), ..
-            } => format!(
-                "{}\nhost: {d}\n(rig missed = commands the rig did not receive in time)",
-                self.label()
-            ),
+            } => format!("{}\n{d}", self.label()),
             _ => self.label(),
         }
     }
@@ -116,9 +117,70 @@ pub struct LoopTiming {
     pub tick_max_us: f64,
     /// Mean law compute time per tick over the last half second [µs].
     pub law_us: f64,
-    /// Ticks that started more than one tick period after their due time (paced speeds only),
-    /// since the last reset.
-    pub missed_deadlines: u64,
+    /// `host_late_ticks`: ticks that started more than one tick period after their due time
+    /// (paced speeds of a simulated plant only; a physical rig paces the loop and counts its own
+    /// misses as `rig_missed_cmds`), since the last reset.
+    pub host_late_ticks: u64,
+    /// The rig's deadline slack, the smallest in the last half second [µs]: the tick period
+    /// (2500 µs) minus the longest round trip the rig measured from sending a SAMPLE to receiving
+    /// its CMD. Below 0 the rig missed that command. `None` for a simulated plant, or when no
+    /// round trip was measured in the window.
+    pub slack_min_us: Option<f64>,
+    /// The longest round trip the rig measured in the last half second [µs] (physical rigs).
+    pub rtt_window_max_us: Option<f64>,
+    /// Round trips in the last half second that left less than 40 % of the period (1.0 ms) of
+    /// slack, and round trips measured in it (physical rigs).
+    pub short_slack_ticks: u64,
+    /// Round trips the rig measured in the last half second.
+    pub window_rtts: u64,
+    /// Round trip the rig measured since the last reset (physical rigs): median, 99th percentile
+    /// and maximum [µs].
+    pub rtt_session_us: Option<RttQuantiles>,
+    /// Timing windows completed since the loop started (one every 0.5 s): lets the viewer act
+    /// once per window.
+    pub windows: u64,
+    /// Publishes the loop skipped because the UI held the snapshot's lock (the loop never waits
+    /// for the UI), since the loop started.
+    pub publish_skips: u64,
+    /// The longest time one tick spent pushing its rows into the viewer's stores, since the last
+    /// reset [µs] (the writers never wait for a reader).
+    pub store_max_us: f64,
+}
+
+/// Round-trip quantiles [µs].
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
+pub struct RttQuantiles {
+    /// Median [µs].
+    pub p50_us: f64,
+    /// 99th percentile [µs].
+    pub p99_us: f64,
+    /// Maximum [µs].
+    pub max_us: f64,
+    /// Round trips measured.
+    pub count: u64,
+}
+
+/// Why the loop stopped, counted since the loop started (a physical rig: each stop paused the
+/// loop until a reset or re-arm).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+pub struct StopCounts {
+    /// The link went stale (no sample within the host's stale time).
+    pub link_stale: u64,
+    /// The rig's watchdog latched (fault 1: the host missed consecutive commands).
+    pub rig_watchdog: u64,
+    /// Any other latched rig fault (soft limit, e-stop, ...).
+    pub rig_other_fault: u64,
+    /// The rig was disconnected.
+    pub disconnected: u64,
+    /// Any other stop (a recording error, an invalid plant state, ...).
+    pub other: u64,
+}
+
+impl StopCounts {
+    /// All stops.
+    pub fn total(&self) -> u64 {
+        self.link_stale + self.rig_watchdog + self.rig_other_fault + self.disconnected + self.other
+    }
 }
 
 /// Everything the UI reads from the loop thread besides the stores.
@@ -152,4 +214,6 @@ pub struct LiveSnapshot {
     pub stopped: Option<String>,
     /// Rail of the running law [V].
     pub rail_v: f64,
+    /// Why the loop stopped, counted since it started.
+    pub stops: StopCounts,
 }

@@ -90,6 +90,13 @@ impl RigIo for Source {
         }
     }
 
+    fn submit(&mut self, command: &Command) -> Result<(), RigIoError> {
+        match self {
+            Source::Sim(p) => p.submit(command),
+            Source::Serial(s) => s.mirror.submit(command),
+        }
+    }
+
     fn true_state(&self) -> Option<TrueState> {
         match self {
             Source::Sim(p) => p.true_state(),
@@ -223,23 +230,49 @@ impl Source {
             Source::Sim(_) => LinkStatus::Simulated,
             Source::Serial(s) => {
                 let info = s.mirror.link().unwrap_or_default();
+                let status = s.last.map(|x| x.status).unwrap_or_default();
                 LinkStatus::Serial {
                     port: s.port.clone(),
                     ok: info.health == LinkHealth::Up,
-                    missed_commands: s.last.map_or(0, |x| x.status.missed_commands),
-                    detail: Some(format!(
-                        "{}, rtt {}, {} missed deadlines, {} frame errors, {} lost, {} reconnects",
-                        info.health.text(),
-                        info.rtt_us.map_or("-".into(), |v| format!("{v} µs")),
-                        info.missed_deadlines,
-                        info.frame_errors,
-                        info.samples_lost,
-                        info.reconnects
-                    )),
+                    missed_commands: status.missed_cmds,
+                    detail: Some(link_detail(&info, status.missed_cmds, status.late_ticks)),
                 }
             }
         }
     }
+}
+
+/// The link tooltip's figures, in docs/design.md §11's names: state, round trip, the rig's
+/// watchdog and the host's stale time, then the rig's own counters (since it booted) and the
+/// host's (this session).
+pub fn link_detail(info: &LinkInfo, rig_missed_cmds: u32, rig_late_ticks: u32) -> String {
+    let ms = |us: u64| {
+        if us.is_multiple_of(1000) {
+            format!("{} ms", us / 1000)
+        } else {
+            format!("{:.1} ms", us as f64 * 1e-3)
+        }
+    };
+    let watchdog = if info.watchdog_us == 0 {
+        "-".to_string()
+    } else {
+        ms(info.watchdog_us)
+    };
+    format!(
+        "{} · rtt {} · watchdog {} · stale {}\n\
+         rig (since it booted): rig_missed_cmds {rig_missed_cmds} · rig_late_ticks \
+         {rig_late_ticks}\n\
+         host (this session): host_late_ticks {} · link_lost_samples {} · frame_errors {} · \
+         reconnects {}",
+        info.health.text(),
+        info.rtt_us.map_or("-".into(), |v| format!("{v} µs")),
+        watchdog,
+        ms(info.stale_us),
+        info.host_late_ticks,
+        info.link_lost_samples,
+        info.frame_errors,
+        info.reconnects
+    )
 }
 
 /// A pose from a measured sample only (a real rig, or a replayed trace without true positions):
@@ -260,5 +293,48 @@ pub fn pose_from_sample(
         saturated,
         end_stop,
         twin_x_m: None,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_link_tooltip_names_the_watchdog_the_stale_time_and_every_counter() {
+        let info = LinkInfo {
+            health: LinkHealth::Up,
+            rtt_us: Some(85),
+            host_late_ticks: 2,
+            link_lost_samples: 3,
+            frame_errors: 4,
+            reconnects: 1,
+            watchdog_us: 10_000,
+            stale_us: 20_000,
+            ..LinkInfo::default()
+        };
+        let status = LinkStatus::Serial {
+            port: "/tmp/rig".into(),
+            ok: true,
+            missed_commands: 5,
+            detail: Some(link_detail(&info, 5, 6)),
+        };
+        let text = status.detail();
+        for part in [
+            "link /tmp/rig: ok · rig_missed_cmds 5",
+            "rtt 85 µs",
+            "watchdog 10 ms · stale 20 ms",
+            "rig_missed_cmds 5 · rig_late_ticks 6",
+            "host_late_ticks 2 · link_lost_samples 3 · frame_errors 4 · reconnects 1",
+        ] {
+            assert!(text.contains(part), "{part:?} not in {text:?}");
+        }
+        let odd = LinkInfo {
+            watchdog_us: 7_500,
+            stale_us: 12_500,
+            ..LinkInfo::default()
+        };
+        assert!(link_detail(&odd, 0, 0).contains("watchdog 7.5 ms · stale 12.5 ms"));
+        assert!(link_detail(&LinkInfo::default(), 0, 0).contains("watchdog - ·"));
     }
 }

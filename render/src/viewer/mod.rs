@@ -7,19 +7,25 @@
 //! | [`zplane::ZPlanePanel`] | `zplane.rs` | poles, zeros, condition number, held flag |
 //! | [`tuning::TuningPanel`] | `tuning.rs` | law and parameters, references, disturbances |
 //! | [`run_controls::RunControls`] | `run_controls.rs` | run / pause / step / speed / reset / e-stop / record / save |
-//! | [`status::StatusLine`] | `status.rs` | real-time factor, tick time, missed deadlines, link |
+//! | [`status::StatusLine`] | `status.rs` | real-time factor, tick time, late ticks, frame rate, link |
 //! | [`scrubber::Scrubber`] | `scrubber.rs` | the replay's time scrubber |
+//!
+//! With a physical rig the shell throttles itself ([`throttle::Throttle`]) when the rig's deadline
+//! slack shrinks, and counts the frames it actually draws ([`frames::FrameStats`]).
 //!
 //! The shell owns no experiment state: live, the [`crate::live::LoopHandle`] runs the loop on its
 //! own thread; in a replay, [`crate::live::Replay`] holds the trace. Persisted settings
 //! ([`ViewerSettings`], eframe storage) are kept apart from runtime caches (the snapshot copied
 //! each frame, plot statistics, messages).
 
+pub mod frames;
 pub mod headless;
 pub mod rig_panel;
 pub mod run_controls;
+pub mod run_metrics;
 pub mod scrubber;
 pub mod status;
+pub mod throttle;
 pub mod traces;
 pub mod tuning;
 pub mod window;
@@ -29,6 +35,7 @@ use crate::live::{LinkStatus, LiveSnapshot, LoopEvent, LoopHandle, Replay, Speed
 use crate::plots::PlotView;
 use crate::rig::RenderError;
 use eframe::egui::{self, Color32, Ui};
+use frames::FrameStats;
 use rig_panel::{RigPanel, RigPanelSettings, geometry_from_params};
 use run_controls::{RunControls, RunPaths};
 use scrubber::Scrubber;
@@ -36,6 +43,7 @@ use serde::{Deserialize, Serialize};
 use sim::scenario::{LawKind, LoadedScenario};
 use status::StatusLine;
 use std::sync::Arc;
+use throttle::Throttle;
 use std::time::Instant;
 use traces::{PlotGroup, TracesPanel, default_groups};
 use tuning::TuningPanel;
@@ -163,6 +171,10 @@ pub struct ViewerApp {
     show_zplane: bool,
     show_tuning: bool,
     ui_ms: f64,
+    /// Frames drawn (wall clock between `ui` calls).
+    frames: FrameStats,
+    /// The viewer's own load, stepped down when the rig's deadlines are at risk.
+    throttle: Throttle,
     snapshot: LiveSnapshot,
     /// The settings the app started from: what a replay keeps of the live-only ones (speed,
     /// paths, the tuning panel) when it saves.
@@ -174,6 +186,35 @@ impl std::fmt::Debug for ViewerApp {
         f.debug_struct("ViewerApp")
             .field("title", &self.title)
             .finish_non_exhaustive()
+    }
+}
+
+/// The widths of the side panels in a window `width` points wide [points].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SidePanels {
+    /// The left (rig, z-plane) panel's default width: 400 pt, at most 32 % of the window.
+    pub left_pt: f32,
+    /// Its largest width: 36 % of the window.
+    pub left_max_pt: f32,
+    /// The tuning panel's default width: 330 pt, at most 26 % of the window.
+    pub tuning_pt: f32,
+    /// Its largest width: 30 % of the window.
+    pub tuning_max_pt: f32,
+}
+
+impl SidePanels {
+    /// The narrowest a side panel gets [points].
+    pub const MIN_PT: f32 = 120.0;
+
+    /// The panels of a window `width` points wide: the plots keep at least 34 % of it.
+    pub fn for_width(width: f32) -> Self {
+        let w = width.max(Self::MIN_PT / 0.3);
+        Self {
+            left_pt: (0.32 * w).min(400.0),
+            left_max_pt: 0.36 * w,
+            tuning_pt: (0.26 * w).min(330.0),
+            tuning_max_pt: 0.30 * w,
+        }
     }
 }
 
@@ -223,6 +264,8 @@ impl ViewerApp {
             show_zplane: settings.show_zplane,
             show_tuning: settings.show_tuning,
             ui_ms: 0.0,
+            frames: FrameStats::default(),
+            throttle: Throttle::default(),
             snapshot: LiveSnapshot::default(),
             started_from: settings,
         }
@@ -286,7 +329,13 @@ impl ViewerApp {
             .map_or_else(crate::rig::RigGeometry::default, |l| {
                 geometry_from_params(&l.params)
             });
-        let scrub = Scrubber::new(replay.span_s);
+        let mut scrub = Scrubber::new(replay.span_s);
+        scrub.events = replay.events.clone();
+        let caps = traces::PlotCaps {
+            theta: replay.has_theta,
+            estimator: replay.has_estimator,
+            design: replay.has_design,
+        };
         let mut app = Self::with_mode(
             Mode::Replay(Box::new(ReplayMode {
                 replay,
@@ -301,6 +350,7 @@ impl ViewerApp {
             subtitle,
         );
         app.show_tuning = false;
+        app.traces.caps = caps;
         app
     }
 
@@ -332,6 +382,7 @@ impl ViewerApp {
     pub fn set_deterministic(&mut self, on: bool) {
         self.status.show_timing = !on;
         self.status.ui_ms = None;
+        self.status.frames = None;
         self.ui_ms = if on { -1.0 } else { 0.0 };
     }
 
@@ -362,6 +413,16 @@ impl ViewerApp {
     /// The snapshot the last frame showed.
     pub fn snapshot(&self) -> &LiveSnapshot {
         &self.snapshot
+    }
+
+    /// The throttle (its level and why).
+    pub fn throttle(&self) -> &Throttle {
+        &self.throttle
+    }
+
+    /// The session's figures so far: frames, throttle, loop and link timing.
+    pub fn run_metrics(&self) -> run_metrics::ViewerRunMetrics {
+        run_metrics::ViewerRunMetrics::new(&self.snapshot, self.frames.summary(), &self.throttle)
     }
 
     /// Reads the loop's events and state (or the replay at its cursor) into the panels.
@@ -396,6 +457,9 @@ impl ViewerApp {
                     l.tuning.resync(t);
                 }
                 let st = l.handle.stores();
+                // The loop's next store chunks are allocated here, never on the loop thread.
+                st.signals.prepare_spare();
+                st.diag.prepare_spare();
                 let rows = st.signals.read().len();
                 let bytes = st.signals.read().memory_bytes() + st.diag.read().memory_bytes();
                 self.status.store = (rows, bytes);
@@ -407,6 +471,10 @@ impl ViewerApp {
                         .map_or("current", |t| LawKind::of(&t.law).label())
                 ));
                 self.zplane.data = snap.zplane.clone();
+                // The plots follow the law: no empty θ or estimator plots under a PID.
+                if let Some(t) = &snap.tuning {
+                    self.traces.caps = traces::PlotCaps::of_law(LawKind::of(&t.law));
+                }
                 self.snapshot = snap;
             }
             Mode::Replay(r) => {
@@ -483,7 +551,20 @@ impl ViewerApp {
     /// The whole viewer (also what kittest and the offscreen renderer drive).
     pub fn ui(&mut self, ui: &mut Ui) {
         let started = Instant::now();
+        if self.ui_ms >= 0.0 {
+            self.frames.frame(started);
+            self.status.frames = Some((self.frames.fps(), self.frames.recent_max_ms()));
+        }
         self.pump();
+        // Deterministic frames (snapshot tests) do not depend on timing: no throttle there.
+        if self.ui_ms >= 0.0 {
+            self.throttle.update(&self.snapshot, controller::io::TICK_S);
+        }
+        let level = self.throttle.current();
+        self.status.throttle = self.throttle.status_text();
+        self.rig.paused_note = (!level.rig_3d).then(|| {
+            "the viewer is throttled so that the loop keeps the rig's deadlines".to_string()
+        });
         if let Mode::Live(l) = &self.mode {
             l.run.keys(ui.ctx());
         }
@@ -492,21 +573,29 @@ impl ViewerApp {
         if let Mode::Replay(r) = &mut self.mode {
             egui::Panel::bottom("viewer scrubber").show(ui, |ui| r.scrub.ui(ui));
         }
+        // The side panels take shares of the width, so that the plots keep a third of it in a
+        // small window (and a size dragged in a large one does not squeeze them later).
+        let sides = SidePanels::for_width(ui.available_width());
         if self.show_tuning
             && let Mode::Live(l) = &mut self.mode
         {
             egui::Panel::right("viewer tuning")
                 .resizable(true)
-                .default_size(330.0)
+                .default_size(sides.tuning_pt)
+                .size_range(SidePanels::MIN_PT..=sides.tuning_max_pt)
                 .show(ui, |ui| {
                     ui.strong("Tuning");
                     l.tuning.ui(ui);
                 });
+            for m in l.tuning.take_messages() {
+                self.status.push(m, true);
+            }
         }
         if self.show_rig || self.show_zplane {
             egui::Panel::left("viewer left")
                 .resizable(true)
-                .default_size(400.0)
+                .default_size(sides.left_pt)
+                .size_range(SidePanels::MIN_PT..=sides.left_max_pt)
                 .show(ui, |ui| {
                     if self.show_zplane && self.show_rig {
                         egui::Panel::bottom("viewer zplane")
@@ -530,9 +619,10 @@ impl ViewerApp {
             // A frame cap: the plots gain nothing above the display rate, and a frame drawn
             // early takes CPU from the loop thread (on a software rasteriser a frame costs tens
             // of ms). With a physical rig the law's deadline matters more, so the cap is lower.
+            // The throttle lowers it further while the rig's deadline slack is short.
             let physical = matches!(self.snapshot.link, LinkStatus::Serial { .. });
             let cap_hz = if physical {
-                PHYSICAL_FRAME_CAP_HZ
+                level.cap_hz.min(PHYSICAL_FRAME_CAP_HZ)
             } else {
                 FRAME_CAP_HZ
             };
@@ -726,7 +816,7 @@ mod tests {
             before.iter().any(|u| u[0].abs() > 0.1),
             "the law drives the motors before: {before:?}"
         );
-        h.get_by_label("E-STOP").click();
+        h.get_by_label("E-STOP (Esc)").click();
         h.run_steps(1);
         assert!(until(&mut h, |s| s.estop), "the loop received the e-stop");
         step(&mut h, 40);
@@ -772,6 +862,52 @@ mod tests {
         h.key_press(egui::Key::Escape);
         h.run_steps(1);
         assert!(until(&mut h, |s| s.estop));
+        // The status line says so, and how to release it.
+        assert!(h.query_by_label(status::ESTOP_BADGE).is_some());
+        assert!(h.query_by_label(status::ESTOP_RELEASE).is_some());
+    }
+
+    #[test]
+    fn escape_engages_the_estop_with_a_menu_open_and_closes_the_menu() {
+        let mut h = live_harness();
+        h.run_steps(2);
+        h.get_by_label("Record").click();
+        h.run_steps(2);
+        assert!(
+            h.query_by_label("Start recording").is_some(),
+            "the menu is open"
+        );
+        h.key_press(egui::Key::Escape);
+        h.run_steps(2);
+        assert!(until(&mut h, |s| s.estop), "the menu did not swallow Esc");
+        assert!(
+            h.query_by_label("Start recording").is_none(),
+            "the menu closed"
+        );
+        assert!(h.query_by_label(status::ESTOP_BADGE).is_some());
+    }
+
+    #[test]
+    fn a_small_window_keeps_a_third_of_its_width_for_the_plots() {
+        let s = SidePanels::for_width(800.0);
+        assert!(800.0 - s.left_max_pt - s.tuning_max_pt >= 0.34 * 800.0 - 0.5);
+        let big = SidePanels::for_width(1280.0);
+        assert_eq!(
+            (big.left_pt, big.tuning_pt),
+            (400.0, 330.0),
+            "as before at 1280"
+        );
+        let mut h = live_harness();
+        h.set_size(egui::vec2(800.0, 500.0));
+        h.run_steps(3);
+        let plots_left = h.get_by_label("Plots").rect().left();
+        let tuning_left = h.get_by_label("Tuning").rect().left();
+        let w = tuning_left - plots_left;
+        assert!(
+            w > 0.3 * 800.0,
+            "the plot column is {w} pt wide at 800 × 500"
+        );
+        h.snapshot("viewer_800x500");
     }
 
     #[test]
@@ -792,6 +928,22 @@ mod tests {
         );
         // The PID has no design: the z-plane says so; the loop still ticks.
         step(&mut h, 50);
+        // No empty θ or estimator plots under a PID (the choice of plots is kept).
+        let titles: Vec<String> = h
+            .state()
+            .traces
+            .plots
+            .plots
+            .iter()
+            .map(|p| p.title.clone())
+            .collect();
+        assert!(
+            titles
+                .iter()
+                .all(|t| !t.contains('θ') && !t.contains("Prediction")),
+            "{titles:?}"
+        );
+        assert!(h.state().settings().plots.contains(&PlotGroup::ThetaA));
         assert!(h.state().zplane_data().is_none());
         assert!(
             h.query_by_label_contains("no pole-placement design")

@@ -34,6 +34,9 @@ pub struct RigPanel {
     pub view: RigView,
     /// The pose to draw (set by the shell each frame).
     pub pose: RigPose,
+    /// The 3D view is paused and shows this note instead (the viewer is throttled so that the
+    /// loop keeps its deadlines); `None` draws it.
+    pub paused_note: Option<String>,
 }
 
 impl RigPanel {
@@ -47,6 +50,7 @@ impl RigPanel {
         Self {
             view,
             pose: RigPose::default(),
+            paused_note: None,
         }
     }
 
@@ -86,6 +90,13 @@ impl RigPanel {
             self.pose.x_m[0] * 1e3,
             self.pose.x_m[1] * 1e3
         ));
+        if let Some(note) = &self.paused_note {
+            ui.add_space(12.0);
+            ui.vertical_centered(|ui| {
+                ui.weak(format!("3D view paused: {note}"));
+            });
+            return;
+        }
         let pose = self.pose;
         self.view.ui(ui, &pose);
     }

@@ -1,8 +1,10 @@
 //! Run controls: play / pause, single-tick step, speed, reset, the emergency stop, recording a
 //! trace and saving the settings as a scenario.
 //!
-//! Keys (when no text field has the keyboard): Esc engages the e-stop (only the button releases
-//! it), Space plays / pauses, `.` steps one tick while paused.
+//! Keys: Esc engages the e-stop at any time, also while a menu is open or a text field has the
+//! keyboard (the menu closes too; only the button releases the e-stop, and the status line says
+//! so); when no text field has the keyboard, Space plays / pauses and `.` steps one tick while
+//! paused.
 
 use crate::live::{Commands, LinkStatus, LiveSnapshot, LoopCommand, Speed};
 use eframe::egui::{self, Color32, Key, RichText, Ui};
@@ -17,7 +19,8 @@ pub const ESTOP_RED: Color32 = Color32::from_rgb(0xd6, 0x2f, 0x2f);
 pub struct RunPaths {
     /// Folder for recorded traces. Default `recordings`.
     pub record_dir: String,
-    /// Where "Save scenario" writes. Empty: `<record_dir>/<scenario>-tuned.toml`.
+    /// Where "Save scenario" writes. Empty: `<record_dir>/<scenario>-<UTC date-time>.toml`
+    /// (`paper-05-vibration-suppression-20261215-123456.toml`), a new name at every save.
     pub save_path: String,
 }
 
@@ -60,26 +63,29 @@ impl RunControls {
         self.commands.send(c);
     }
 
-    /// The next recording's file: `<record_dir>/<scenario>-<unix seconds>.csv`.
+    /// The next recording's file: `<record_dir>/<scenario>-<UTC date-time>.csv`.
     pub fn next_recording_path(&self) -> PathBuf {
-        let secs = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map_or(0, |d| d.as_secs());
-        PathBuf::from(&self.paths.record_dir).join(format!("{}-{secs}.csv", self.scenario_name))
+        let stamp = crate::live::runner::utc_file_stamp(crate::live::runner::unix_now_s());
+        PathBuf::from(&self.paths.record_dir).join(format!("{}-{stamp}.csv", self.scenario_name))
     }
 
-    /// Where "Save scenario" writes.
+    /// Where "Save scenario" writes: the path typed, else
+    /// `<record_dir>/<scenario>-<UTC date-time>.toml`.
     pub fn save_path(&self) -> PathBuf {
         if self.paths.save_path.trim().is_empty() {
-            PathBuf::from(&self.paths.record_dir).join(format!("{}-tuned.toml", self.scenario_name))
+            let stamp = crate::live::runner::utc_file_stamp(crate::live::runner::unix_now_s());
+            PathBuf::from(&self.paths.record_dir)
+                .join(format!("{}-{stamp}.toml", self.scenario_name))
         } else {
             PathBuf::from(self.paths.save_path.trim())
         }
     }
 
-    /// Handles the keyboard shortcuts. Esc always engages the e-stop, even while typing.
+    /// Handles the keyboard shortcuts. Esc always engages the e-stop, even while typing or with
+    /// a menu open: it is read, not consumed, so that the menu (or the text field) still closes
+    /// on it as well.
     pub fn keys(&self, ctx: &egui::Context) {
-        if ctx.input_mut(|i| i.consume_key(egui::Modifiers::NONE, Key::Escape)) {
+        if ctx.input(|i| i.key_pressed(Key::Escape)) {
             self.send(LoopCommand::EStop(true));
         }
         if ctx.egui_wants_keyboard_input() {
@@ -168,14 +174,21 @@ impl RunControls {
                 .fill(ESTOP_RED);
                 if ui
                     .add(b)
-                    .on_hover_text("The rig gets 0 V. Click to release.")
+                    .on_hover_text(
+                        "Engaged (the button or Esc): the rig gets 0 V. Click to release; Esc \
+                         does not release it.",
+                    )
                     .clicked()
                 {
                     self.send(LoopCommand::EStop(false));
                 }
             } else {
-                let b = egui::Button::new(RichText::new("E-STOP").color(Color32::WHITE).strong())
-                    .fill(Color32::from_rgb(0x8a, 0x1c, 0x1c));
+                let b = egui::Button::new(
+                    RichText::new("E-STOP (Esc)")
+                        .color(Color32::WHITE)
+                        .strong(),
+                )
+                .fill(Color32::from_rgb(0x8a, 0x1c, 0x1c));
                 if ui
                     .add(b)
                     .on_hover_text("Emergency stop: 0 V from the next tick until released (Esc)")
@@ -257,6 +270,31 @@ mod tests {
         h.get_by_label("max").click();
         h.run();
         rx.try_iter().collect()
+    }
+
+    #[test]
+    fn default_names_carry_the_utc_date_and_time() {
+        let (c, _rx) = controls(LinkStatus::Simulated);
+        let name = c.save_path().display().to_string();
+        // recordings/t-20261215-123456.toml
+        let stamp = name
+            .strip_prefix("recordings/t-")
+            .and_then(|s| s.strip_suffix(".toml"))
+            .unwrap_or_else(|| panic!("{name}"));
+        assert_eq!(stamp.len(), 15, "{name}");
+        assert!(
+            stamp.chars().enumerate().all(|(i, ch)| if i == 8 {
+                ch == '-'
+            } else {
+                ch.is_ascii_digit()
+            }),
+            "{name}"
+        );
+        let rec = c.next_recording_path().display().to_string();
+        assert!(
+            rec.starts_with("recordings/t-") && rec.ends_with(".csv"),
+            "{rec}"
+        );
     }
 
     #[test]

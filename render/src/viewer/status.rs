@@ -7,6 +7,12 @@ use eframe::egui::{Color32, RichText, Ui};
 use std::collections::VecDeque;
 use std::time::Instant;
 
+/// The status line's e-stop badge.
+pub const ESTOP_BADGE: &str = " E-STOP (Esc) ";
+
+/// How the e-stop is released, beside the badge.
+pub const ESTOP_RELEASE: &str = "0 V · release with the E-STOPPED · Release button";
+
 /// How long a message stays on the status line [s].
 const MESSAGE_S: f64 = 8.0;
 
@@ -34,6 +40,12 @@ pub struct StatusLine {
     pub show_timing: bool,
     /// Replay mode: time and span instead of the loop's figures.
     pub replay: Option<(f64, f64)>,
+    /// Frames actually drawn per second over the last second [Hz] and the longest frame-to-frame
+    /// time in it [ms]; `None` hides them (snapshot tests).
+    pub frames: Option<(Option<f64>, Option<f64>)>,
+    /// The throttle's text while the viewer yields to the loop ("viewer throttled: loop slack
+    /// 0.4 ms").
+    pub throttle: Option<String>,
     messages: VecDeque<Message>,
 }
 
@@ -69,11 +81,16 @@ impl StatusLine {
         ui.horizontal(|ui| {
             if s.estop {
                 ui.label(
-                    RichText::new(" E-STOP ")
+                    RichText::new(ESTOP_BADGE)
                         .color(Color32::WHITE)
                         .background_color(ESTOP_RED)
                         .strong(),
+                )
+                .on_hover_text(
+                    "The emergency stop is engaged (the E-STOP button or Esc, which engages it \
+                     at any time): the rig gets 0 V whatever the law computes.",
                 );
+                ui.colored_label(ESTOP_RED, ESTOP_RELEASE);
                 ui.separator();
             }
             if let Some((t, t1)) = self.replay {
@@ -99,22 +116,48 @@ impl StatusLine {
                         .on_hover_text("Real-time factor: virtual seconds per wall second");
                     ui.separator();
                     ui.monospace(format!("tick {:.0} µs (max {:.0})", t.tick_us, t.tick_max_us))
-                        .on_hover_text("Whole tick: plant, law, recording and store, and the longest in the last 0.5 s");
+                        .on_hover_text(format!(
+                            "Whole tick: plant (or the wait for the rig's sample), law, recording \
+                             and store, and the longest in the last 0.5 s; the longest time one \
+                             tick spent in the stores since the reset: {:.0} µs",
+                            t.store_max_us
+                        ));
                     ui.monospace(format!("law {:.1} µs", t.law_us))
                         .on_hover_text("The law's compute time per tick");
                     ui.separator();
-                    let missed = format!("missed {}", t.missed_deadlines);
-                    if t.missed_deadlines > 0 {
-                        ui.colored_label(Color32::from_rgb(0xff, 0x9f, 0x43), missed)
+                    let late = format!("host_late_ticks {}", t.host_late_ticks);
+                    if t.host_late_ticks > 0 {
+                        ui.colored_label(Color32::from_rgb(0xff, 0x9f, 0x43), late)
                     } else {
-                        ui.monospace(missed)
+                        ui.monospace(late)
                     }
                     .on_hover_text(format!(
-                        "Ticks that started more than one period late (paced speeds): {:.2} % of \
-                         the {} ticks since the reset",
-                        100.0 * t.missed_deadlines as f64 / s.tick.max(1) as f64,
+                        "host_late_ticks: ticks that started more than one period late (paced \
+                         speeds of a simulated plant): {:.2} % of the {} ticks since the reset",
+                        100.0 * t.host_late_ticks as f64 / s.tick.max(1) as f64,
                         s.tick
                     ));
+                    if let Some(slack) = t.slack_min_us {
+                        ui.separator();
+                        let text = format!("slack {:.1} ms", slack / 1e3);
+                        let r = if slack < 0.4 * controller::io::TICK_S * 1e6 {
+                            ui.colored_label(Color32::from_rgb(0xff, 0x9f, 0x43), text)
+                        } else {
+                            ui.monospace(text)
+                        };
+                        let rtt = t.rtt_session_us.map_or(String::new(), |q| {
+                            format!(
+                                "\nround trip since the reset: median {:.0} µs, p99 {:.0} µs, max \
+                                 {:.0} µs ({} measured)",
+                                q.p50_us, q.p99_us, q.max_us, q.count
+                            )
+                        });
+                        r.on_hover_text(format!(
+                            "The rig's deadline slack, the smallest in the last 0.5 s: the tick \
+                             period (2.5 ms) minus the longest round trip the rig measured \
+                             (SAMPLE sent to CMD received). At 0 the rig misses the command.{rtt}"
+                        ));
+                    }
                 }
             }
             ui.separator();
@@ -126,7 +169,15 @@ impl StatusLine {
             .on_hover_text(s.link.detail());
             if let Some((path, rows)) = &s.recording {
                 ui.separator();
-                ui.colored_label(ESTOP_RED, format!("● REC {rows}"))
+                // The dot is painted: "●" is not in egui's proportional fonts (it drew as a box).
+                let size = ui.text_style_height(&eframe::egui::TextStyle::Body);
+                let (dot, _) = ui.allocate_exact_size(
+                    eframe::egui::vec2(size * 0.8, size),
+                    eframe::egui::Sense::hover(),
+                );
+                ui.painter()
+                    .circle_filled(dot.center(), size * 0.3, ESTOP_RED);
+                ui.colored_label(ESTOP_RED, format!("REC {rows}"))
                     .on_hover_text(path.display().to_string());
             }
             ui.separator();
@@ -143,16 +194,39 @@ impl StatusLine {
             }
             if let Some(ms) = self.ui_ms {
                 ui.separator();
-                ui.weak(format!("ui {ms:.1} ms"));
+                ui.weak(format!("ui {ms:.1} ms"))
+                    .on_hover_text("CPU time of the viewer's last frames (smoothed)");
+            }
+            if let Some((fps, max_ms)) = self.frames {
+                ui.separator();
+                let text = match (fps, max_ms) {
+                    (Some(f), Some(m)) => format!("{f:.1} fps · frame max {m:.0} ms"),
+                    _ => "- fps".to_string(),
+                };
+                ui.weak(text).on_hover_text(
+                    "Frames actually drawn in the last second, and the longest time between two \
+                     of them (wall clock)",
+                );
+            }
+            if let Some(t) = &self.throttle {
+                ui.separator();
+                ui.colored_label(Color32::from_rgb(0xff, 0x9f, 0x43), t)
+                    .on_hover_text(
+                        "The viewer draws fewer frames (and pauses the 3D view) so that the \
+                         loop answers the rig in time; it steps back up after 3 s of calm",
+                    );
             }
             if let Some(m) = self.messages.back()
                 && m.at.elapsed().as_secs_f64() < MESSAGE_S {
                     ui.separator();
-                    if m.error {
-                        ui.colored_label(ESTOP_RED, &m.text);
+                    // Cut to the line's width with "…"; the whole text on hover.
+                    let text = if m.error {
+                        RichText::new(&m.text).color(ESTOP_RED)
                     } else {
-                        ui.label(&m.text);
-                    }
+                        RichText::new(&m.text)
+                    };
+                    ui.add(eframe::egui::Label::new(text).truncate())
+                        .on_hover_text(&m.text);
                 }
         });
     }
@@ -166,5 +240,71 @@ fn short(text: &str, max: usize) -> String {
         let mut s: String = text.chars().take(max.saturating_sub(1)).collect();
         s.push('…');
         s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use eframe::egui;
+    use egui_kittest::Harness;
+    use egui_kittest::kittest::Queryable;
+
+    fn line(snapshot: LiveSnapshot) -> StatusLine {
+        let mut s = StatusLine::new();
+        s.show_timing = false;
+        s.snapshot = snapshot;
+        s
+    }
+
+    #[test]
+    fn the_estop_says_esc_and_how_to_release_it_and_rec_draws_a_dot() {
+        let s = line(LiveSnapshot {
+            estop: true,
+            recording: Some(("run.csv".into(), 12)),
+            ..Default::default()
+        });
+        let mut h = Harness::builder()
+            .with_size([1100.0, 40.0])
+            .wgpu()
+            .build_ui_state(|ui, s: &mut StatusLine| s.ui(ui), s);
+        h.run_steps(2);
+        assert!(h.query_by_label(ESTOP_BADGE).is_some());
+        assert!(h.query_by_label(ESTOP_RELEASE).is_some());
+        assert!(h.query_by_label("REC 12").is_some());
+        // Every text of the line renders with the default fonts (no boxes).
+        let font = egui::FontId::proportional(14.0);
+        for t in [ESTOP_BADGE, ESTOP_RELEASE, "REC 12"] {
+            assert!(h.ctx.fonts_mut(|f| f.has_glyphs(&font, t)), "{t}");
+        }
+        assert!(
+            !h.ctx.fonts_mut(|f| f.has_glyphs(&font, "●")),
+            "the default proportional fonts lack ● (so the REC dot is painted)"
+        );
+        h.snapshot("status_estop_rec");
+    }
+
+    #[test]
+    fn a_long_message_is_cut_to_the_line_with_the_whole_text_on_hover() {
+        let mut s = line(LiveSnapshot::default());
+        let long = format!("the saved scenario does not load: {}", "x".repeat(400));
+        s.push(long.clone(), true);
+        let width = 700.0;
+        let mut h = Harness::builder()
+            .with_size([width, 40.0])
+            .build_ui_state(|ui, s: &mut StatusLine| s.ui(ui), s);
+        h.run_steps(2);
+        let msg = h.get_by_label_contains("the saved scenario does not load");
+        let r = msg.rect();
+        assert!(
+            r.right() <= width + 0.5,
+            "the message stays inside the line: {r:?}"
+        );
+        msg.hover();
+        h.run_steps(3);
+        assert!(
+            h.query_all_by_label_contains(&"x".repeat(300)).count() >= 1,
+            "the whole text on hover"
+        );
     }
 }

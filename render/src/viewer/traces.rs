@@ -87,6 +87,57 @@ impl PlotGroup {
     }
 }
 
+/// What the running law (or the replayed trace) has to plot: a plot of something it does not
+/// have would stay empty, so such plots are left out while it runs (the user's choice of plots
+/// is kept for the next law that has them).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PlotCaps {
+    /// A model θ (self-tuning laws, fixed RST).
+    pub theta: bool,
+    /// Estimators: tr P, prediction errors, dead zone (self-tuning laws).
+    pub estimator: bool,
+    /// A pole-placement design: condition number, held flag.
+    pub design: bool,
+}
+
+impl Default for PlotCaps {
+    /// Everything (nothing left out).
+    fn default() -> Self {
+        Self {
+            theta: true,
+            estimator: true,
+            design: true,
+        }
+    }
+}
+
+impl PlotCaps {
+    /// What a law of `kind` has.
+    pub fn of_law(kind: sim::scenario::LawKind) -> Self {
+        use sim::scenario::LawKind as K;
+        let self_tuning = matches!(kind, K::SelfTuningLs | K::SelfTuningModified);
+        Self {
+            theta: self_tuning || kind == K::FixedRst,
+            estimator: self_tuning,
+            design: self_tuning || kind == K::FixedRst,
+        }
+    }
+
+    /// Whether plot `g` has data under these capabilities; `None` when it has, else why not.
+    pub fn lacks(self, g: PlotGroup) -> Option<&'static str> {
+        match g {
+            PlotGroup::ThetaA | PlotGroup::ThetaB if !self.theta => Some("no model θ"),
+            PlotGroup::TraceP | PlotGroup::PredictionErrors | PlotGroup::DeadZone
+                if !self.estimator =>
+            {
+                Some("no estimator")
+            }
+            PlotGroup::Design if !self.design => Some("no pole-placement design"),
+            _ => None,
+        }
+    }
+}
+
 /// The plots shown by default.
 pub fn default_groups() -> Vec<PlotGroup> {
     vec![
@@ -105,6 +156,9 @@ pub struct TracesPanel {
     pub shown: Vec<PlotGroup>,
     /// The plots.
     pub plots: PlotsPanel,
+    /// What the law or trace has to plot (set by the shell each frame); plots it lacks are left
+    /// out. Default: everything.
+    pub caps: PlotCaps,
     stores: ViewerStores,
     built: Vec<PlotGroup>,
     rail_v: f64,
@@ -120,6 +174,7 @@ impl TracesPanel {
         Self {
             shown,
             plots,
+            caps: PlotCaps::default(),
             stores,
             built: Vec::new(),
             rail_v: 9.0,
@@ -213,10 +268,20 @@ impl TracesPanel {
         }
     }
 
+    /// The plots drawn: the shown ones that the law or trace has data for.
+    pub fn drawn(&self) -> Vec<PlotGroup> {
+        self.shown
+            .iter()
+            .copied()
+            .filter(|g| self.caps.lacks(*g).is_none())
+            .collect()
+    }
+
     fn rebuild(&mut self) {
-        if self.built != self.shown {
-            self.plots.plots = self.shown.iter().map(|g| self.spec(*g)).collect();
-            self.built = self.shown.clone();
+        let drawn = self.drawn();
+        if self.built != drawn {
+            self.plots.plots = drawn.iter().map(|g| self.spec(*g)).collect();
+            self.built = drawn;
         }
     }
 
@@ -225,7 +290,15 @@ impl TracesPanel {
         ui.menu_button("Plots", |ui| {
             for g in PlotGroup::ALL {
                 let mut on = self.shown.contains(&g);
-                if ui.checkbox(&mut on, g.title()).changed() {
+                let lacks = self.caps.lacks(g);
+                let r = ui.add_enabled(lacks.is_none(), egui::Checkbox::new(&mut on, g.title()));
+                let r = match lacks {
+                    Some(why) => r.on_disabled_hover_text(format!(
+                        "Not drawn now: the law has {why}; it comes back with a law that has it"
+                    )),
+                    None => r,
+                };
+                if r.changed() {
                     if on {
                         // Keep the display order.
                         let mut v: Vec<PlotGroup> = PlotGroup::ALL
@@ -250,10 +323,16 @@ impl TracesPanel {
         self.rebuild();
         if self.plots.plots.is_empty() {
             ui.horizontal(|ui| self.menu_ui(ui));
-            ui.weak("No plot selected: pick some in the Plots menu.");
+            ui.weak(if self.shown.is_empty() {
+                "No plot selected: pick some in the Plots menu."
+            } else {
+                "The law has none of the selected plots: pick others in the Plots menu."
+            });
             return;
         }
-        ui.horizontal(|ui| {
+        // Wrapped: in a narrow window the controls take two lines rather than widening the
+        // column (which would then paint over the panel beside it).
+        ui.horizontal_wrapped(|ui| {
             self.menu_ui(ui);
             ui.separator();
             self.plots.controls_ui(ui);
@@ -266,5 +345,35 @@ impl TracesPanel {
             .show(ui, |ui| {
                 self.plots.plots_ui(ui, h);
             });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use sim::scenario::LawKind;
+
+    #[test]
+    fn a_pid_draws_no_theta_and_no_estimator_plots_but_keeps_the_choice() {
+        let stores = ViewerStores::new((2, 2, 2), 10.0, 10.0);
+        let mut p = TracesPanel::new(stores, default_groups());
+        p.caps = PlotCaps::of_law(LawKind::Pid);
+        assert_eq!(
+            p.drawn(),
+            vec![PlotGroup::M1, PlotGroup::M2, PlotGroup::Voltages]
+        );
+        p.rebuild();
+        assert_eq!(p.plots.plots.len(), 3);
+        assert!(p.plots.plots.iter().all(|s| !s.title.contains('θ')));
+        // The selection itself is kept: a self-tuning law draws them again.
+        assert_eq!(p.shown, default_groups());
+        p.caps = PlotCaps::of_law(LawKind::SelfTuningModified);
+        p.rebuild();
+        assert_eq!(p.drawn(), default_groups());
+        assert_eq!(p.plots.plots.len(), default_groups().len());
+        // A fixed RST has θ (its model) but no estimator.
+        let c = PlotCaps::of_law(LawKind::FixedRst);
+        assert!(c.lacks(PlotGroup::ThetaA).is_none());
+        assert!(c.lacks(PlotGroup::PredictionErrors).is_some());
     }
 }

@@ -4,6 +4,16 @@
 //!
 //! The law's rows are the law's own [`Tunable`] parameters, drawn from their descriptions (label,
 //! unit, range, scale): a new law needs no change here.
+//!
+//! - **Apply on release.** While a slider (or a drag field) is dragged the panel shows the value
+//!   but sends nothing; the value is sent once, when the drag ends. A typed value, a click on a
+//!   value, the arrow keys and the kind menus apply at once (a typed value when Enter is pressed
+//!   or the field is left).
+//! - **Refused, not clamped.** A typed value outside the parameter's range is not sent: the
+//!   panel shows why (with the range) and keeps the running value, and the shell puts the message
+//!   on the status line ([`TuningPanel::take_messages`]). A drag stays inside the range.
+//! - **Undo.** Every change sent is kept on a stack of [`UNDO_DEPTH`]; "Undo" (or Ctrl+Z while no
+//!   text field has the keyboard) sends the previous value back through the same command.
 
 use crate::live::{Commands, LoopCommand, Tuning};
 use controller::io::{AXES, TICK_S};
@@ -11,8 +21,81 @@ use controller::law::{Edit, Param, ParamGroup, ParamKey, ParamValue, PidGains, T
 use controller::signal::Signal;
 use eframe::egui::{self, Response, Ui};
 use sim::config::Disturbance;
-use sim::scenario::{LawKind, default_pid};
+use sim::scenario::{LawKind, LawSection, default_pid};
 use std::ops::RangeInclusive;
+use std::time::Instant;
+
+/// Changes kept for undo.
+pub const UNDO_DEPTH: usize = 50;
+
+/// How long a refusal stays shown in the panel [s].
+const REFUSAL_S: f64 = 8.0;
+
+/// One change that was sent, as what undoing it sends back.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Undo {
+    /// A parameter of the law, with its label and previous value.
+    Param {
+        /// Which parameter.
+        key: ParamKey,
+        /// Its label (`ζ M1`).
+        label: String,
+        /// The value before the change.
+        value: ParamValue,
+    },
+    /// The law before a switch.
+    Law(LawSection),
+    /// A reference before its change [m].
+    Reference {
+        /// 0 = M1, 1 = M2.
+        axis: usize,
+        /// The previous signal.
+        signal: Signal,
+    },
+    /// A disturbance before its change.
+    Disturbance {
+        /// 0 = M1, 1 = M2.
+        axis: usize,
+        /// The previous disturbance.
+        disturbance: Disturbance,
+    },
+}
+
+impl Undo {
+    /// What undoing does, for the button's hover text.
+    pub fn describe(&self) -> String {
+        match self {
+            Undo::Param { label, value, .. } => format!("{label} back to {}", show_value(value)),
+            Undo::Law(l) => format!("the law back to {}", LawKind::of(l).label()),
+            Undo::Reference { axis, signal } => {
+                format!("the M{} reference back to {}", axis + 1, signal.kind())
+            }
+            Undo::Disturbance { axis, disturbance } => {
+                format!("wheel {} back to {:?}", axis + 1, disturbance)
+            }
+        }
+    }
+}
+
+fn show_value(v: &ParamValue) -> String {
+    match v {
+        ParamValue::Real(x) => format!("{x}"),
+        ParamValue::Count(n) => n.to_string(),
+        ParamValue::Flag(b) => if *b { "on" } else { "off" }.to_string(),
+        ParamValue::Signal(s) => s.kind().to_string(),
+    }
+}
+
+/// What the editors of one row did this frame.
+#[derive(Debug, Default)]
+struct Edits {
+    /// The panel's copy changed (a drag in progress): show it, send nothing.
+    moved: bool,
+    /// Send it: a drag ended, a value was typed or clicked, a kind was chosen.
+    commit: bool,
+    /// Typed values that were refused, each with why.
+    refused: Vec<String>,
+}
 
 /// The panel. It edits its own copy of the settings and sends every change; when the loop
 /// refuses one, the shell puts the loop's settings back with [`TuningPanel::resync`].
@@ -20,6 +103,13 @@ use std::ops::RangeInclusive;
 pub struct TuningPanel {
     /// The settings as shown.
     pub tuning: Tuning,
+    /// The settings as last sent (what the loop runs, unless it refused).
+    sent: Tuning,
+    undo: Vec<Undo>,
+    /// Refusals for the status line, taken by the shell.
+    messages: Vec<String>,
+    /// The last refusal, shown in the panel for a few seconds.
+    refusal: Option<(String, Instant)>,
     commands: Option<Commands>,
     fallback_model: String,
     /// Wheel speed to restore when a wheel is switched back on [Hz], per mass.
@@ -30,18 +120,63 @@ pub struct TuningPanel {
 }
 
 /// A row label and its widget, the widget labelled by the row (for accessibility and tests).
-fn row(ui: &mut Ui, label: &str, hover: &str, add: impl FnOnce(&mut Ui) -> Response) -> bool {
+fn row(ui: &mut Ui, label: &str, hover: &str, add: impl FnOnce(&mut Ui) -> Response) -> Response {
     let l = ui.label(label);
     if !hover.is_empty() {
         l.clone().on_hover_text(hover);
     }
     let r = add(ui).labelled_by(l.id);
     ui.end_row();
-    r.changed()
+    r
 }
 
+/// A slider that lets a typed value through unclamped (the panel refuses it with a message), and
+/// takes a typed value when Enter is pressed or the field is left.
 fn slider<'a>(v: &'a mut f64, range: RangeInclusive<f64>) -> egui::Slider<'a> {
-    egui::Slider::new(v, range).clamping(egui::SliderClamping::Edits)
+    egui::Slider::new(v, range)
+        .clamping(egui::SliderClamping::Never)
+        .update_while_editing(false)
+}
+
+/// Whether `v` lies in `range` (to rounding).
+fn in_range(v: f64, range: &RangeInclusive<f64>) -> bool {
+    let (lo, hi) = (*range.start(), *range.end());
+    let eps = 1e-9 * lo.abs().max(hi.abs()).max(1.0);
+    v.is_finite() && v >= lo - eps && v <= hi + eps
+}
+
+/// Takes what a number editor did: `edited` is what the widget holds now, `v` the panel's copy.
+/// A drag moves `v` (kept inside `range`) and commits when it ends; a typed value inside `range`
+/// commits, one outside is refused (and `v` kept).
+fn take(
+    r: &Response,
+    v: &mut f64,
+    edited: f64,
+    range: RangeInclusive<f64>,
+    label: &str,
+    out: &mut Edits,
+) {
+    let (lo, hi) = (*range.start(), *range.end());
+    if r.dragged() {
+        if r.changed() {
+            *v = edited.clamp(lo, hi);
+            out.moved = true;
+        }
+    } else if r.drag_stopped() {
+        *v = edited.clamp(lo, hi);
+        out.commit = true;
+    } else if r.changed() {
+        if in_range(edited, &range) {
+            *v = edited;
+            out.commit = true;
+        } else {
+            out.refused.push(format!(
+                "{label} = {edited} refused: outside its range {lo} … {hi}; the running value \
+                 {} stays",
+                *v
+            ));
+        }
+    }
 }
 
 impl TuningPanel {
@@ -55,7 +190,11 @@ impl TuningPanel {
         };
         Self {
             last_wheel_hz: [wheel(&tuning.disturbance[0]), wheel(&tuning.disturbance[1])],
+            sent: tuning.clone(),
             tuning,
+            undo: Vec::new(),
+            messages: Vec::new(),
+            refusal: None,
             commands,
             fallback_model,
             physical: false,
@@ -65,6 +204,17 @@ impl TuningPanel {
     /// Shows the loop's settings again (after it refused a change).
     pub fn resync(&mut self, tuning: &Tuning) {
         self.tuning = tuning.clone();
+        self.sent = tuning.clone();
+    }
+
+    /// The refusals since the last call, oldest first (for the status line).
+    pub fn take_messages(&mut self) -> Vec<String> {
+        std::mem::take(&mut self.messages)
+    }
+
+    /// The changes that can be undone, oldest first.
+    pub fn undo_stack(&self) -> &[Undo] {
+        &self.undo
     }
 
     fn send(&self, c: LoopCommand) {
@@ -73,13 +223,110 @@ impl TuningPanel {
         }
     }
 
-    /// The whole panel (scrolls when taller than `ui`).
+    fn refuse(&mut self, why: Vec<String>) {
+        for m in why {
+            self.refusal = Some((m.clone(), Instant::now()));
+            self.messages.push(m);
+        }
+    }
+
+    fn push_undo(&mut self, u: Undo) {
+        self.undo.push(u);
+        if self.undo.len() > UNDO_DEPTH {
+            self.undo.remove(0);
+        }
+    }
+
+    /// Sends a parameter (and keeps its previous value for undo).
+    fn commit_param(&mut self, key: ParamKey, value: ParamValue) {
+        let old = self.sent.law.params().into_iter().find(|p| p.key == key);
+        if let Some(p) = old {
+            if p.value == value {
+                return;
+            }
+            self.push_undo(Undo::Param {
+                key,
+                label: p.label,
+                value: p.value,
+            });
+        }
+        let _ = self.sent.apply(key, &value);
+        self.send(LoopCommand::SetParam { key, value });
+    }
+
+    fn commit_law(&mut self, section: LawSection) {
+        let old = std::mem::replace(&mut self.sent.law, section.clone());
+        self.push_undo(Undo::Law(old));
+        self.send(LoopCommand::SetLaw(section));
+    }
+
+    fn commit_reference(&mut self, axis: usize, signal: Signal) {
+        let old = std::mem::replace(&mut self.sent.reference[axis], signal.clone());
+        if old != signal {
+            self.push_undo(Undo::Reference { axis, signal: old });
+            self.send(LoopCommand::SetReference { axis, signal });
+        }
+    }
+
+    fn commit_disturbance(&mut self, axis: usize, disturbance: Disturbance) {
+        let old = std::mem::replace(&mut self.sent.disturbance[axis], disturbance);
+        if old != disturbance {
+            self.push_undo(Undo::Disturbance {
+                axis,
+                disturbance: old,
+            });
+            self.send(LoopCommand::SetDisturbance { axis, disturbance });
+        }
+    }
+
+    /// Undoes the last change sent: its previous value goes back to the panel and, through the
+    /// same command, to the loop. Returns what was undone.
+    pub fn undo(&mut self) -> Option<Undo> {
+        let u = self.undo.pop()?;
+        match u.clone() {
+            Undo::Param { key, value, .. } => {
+                let _ = self.tuning.apply(key, &value);
+                let _ = self.sent.apply(key, &value);
+                self.send(LoopCommand::SetParam { key, value });
+            }
+            Undo::Law(l) => {
+                self.tuning.law = l.clone();
+                self.sent.law = l.clone();
+                self.send(LoopCommand::SetLaw(l));
+            }
+            Undo::Reference { axis, signal } => {
+                self.tuning.reference[axis] = signal.clone();
+                self.sent.reference[axis] = signal.clone();
+                self.send(LoopCommand::SetReference { axis, signal });
+            }
+            Undo::Disturbance { axis, disturbance } => {
+                self.tuning.disturbance[axis] = disturbance;
+                self.sent.disturbance[axis] = disturbance;
+                self.send(LoopCommand::SetDisturbance { axis, disturbance });
+            }
+        }
+        Some(u)
+    }
+
+    /// The whole panel (scrolls when taller or wider than `ui`).
     pub fn ui(&mut self, ui: &mut Ui) {
         let editable = self.commands.is_some();
-        egui::ScrollArea::vertical()
+        if editable
+            && !ui.ctx().egui_wants_keyboard_input()
+            && ui.input_mut(|i| {
+                i.consume_shortcut(&egui::KeyboardShortcut::new(
+                    egui::Modifiers::COMMAND,
+                    egui::Key::Z,
+                ))
+            })
+        {
+            self.undo();
+        }
+        egui::ScrollArea::both()
             .auto_shrink([false, false])
             .show(ui, |ui| {
                 ui.add_enabled_ui(editable, |ui| {
+                    self.undo_ui(ui);
                     egui::CollapsingHeader::new("Control law")
                         .default_open(true)
                         .show(ui, |ui| self.law_ui(ui));
@@ -91,6 +338,35 @@ impl TuningPanel {
                         .show(ui, |ui| self.disturbance_ui(ui));
                 });
             });
+    }
+
+    /// The undo button and the last refusal.
+    fn undo_ui(&mut self, ui: &mut Ui) {
+        ui.horizontal(|ui| {
+            let hover = self.undo.last().map_or_else(
+                || "Nothing to undo".to_string(),
+                |u| format!("Undo: {} (Ctrl+Z)", u.describe()),
+            );
+            if ui
+                .add_enabled(!self.undo.is_empty(), egui::Button::new("Undo"))
+                .on_hover_text(&hover)
+                .on_disabled_hover_text(&hover)
+                .clicked()
+            {
+                self.undo();
+            }
+            ui.weak("values apply when a slider is released");
+        });
+        if self
+            .refusal
+            .as_ref()
+            .is_some_and(|(_, at)| at.elapsed().as_secs_f64() >= REFUSAL_S)
+        {
+            self.refusal = None;
+        }
+        if let Some((m, _)) = &self.refusal {
+            ui.colored_label(crate::viewer::run_controls::ESTOP_RED, m);
+        }
     }
 
     fn law_ui(&mut self, ui: &mut Ui) {
@@ -112,12 +388,12 @@ impl TuningPanel {
         if chosen != kind {
             let section = chosen.section(&self.tuning.law, &self.fallback_model);
             self.tuning.law = section.clone();
-            self.send(LoopCommand::SetLaw(section));
+            self.commit_law(section);
         }
         let params = self.tuning.law.params();
         let (output, own): (Vec<&Param>, Vec<&Param>) =
             params.iter().partition(|p| p.group == ParamGroup::Output);
-        let mut changes: Vec<(ParamKey, ParamValue)> = Vec::new();
+        let mut changes: Vec<RowChange> = Vec::new();
         egui::Grid::new("law params")
             .num_columns(2)
             .spacing([8.0, 4.0])
@@ -137,10 +413,15 @@ impl TuningPanel {
                     changes.extend(output.iter().filter_map(|p| param_row(ui, p)));
                 });
         }
-        for (key, value) in changes {
-            // Keep the panel's copy consistent with what is sent.
-            let _ = self.tuning.apply(key, &value);
-            self.send(LoopCommand::SetParam { key, value });
+        for c in changes {
+            self.refuse(c.refused);
+            if let Some((key, value)) = c.value {
+                // Keep the panel's copy consistent with what is shown (and sent).
+                let _ = self.tuning.apply(key, &value);
+                if c.commit {
+                    self.commit_param(key, value);
+                }
+            }
         }
         let has_estimator = params.iter().any(|p| p.group == ParamGroup::Estimator);
         ui.horizontal(|ui| {
@@ -162,6 +443,8 @@ impl TuningPanel {
     }
 
     fn reference_ui(&mut self, ui: &mut Ui) {
+        let mut commits = Vec::new();
+        let mut refused = Vec::new();
         egui::Grid::new("references")
             .num_columns(2)
             .spacing([8.0, 4.0])
@@ -169,14 +452,19 @@ impl TuningPanel {
                 for axis in 0..AXES {
                     let l = ui.label(format!("M{} [mm]", axis + 1));
                     let sig = &mut self.tuning.reference[axis];
-                    let changed = signal_editor(ui, ("ref", axis), l.id, sig, 1e3, "mm");
+                    let mut out = Edits::default();
+                    signal_editor(ui, ("ref", axis), l.id, sig, 1e3, "mm", &mut out);
                     ui.end_row();
-                    if changed {
-                        let signal = sig.clone();
-                        self.send(LoopCommand::SetReference { axis, signal });
+                    if out.commit {
+                        commits.push((axis, sig.clone()));
                     }
+                    refused.append(&mut out.refused);
                 }
             });
+        self.refuse(refused);
+        for (axis, signal) in commits {
+            self.commit_reference(axis, signal);
+        }
     }
 
     fn disturbance_ui(&mut self, ui: &mut Ui) {
@@ -187,6 +475,8 @@ impl TuningPanel {
             );
             return;
         }
+        let mut commits = Vec::new();
+        let mut refused = Vec::new();
         egui::Grid::new("disturbances")
             .num_columns(2)
             .spacing([8.0, 4.0])
@@ -194,21 +484,31 @@ impl TuningPanel {
                 for axis in 0..AXES {
                     let l = ui.label(format!("Wheel {}", axis + 1));
                     let d = &mut self.tuning.disturbance[axis];
-                    let changed =
-                        disturbance_editor(ui, axis, l.id, d, &mut self.last_wheel_hz[axis]);
+                    let mut out = Edits::default();
+                    disturbance_editor(ui, axis, l.id, d, &mut self.last_wheel_hz[axis], &mut out);
                     ui.end_row();
-                    if changed {
-                        let disturbance = *d;
-                        self.send(LoopCommand::SetDisturbance { axis, disturbance });
+                    if out.commit {
+                        commits.push((axis, *d));
                     }
+                    refused.append(&mut out.refused);
                 }
             });
+        self.refuse(refused);
+        for (axis, d) in commits {
+            self.commit_disturbance(axis, d);
+        }
     }
 }
 
-/// One parameter's row: its label (with its unit) and its editor. Returns the new value when the
-/// user changed it.
-fn param_row(ui: &mut Ui, p: &Param) -> Option<(ParamKey, ParamValue)> {
+/// What one parameter row did: its value when it moved or is to be sent, and refusals.
+struct RowChange {
+    value: Option<(ParamKey, ParamValue)>,
+    commit: bool,
+    refused: Vec<String>,
+}
+
+/// One parameter's row: its label (with its unit) and its editor. Returns what the user did.
+fn param_row(ui: &mut Ui, p: &Param) -> Option<RowChange> {
     let e = &p.edit;
     let (unit, factor) = e.shown_as.unwrap_or((p.unit, 1.0));
     let label = if unit.is_empty() {
@@ -216,39 +516,57 @@ fn param_row(ui: &mut Ui, p: &Param) -> Option<(ParamKey, ParamValue)> {
     } else {
         format!("{} [{unit}]", p.label)
     };
+    let mut out = Edits::default();
     let value = match &p.value {
         ParamValue::Real(v) => {
             let mut shown = v * factor;
-            row(ui, &label, p.help, |ui| number(ui, &mut shown, e))
-                .then(|| ParamValue::Real(shown / factor))
+            let mut edited = shown;
+            let r = row(ui, &label, p.help, |ui| number(ui, &mut edited, e));
+            take(&r, &mut shown, edited, e.min..=e.max, &label, &mut out);
+            ParamValue::Real(shown / factor)
         }
         ParamValue::Count(n) => {
             let mut shown = *n as f64;
-            row(ui, &label, p.help, |ui| number(ui, &mut shown, e))
-                .then(|| ParamValue::Count(shown.round().max(e.min) as usize))
+            let mut edited = shown;
+            let r = row(ui, &label, p.help, |ui| number(ui, &mut edited, e));
+            take(
+                &r,
+                &mut shown,
+                edited.round(),
+                e.min..=e.max,
+                &label,
+                &mut out,
+            );
+            ParamValue::Count(shown.round().max(0.0) as usize)
         }
         ParamValue::Flag(on) => {
             let mut on = *on;
-            row(ui, &label, p.help, |ui| ui.checkbox(&mut on, p.key.name))
-                .then_some(ParamValue::Flag(on))
+            out.commit = row(ui, &label, p.help, |ui| ui.checkbox(&mut on, p.key.name)).changed();
+            ParamValue::Flag(on)
         }
         ParamValue::Signal(sig) => {
             let mut sig = sig.clone();
             let l = ui.label(&label);
             let id = ("ol", p.key.axis.unwrap_or(0));
-            let changed = signal_editor(ui, id, l.id, &mut sig, factor, unit);
+            signal_editor(ui, id, l.id, &mut sig, factor, unit, &mut out);
             ui.end_row();
-            changed.then_some(ParamValue::Signal(sig))
+            ParamValue::Signal(sig)
         }
     };
-    value.map(|v| (p.key, v))
+    (out.moved || out.commit || !out.refused.is_empty()).then(|| RowChange {
+        value: (out.moved || out.commit).then_some((p.key, value)),
+        commit: out.commit,
+        refused: out.refused,
+    })
 }
 
 /// The editor of a number as its parameter describes it: a drag field for wide ranges, else a
-/// slider, with its scale and precision.
+/// slider, with its scale and precision. Neither clamps a typed value ([`take`] refuses it).
 fn number(ui: &mut Ui, v: &mut f64, e: &Edit) -> Response {
     if let Some(speed) = e.drag_speed {
-        let mut d = egui::DragValue::new(v).speed(speed).range(e.min..=e.max);
+        let mut d = egui::DragValue::new(v)
+            .speed(speed)
+            .update_while_editing(false);
         if let Some(n) = e.decimals {
             d = d.fixed_decimals(n);
         }
@@ -270,6 +588,48 @@ fn number(ui: &mut Ui, v: &mut f64, e: &Edit) -> Response {
     ui.add(s)
 }
 
+/// How a signal or disturbance field is shown.
+#[derive(Debug, Clone, Copy)]
+struct Field {
+    /// Shown per stored unit (1e3: metres stored, millimetres shown).
+    scale: f64,
+    /// A logarithmic slider.
+    log: bool,
+    /// Most decimals shown.
+    decimals: usize,
+}
+
+/// One labelled slider row of a signal or disturbance editor: `v` is stored, `field.scale`
+/// times it shown, over the shown `range`.
+fn number_row(
+    ui: &mut Ui,
+    label: &str,
+    v: &mut f64,
+    range: RangeInclusive<f64>,
+    field: Field,
+    out: &mut Edits,
+) {
+    let Field {
+        scale,
+        log,
+        decimals,
+    } = field;
+    let mut shown = *v * scale;
+    let mut edited = shown;
+    let r = ui.horizontal(|ui| {
+        let l = ui.label(label);
+        ui.add(
+            slider(&mut edited, range.clone())
+                .logarithmic(log)
+                .max_decimals(decimals),
+        )
+        .labelled_by(l.id)
+    });
+    take(&r.inner, &mut shown, edited, range, label, out);
+    if out.moved || out.commit {
+        *v = shown / scale;
+    }
+}
 /// The signal kinds the editors offer.
 const SIGNAL_KINDS: [&str; 8] = [
     "zero", "constant", "sine", "square", "step", "chirp", "prbs", "noise",
@@ -331,7 +691,7 @@ fn signal_of_kind(kind: &str, from: &Signal, default_amp: f64) -> Signal {
 }
 
 /// Edits a signal in place: kind, then its fields. Values are shown in `unit`, stored divided by
-/// `scale` (1e3: millimetres shown, metres stored). Returns true when anything changed.
+/// `scale` (1e3: millimetres shown, metres stored). What it did goes to `out`.
 fn signal_editor(
     ui: &mut Ui,
     id: impl std::hash::Hash + std::fmt::Debug,
@@ -339,8 +699,8 @@ fn signal_editor(
     sig: &mut Signal,
     scale: f64,
     unit: &str,
-) -> bool {
-    let mut changed = false;
+    out: &mut Edits,
+) {
     ui.vertical(|ui| {
         let mut kind = sig.kind();
         egui::ComboBox::from_id_salt(id)
@@ -355,34 +715,41 @@ fn signal_editor(
             .labelled_by(label);
         if kind != sig.kind() {
             *sig = signal_of_kind(kind, sig, 5.0 / scale);
-            changed = true;
+            out.commit = true;
         }
         let amp_range = if scale > 1.0 { 0.0..=30.0 } else { 0.0..=9.0 };
-        let scaled = |ui: &mut Ui, label: &str, v: &mut f64, range: RangeInclusive<f64>| {
-            let mut shown = *v * scale;
-            let r = ui.horizontal(|ui| {
-                let l = ui.label(label);
-                ui.add(slider(&mut shown, range).max_decimals(3))
-                    .labelled_by(l.id)
-            });
-            if r.inner.changed() {
-                *v = shown / scale;
-            }
-            r.inner.changed()
-        };
-        let plain = |ui: &mut Ui, label: &str, v: &mut f64, range: RangeInclusive<f64>| {
-            ui.horizontal(|ui| {
-                let l = ui.label(label);
-                ui.add(slider(v, range).logarithmic(true).max_decimals(3))
-                    .labelled_by(l.id)
-            })
-            .inner
-            .changed()
-        };
         let amp = format!("amplitude [{unit}]");
-        changed |= match sig {
-            Signal::Zero => false,
-            Signal::Constant { value } => scaled(ui, &format!("value [{unit}]"), value, amp_range),
+        // Each field reports into its own record, merged: a drag of one and a commit of another
+        // cannot both happen in a frame, and the signal is sent whole.
+        let mut f = |ui: &mut Ui,
+                     label: &str,
+                     v: &mut f64,
+                     range: RangeInclusive<f64>,
+                     scale: f64,
+                     log: bool| {
+            let mut e = Edits::default();
+            let field = Field {
+                scale,
+                log,
+                decimals: 3,
+            };
+            number_row(ui, label, v, range, field, &mut e);
+            out.moved |= e.moved;
+            out.commit |= e.commit;
+            out.refused.append(&mut e.refused);
+        };
+        match sig {
+            Signal::Zero => {}
+            Signal::Constant { value } => {
+                f(
+                    ui,
+                    &format!("value [{unit}]"),
+                    value,
+                    amp_range,
+                    scale,
+                    false,
+                );
+            }
             Signal::Sine {
                 amplitude,
                 frequency_hz,
@@ -393,33 +760,42 @@ fn signal_editor(
                 frequency_hz,
                 ..
             } => {
-                scaled(ui, &amp, amplitude, amp_range)
-                    | plain(ui, "frequency [Hz]", frequency_hz, 0.01..=50.0)
+                f(ui, &amp, amplitude, amp_range, scale, false);
+                f(ui, "frequency [Hz]", frequency_hz, 0.01..=50.0, 1.0, true);
             }
             Signal::Step {
                 amplitude, at_s, ..
-            } => scaled(ui, &amp, amplitude, amp_range) | plain(ui, "at [s]", at_s, 0.0..=600.0),
+            } => {
+                f(ui, &amp, amplitude, amp_range, scale, false);
+                f(ui, "at [s]", at_s, 0.0..=600.0, 1.0, true);
+            }
             Signal::Chirp {
                 amplitude,
                 f0_hz,
                 f1_hz,
                 duration_s,
             } => {
-                scaled(ui, &amp, amplitude, amp_range)
-                    | plain(ui, "from [Hz]", f0_hz, 0.01..=50.0)
-                    | plain(ui, "to [Hz]", f1_hz, 0.01..=50.0)
-                    | plain(ui, "over [s]", duration_s, 0.1..=600.0)
+                f(ui, &amp, amplitude, amp_range, scale, false);
+                f(ui, "from [Hz]", f0_hz, 0.01..=50.0, 1.0, true);
+                f(ui, "to [Hz]", f1_hz, 0.01..=50.0, 1.0, true);
+                f(ui, "over [s]", duration_s, 0.1..=600.0, 1.0, true);
             }
-            Signal::Prbs { amplitude, .. } => scaled(ui, &amp, amplitude, amp_range),
+            Signal::Prbs { amplitude, .. } => f(ui, &amp, amplitude, amp_range, scale, false),
             Signal::Noise {
                 std_dev, cutoff_hz, ..
             } => {
-                scaled(ui, &format!("std dev [{unit}]"), std_dev, amp_range)
-                    | plain(ui, "cut-off [Hz]", cutoff_hz, 0.1..=100.0)
+                f(
+                    ui,
+                    &format!("std dev [{unit}]"),
+                    std_dev,
+                    amp_range,
+                    scale,
+                    false,
+                );
+                f(ui, "cut-off [Hz]", cutoff_hz, 0.1..=100.0, 1.0, true);
             }
-        };
+        }
     });
-    changed
 }
 
 const DISTURBANCE_KINDS: [&str; 4] = ["off", "wheel", "random wheel", "random force"];
@@ -439,8 +815,8 @@ fn disturbance_editor(
     label: egui::Id,
     d: &mut Disturbance,
     last_hz: &mut f64,
-) -> bool {
-    let mut changed = false;
+    out: &mut Edits,
+) {
     ui.vertical(|ui| {
         ui.horizontal(|ui| {
             let mut on = !matches!(d, Disturbance::Off);
@@ -454,7 +830,7 @@ fn disturbance_editor(
                 } else {
                     Disturbance::Off
                 };
-                changed = true;
+                out.commit = true;
             }
             let mut kind = disturbance_kind(d);
             egui::ComboBox::from_id_salt(("disturbance", axis))
@@ -481,21 +857,25 @@ fn disturbance_editor(
                     },
                     _ => Disturbance::Off,
                 };
-                changed = true;
+                out.commit = true;
             }
         });
-        let field = |ui: &mut Ui, label: &str, v: &mut f64, range: RangeInclusive<f64>| {
-            ui.horizontal(|ui| {
-                let l = ui.label(label);
-                ui.add(slider(v, range).max_decimals(2)).labelled_by(l.id)
-            })
-            .inner
-            .changed()
+        let mut f = |ui: &mut Ui, label: &str, v: &mut f64, range: RangeInclusive<f64>| {
+            let mut e = Edits::default();
+            let field = Field {
+                scale: 1.0,
+                log: false,
+                decimals: 2,
+            };
+            number_row(ui, label, v, range, field, &mut e);
+            out.moved |= e.moved;
+            out.commit |= e.commit;
+            out.refused.append(&mut e.refused);
         };
         match d {
             Disturbance::Off => {}
             Disturbance::Wheel { speed_hz } => {
-                changed |= field(
+                f(
                     ui,
                     &format!("speed {} [Hz]", axis + 1),
                     speed_hz,
@@ -510,21 +890,20 @@ fn disturbance_editor(
                 spread_hz,
                 hold_s,
             } => {
-                changed |= field(ui, "mean [Hz]", mean_hz, 0.0..=30.0);
+                f(ui, "mean [Hz]", mean_hz, 0.0..=30.0);
                 let max_spread = mean_hz.max(0.0);
-                changed |= field(ui, "± [Hz]", spread_hz, 0.0..=max_spread);
-                changed |= field(ui, "hold [s]", hold_s, TICK_S..=10.0);
+                f(ui, "± [Hz]", spread_hz, 0.0..=max_spread);
+                f(ui, "hold [s]", hold_s, TICK_S..=10.0);
             }
             Disturbance::RandomForce {
                 std_dev_n,
                 cutoff_hz,
             } => {
-                changed |= field(ui, "std dev [N]", std_dev_n, 0.0..=10.0);
-                changed |= field(ui, "cut-off [Hz]", cutoff_hz, 0.1..=100.0);
+                f(ui, "std dev [N]", std_dev_n, 0.0..=10.0);
+                f(ui, "cut-off [Hz]", cutoff_hz, 0.1..=100.0);
             }
         }
     });
-    changed
 }
 
 /// The PID gains offered when switching to PID (those of the paper's PID scenario).
@@ -618,6 +997,125 @@ mod tests {
             )),
             "{sent:?}"
         );
+    }
+
+    fn params_sent(rx: &Receiver<LoopCommand>) -> Vec<(ParamKey, ParamValue)> {
+        rx.try_iter()
+            .filter_map(|c| match c {
+                LoopCommand::SetParam { key, value } => Some((key, value)),
+                _ => None,
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_typed_value_outside_its_range_is_refused_with_a_message() {
+        let (mut h, rx) = harness();
+        h.run_steps(2);
+        let before = h.state().tuning.clone();
+        // ā = −3 (its range is 0.01 … 1) and d = 0 (1 … 6) were clamped to 0.01 and 1 before.
+        h.get_by_role_and_label(Role::Slider, "ā")
+            .set_value_accesskit(-3.0);
+        h.run_steps(2);
+        h.get_by_role_and_label(Role::Slider, "d [samples]")
+            .set_value_accesskit(0.0);
+        h.run_steps(2);
+        assert!(params_sent(&rx).is_empty(), "nothing is sent");
+        assert_eq!(h.state().tuning, before, "the running values stay");
+        let msgs = h.state_mut().take_messages();
+        assert_eq!(msgs.len(), 2, "{msgs:?}");
+        assert!(
+            msgs[0].contains("ā = -3 refused") && msgs[0].contains("0.01 … 1"),
+            "{msgs:?}"
+        );
+        assert!(
+            msgs[1].contains("d [samples] = 0 refused") && msgs[1].contains("1 … 6"),
+            "{msgs:?}"
+        );
+        // The panel shows the last one too.
+        assert!(
+            h.query_by_label_contains("d [samples] = 0 refused")
+                .is_some()
+        );
+        // A value inside the range goes through.
+        h.get_by_role_and_label(Role::Slider, "d [samples]")
+            .set_value_accesskit(3.0);
+        h.run_steps(2);
+        assert_eq!(
+            params_sent(&rx),
+            vec![(ParamKey::law("d"), ParamValue::Count(3))]
+        );
+        h.snapshot("tuning_panel_refused");
+    }
+
+    #[test]
+    fn a_slider_applies_when_released_not_while_dragged() {
+        let (mut h, rx) = harness();
+        h.run_steps(2);
+        let rail = h.get_by_role_and_label(Role::Slider, "ζ M1").rect();
+        let y = rail.center().y;
+        let at = |f: f32| egui::pos2(rail.left() + f * rail.width(), y);
+        h.hover_at(at(0.2));
+        h.run_steps(1);
+        h.drag_at(at(0.2));
+        h.run_steps(1);
+        for f in [0.3, 0.4, 0.5, 0.6] {
+            h.hover_at(at(f));
+            h.run_steps(1);
+        }
+        assert!(params_sent(&rx).is_empty(), "nothing sent while dragging");
+        let shown = match &h.state().tuning.law {
+            LawSection::SelfTuning { zeta, .. } => zeta.get(0),
+            other => panic!("{other:?}"),
+        };
+        assert!(shown > 0.9, "the panel shows the dragged value: {shown}");
+        h.drop_at(at(0.6));
+        h.run_steps(2);
+        let sent = params_sent(&rx);
+        assert_eq!(sent.len(), 1, "one command on release: {sent:?}");
+        assert_eq!(sent[0].0, ParamKey::axis("zeta", 0));
+        assert_eq!(sent[0].1, ParamValue::Real(shown));
+    }
+
+    #[test]
+    fn changes_are_undone_through_the_same_commands() {
+        let (mut h, rx) = harness();
+        h.run_steps(2);
+        h.get_by_role_and_label(Role::Slider, "ζ M1")
+            .set_value_accesskit(0.85);
+        h.run_steps(2);
+        h.get_by_label("Law").click();
+        h.run_steps(2);
+        h.get_by_label("PID").click();
+        h.run_steps(2);
+        let _ = rx.try_iter().count();
+        assert_eq!(h.state().undo_stack().len(), 2);
+        // Ctrl+Z: the law back (the whole section, ζ = 0.85 in it).
+        h.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::Z);
+        h.run_steps(2);
+        let sent: Vec<LoopCommand> = rx.try_iter().collect();
+        match sent.as_slice() {
+            [LoopCommand::SetLaw(LawSection::SelfTuning { zeta, .. })] => {
+                assert_eq!(*zeta, PerAxis::Two([0.85, 0.7]));
+            }
+            other => panic!("expected the self-tuning law back, got {other:?}"),
+        }
+        assert_eq!(
+            LawKind::of(&h.state().tuning.law),
+            LawKind::SelfTuningModified
+        );
+        // The button: ζ M1 back to 0.7.
+        h.get_by_label("Undo").click();
+        h.run_steps(2);
+        assert_eq!(
+            params_sent(&rx),
+            vec![(ParamKey::axis("zeta", 0), ParamValue::Real(0.7))]
+        );
+        match &h.state().tuning.law {
+            LawSection::SelfTuning { zeta, .. } => assert_eq!([zeta.get(0), zeta.get(1)], [0.7; 2]),
+            other => panic!("{other:?}"),
+        }
+        assert!(h.state().undo_stack().is_empty());
     }
 
     #[test]

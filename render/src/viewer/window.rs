@@ -36,7 +36,9 @@ pub enum WindowContent {
 /// Options of [`run`].
 #[derive(Debug, Clone, Default)]
 pub struct WindowOptions {
-    /// Initial window size [points]. Default 1280 × 800.
+    /// Window size [points]. When given it wins over the size eframe saved from the last run
+    /// (eframe restores that one first; the window is resized to this on its first frames).
+    /// Default `None`: the saved size, else 1280 × 800.
     pub size_pt: Option<[f32; 2]>,
     /// Save a screenshot of the window here after `exit_after_s` (then close).
     pub screenshot: Option<PathBuf>,
@@ -46,6 +48,9 @@ pub struct WindowOptions {
     pub reset_settings: bool,
     /// Where eframe keeps its state (default: the platform's data folder, app id `rig-view`).
     pub persistence_path: Option<PathBuf>,
+    /// Write the session's figures (frames, throttle, loop and link timing) here as JSON when
+    /// the window closes ([`super::run_metrics::ViewerRunMetrics`]).
+    pub metrics: Option<PathBuf>,
 }
 
 pub use crate::display::display_available;
@@ -60,10 +65,19 @@ struct ExitPlan {
     done_at: Option<Instant>,
 }
 
+type MetricsSlot = Arc<Mutex<Option<super::run_metrics::ViewerRunMetrics>>>;
+
+/// Frames during which an asked-for size is sent again until the window has it.
+const RESIZE_TRIES: u32 = 30;
+
 struct WindowApp {
     app: ViewerApp,
     started: Instant,
     plan: Option<ExitPlan>,
+    /// The size asked for on the command line [points], and tries left to get it.
+    resize: Option<(egui::Vec2, u32)>,
+    /// The session's figures, refreshed every frame when `--metrics` asks for them.
+    metrics: Option<MetricsSlot>,
 }
 
 fn to_rgba(img: &egui::ColorImage) -> Option<image::RgbaImage> {
@@ -78,15 +92,37 @@ fn to_rgba(img: &egui::ColorImage) -> Option<image::RgbaImage> {
 
 impl eframe::App for WindowApp {
     fn ui(&mut self, ui: &mut egui::Ui, frame: &mut eframe::Frame) {
+        if let Some((want, tries)) = self.resize.as_mut() {
+            let has = ui
+                .ctx()
+                .input(|i| i.viewport().inner_rect.map(|r| r.size()));
+            if has.is_some_and(|h| (h - *want).length() < 1.5) || *tries == 0 {
+                self.resize = None;
+            } else {
+                *tries -= 1;
+                ui.ctx()
+                    .send_viewport_cmd(egui::ViewportCommand::InnerSize(*want));
+                ui.ctx().request_repaint();
+            }
+        }
         eframe::App::ui(&mut self.app, ui, frame);
+        if let Some(slot) = &self.metrics
+            && let Ok(mut m) = slot.lock()
+        {
+            *m = Some(self.app.run_metrics());
+        }
         let Some(plan) = self.plan.as_mut() else {
             return;
         };
         let ctx = ui.ctx().clone();
-        ctx.request_repaint_after(Duration::from_millis(50));
-        if self.started.elapsed().as_secs_f64() < plan.at_s {
+        // Wake up for the plan (not every frame: the viewer's own frame cap and throttle decide
+        // the rate, and a fixed 20 Hz here would override them).
+        let left_s = plan.at_s - self.started.elapsed().as_secs_f64();
+        if left_s > 0.0 {
+            ctx.request_repaint_after(Duration::from_secs_f64(left_s.min(1.0)));
             return;
         }
+        ctx.request_repaint_after(Duration::from_millis(50));
         match (&plan.screenshot, plan.requested) {
             (Some(path), false) => {
                 plan.requested = true;
@@ -141,6 +177,14 @@ pub fn run(content: WindowContent, opts: WindowOptions) -> Result<(), ViewerErro
         WindowContent::Live { loaded, .. } => format!("rig view · {}", loaded.scenario.name),
         WindowContent::Replay(r) => format!("rig view · replay {}", r.path.display()),
     };
+    // With a rig, the UI thread and everything it starts (winit, the rasteriser's threads) stay
+    // off the core the loop thread is pinned to (controller::realtime): on a PREEMPT_NONE kernel
+    // their time in the kernel would otherwise delay the loop's wake-ups by milliseconds.
+    if let WindowContent::Live { handle, .. } = &content
+        && matches!(handle.snapshot().link, crate::live::LinkStatus::Serial { .. })
+    {
+        controller::realtime::avoid_rt_core();
+    }
     let options = eframe::NativeOptions {
         viewport: egui::ViewportBuilder::default()
             .with_inner_size(opts.size_pt.unwrap_or([1280.0, 800.0]))
@@ -161,6 +205,9 @@ pub fn run(content: WindowContent, opts: WindowOptions) -> Result<(), ViewerErro
     });
     let mut content = Some(content);
     let reset = opts.reset_settings;
+    let resize = opts.size_pt.map(|[w, h]| (egui::vec2(w, h), RESIZE_TRIES));
+    let metrics: Option<MetricsSlot> = opts.metrics.as_ref().map(|_| Arc::default());
+    let metrics_slot = metrics.clone();
     eframe::run_native(
         "rig-view",
         options,
@@ -197,10 +244,15 @@ pub fn run(content: WindowContent, opts: WindowOptions) -> Result<(), ViewerErro
                 app,
                 started: Instant::now(),
                 plan,
+                resize,
+                metrics: metrics_slot,
             }))
         }),
     )
     .map_err(|e| ViewerError::Window(e.to_string()))?;
+    if let (Some(path), Some(slot)) = (&opts.metrics, &metrics) {
+        write_metrics(path, slot)?;
+    }
     match shot.lock().map(|s| s.clone()) {
         Ok(Some(Err(e))) => Err(ViewerError::Window(format!("screenshot: {e}"))),
         Ok(None) if opts.screenshot.is_some() => Err(ViewerError::Window(
@@ -208,4 +260,22 @@ pub fn run(content: WindowContent, opts: WindowOptions) -> Result<(), ViewerErro
         )),
         _ => Ok(()),
     }
+}
+
+/// Writes the last figures of the session to `path` (JSON).
+fn write_metrics(path: &std::path::Path, slot: &MetricsSlot) -> Result<(), ViewerError> {
+    let io = |source: std::io::Error| ViewerError::Io {
+        path: path.display().to_string(),
+        source,
+    };
+    let m = slot
+        .lock()
+        .map_err(|_| io(std::io::Error::other("the metrics slot was poisoned")))?
+        .clone()
+        .ok_or_else(|| io(std::io::Error::other("the window closed before its first frame")))?;
+    let text = serde_json::to_string_pretty(&m).map_err(|e| io(std::io::Error::other(e)))?;
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(io)?;
+    }
+    std::fs::write(path, text + "\n").map_err(io)
 }

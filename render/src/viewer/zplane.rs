@@ -4,18 +4,99 @@
 //! controller is held.
 
 use crate::live::ZPlaneData;
-use eframe::egui::{Color32, RichText, Ui};
+use eframe::egui::{self, Color32, RichText, Ui};
 use egui_plot::{Corner, Legend, Line, MarkerShape, Plot, PlotPoint, Points};
 use nalgebra::Complex;
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 
-/// Marker colours.
+/// Marker colours: each series its own, so that a pole (×) and a zero (○) differ in colour as
+/// well as in shape.
 const DESIRED: Color32 = Color32::from_rgb(0xf2, 0xf2, 0xf2);
 const CLOSED: Color32 = Color32::from_rgb(0x4c, 0x9b, 0xe8);
-const MODEL: Color32 = Color32::from_rgb(0xff, 0x9f, 0x43);
+const MODEL_POLE: Color32 = Color32::from_rgb(0xff, 0x9f, 0x43);
+const MODEL_ZERO: Color32 = Color32::from_rgb(0x2e, 0xd8, 0xc3);
 const CONTROLLER: Color32 = Color32::from_rgb(0xb7, 0x8c, 0xf0);
 const HELD: Color32 = Color32::from_rgb(0xe5, 0x48, 0x4d);
+/// Outside the unit circle: an unstable pole, a non-minimum-phase zero.
+const OUTSIDE: Color32 = Color32::from_rgb(0xff, 0x5c, 0x5c);
+
+/// Marker radius [points].
+const MARKER_R: f32 = 6.0;
+
+/// One series of markers: its legend name (the marker's glyph first, so that the legend, whose
+/// icons are plain dots, says which shape is which), shape, fill, size and colour.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Series {
+    /// Legend name, e.g. `× model poles`.
+    pub name: &'static str,
+    /// Marker shape.
+    pub shape: MarkerShape,
+    /// Filled marker.
+    pub filled: bool,
+    /// Marker radius [points].
+    pub radius: f32,
+    /// Colour.
+    pub color: Color32,
+    /// The points [Re, Im].
+    pub points: Vec<[f64; 2]>,
+}
+
+/// The marker series of a design, in drawing order: zeros (○) and poles (×) of the estimate in
+/// different colours, the desired poles (◇), the achieved closed-loop poles (●, red while a
+/// controller is held), and with `controller` the roots of det R (+).
+pub fn series(d: &ZPlaneData, controller: bool) -> Vec<Series> {
+    let mut v = vec![
+        Series {
+            name: "○ model zeros",
+            shape: MarkerShape::Circle,
+            filled: false,
+            radius: MARKER_R,
+            color: MODEL_ZERO,
+            points: points(&d.model_zeros),
+        },
+        Series {
+            name: "× model poles",
+            shape: MarkerShape::Cross,
+            filled: true,
+            radius: MARKER_R,
+            color: MODEL_POLE,
+            points: points(&d.model_poles),
+        },
+        Series {
+            name: "◇ desired poles",
+            shape: MarkerShape::Diamond,
+            filled: false,
+            radius: MARKER_R + 2.0,
+            color: DESIRED,
+            points: points(&d.desired),
+        },
+        Series {
+            name: "● closed-loop poles",
+            shape: MarkerShape::Circle,
+            filled: true,
+            radius: MARKER_R - 2.0,
+            color: if d.held { HELD } else { CLOSED },
+            points: points(&d.closed_loop),
+        },
+    ];
+    if controller {
+        v.push(Series {
+            name: "+ det R roots",
+            shape: MarkerShape::Plus,
+            filled: true,
+            radius: MARKER_R,
+            color: CONTROLLER,
+            points: points(&d.controller),
+        });
+    }
+    v
+}
+
+/// How many of `v` lie outside the unit circle (|z| > 1 + 1e-9).
+fn outside(v: &[Complex<f64>]) -> usize {
+    v.iter().filter(|z| z.norm() > 1.0 + 1e-9).count()
+}
 
 /// What the z-plane panel shows (persisted).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -113,12 +194,37 @@ impl ZPlanePanel {
             if d.held_ticks > 0 {
                 ui.weak(format!("{} held ticks", d.held_ticks));
             }
+            // Unstable model poles and non-minimum-phase zeros, counted apart.
+            let (up, nmp) = (outside(&d.model_poles), outside(&d.model_zeros));
+            if up > 0 || nmp > 0 {
+                ui.separator();
+            }
+            if up > 0 {
+                // Monospace: the marker glyphs are in its font (Hack), not in the proportional one.
+                ui.colored_label(
+                    OUTSIDE,
+                    RichText::new(format!("{up} unstable pole(s) ×")).monospace(),
+                )
+                .on_hover_text(
+                    "Unstable open-loop poles: poles of the estimate outside the unit circle",
+                );
+            }
+            if nmp > 0 {
+                ui.colored_label(
+                    MODEL_ZERO,
+                    RichText::new(format!("{nmp} NMP zero(s) ○")).monospace(),
+                )
+                .on_hover_text(
+                    "Non-minimum-phase zeros: zeros of the estimate outside the unit \
+                     circle; the design must not cancel them",
+                );
+            }
             if !d.controller.is_empty() {
                 ui.separator();
                 let r = max_abs(&d.controller);
                 let text = format!("max |det R root| {r:.2}");
                 if r > 1.0 {
-                    ui.colored_label(MODEL, text).on_hover_text(
+                    ui.colored_label(MODEL_POLE, text).on_hover_text(
                         "R⁻¹ is unstable: the loop relies on feedback to stay bounded",
                     );
                 } else {
@@ -159,7 +265,12 @@ impl ZPlanePanel {
         };
         let mut plot = Plot::new(name)
             .data_aspect(1.0)
-            .legend(Legend::default().position(Corner::LeftBottom))
+            // Monospace: its font (Hack) has the legend's marker glyphs × ○ ◇ ●.
+            .legend(
+                Legend::default()
+                    .position(Corner::LeftBottom)
+                    .text_style(egui::TextStyle::Monospace),
+            )
             .x_axis_label("Re z")
             .y_axis_label("Im z")
             .allow_scroll(false)
@@ -210,40 +321,13 @@ impl ZPlanePanel {
             let Some(d) = d else {
                 return;
             };
-            let r = 6.0;
-            p.points(
-                Points::new("model zeros", points(&d.model_zeros))
-                    .shape(MarkerShape::Circle)
-                    .filled(false)
-                    .radius(r)
-                    .color(MODEL),
-            );
-            p.points(
-                Points::new("model poles", points(&d.model_poles))
-                    .shape(MarkerShape::Cross)
-                    .radius(r)
-                    .color(MODEL),
-            );
-            p.points(
-                Points::new("desired", points(&d.desired))
-                    .shape(MarkerShape::Diamond)
-                    .filled(false)
-                    .radius(r + 2.0)
-                    .color(DESIRED),
-            );
-            p.points(
-                Points::new("closed loop", points(&d.closed_loop))
-                    .shape(MarkerShape::Circle)
-                    .filled(true)
-                    .radius(r - 2.0)
-                    .color(if d.held { HELD } else { CLOSED }),
-            );
-            if self.options.show_controller {
+            for m in series(d, self.options.show_controller) {
                 p.points(
-                    Points::new("det R roots", points(&d.controller))
-                        .shape(MarkerShape::Plus)
-                        .radius(r)
-                        .color(CONTROLLER),
+                    Points::new(m.name, m.points)
+                        .shape(m.shape)
+                        .filled(m.filled)
+                        .radius(m.radius)
+                        .color(m.color),
                 );
             }
         });
@@ -285,6 +369,54 @@ mod tests {
         h.run_steps(2);
         assert!(h.query_by_label_contains("HELD").is_none());
         assert!(h.query_by_label("design ok").is_some());
+    }
+
+    #[test]
+    fn zeros_and_poles_differ_in_shape_and_colour_and_the_legend_says_which() {
+        let d = table1_data(false);
+        let s = series(&d, true);
+        let zeros = s.iter().find(|x| x.name.contains("zeros")).expect("zeros");
+        let poles = s
+            .iter()
+            .find(|x| x.name.contains("model poles"))
+            .expect("poles");
+        assert_eq!((zeros.shape, zeros.filled), (MarkerShape::Circle, false));
+        assert_eq!(poles.shape, MarkerShape::Cross);
+        assert_ne!(zeros.color, poles.color);
+        assert!(zeros.name.starts_with('○') && poles.name.starts_with('×'));
+        // Every series has its own colour.
+        for (i, a) in s.iter().enumerate() {
+            for b in &s[i + 1..] {
+                assert_ne!(a.color, b.color, "{} and {}", a.name, b.name);
+            }
+        }
+        // An unstable pole and a non-minimum-phase zero are counted apart.
+        let mut d = d;
+        d.model_poles.push(Complex::new(1.2, 0.0));
+        d.model_zeros.push(Complex::new(-1.5, 0.0));
+        let panel = ZPlanePanel {
+            data: Some(Arc::new(d)),
+            ..Default::default()
+        };
+        let mut h = Harness::builder()
+            .with_size([520.0, 460.0])
+            .wgpu()
+            .build_ui_state(|ui, p: &mut ZPlanePanel| p.ui(ui), panel);
+        h.run_steps(2);
+        assert!(h.query_by_label("○ model zeros").is_some());
+        assert!(h.query_by_label("× model poles").is_some());
+        assert!(h.query_by_label_contains("unstable pole(s) ×").is_some());
+        assert!(h.query_by_label_contains("NMP zero(s) ○").is_some());
+        // The legend's font has the glyphs (no boxes).
+        let font = egui::FontId::monospace(12.0);
+        for m in series(&table1_data(false), true) {
+            assert!(
+                h.ctx.fonts_mut(|f| f.has_glyphs(&font, m.name)),
+                "{}: a glyph is missing from the legend's font",
+                m.name
+            );
+        }
+        h.snapshot("zplane_legend");
     }
 
     #[test]

@@ -1,8 +1,10 @@
 //! Loading a scenario: parsing it strictly, checking every value, loading the rig preset and the
 //! models it names, and errors that name the file, the line and the column.
 
-use super::law::{BUILTIN_TABLE1, find_model, load_model_in};
-use super::schema::{LawSection, MAX_DURATION_S, Scenario};
+use super::diag;
+use super::law::{BUILTIN_TABLE1, TABLE1_TOML, find_model, load_model_in};
+use super::ranges::{self, Context, excerpt};
+use super::schema::{LawSection, STALE_MS_MAX, STALE_MS_MIN, Scenario};
 use crate::assets::{self, Kind};
 use crate::config::ConfigError;
 use crate::params::RigParams;
@@ -42,13 +44,16 @@ pub struct LoadedScenario {
     pub model: Option<ArxModel>,
     /// The ARX plant's model (plant kind = "arx").
     pub plant_model: Option<ArxModel>,
+    /// Values that are legal but unusual (`ranges`): each with the file, line and column, to
+    /// show before running (`rig check`, `rig run`).
+    pub warnings: Vec<ScenarioError>,
     text: String,
     /// The assets directory searched for files the scenario names (after its own directory).
     assets: Option<PathBuf>,
 }
 
 /// The span (byte range) of a dotted key path in TOML text, or of its longest existing prefix.
-fn locate(text: &str, path: &[&str]) -> Option<std::ops::Range<usize>> {
+pub(crate) fn locate(text: &str, path: &[&str]) -> Option<std::ops::Range<usize>> {
     use toml::de::{DeTable, DeValue};
     let root = DeTable::parse(text).ok()?;
     let mut table = root.get_ref();
@@ -82,13 +87,7 @@ impl LoadedScenario {
     /// [`LoadedScenario::load`] with the assets directory given (`None`: beside the scenario
     /// only).
     pub fn load_in(path: &Path, assets: Option<PathBuf>) -> Result<Self, ScenarioError> {
-        let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError {
-            file: file.clone(),
-            line: 1,
-            column: 1,
-            message: format!("cannot read the scenario: {e}"),
-        })?;
+        let text = diag::read_text(path, "scenario")?;
         Self::from_str_in(&text, path, assets)
     }
 
@@ -105,19 +104,20 @@ impl LoadedScenario {
         assets: Option<PathBuf>,
     ) -> Result<Self, ScenarioError> {
         let file = path.display().to_string();
-        let scenario: Scenario = toml::from_str(text).map_err(|e| {
-            let start = e
-                .span()
-                .map(|s| refine_unknown_field(text, s, e.message()))
-                .unwrap_or(0);
-            let (line, column) = line_col(text, start);
-            ScenarioError {
-                file: file.clone(),
-                line,
-                column,
-                message: e.message().trim().to_string(),
-            }
-        })?;
+        if text.len() as u64 > diag::MAX_FILE_BYTES {
+            return Err(diag::at(
+                &file,
+                "",
+                0,
+                format!(
+                    "the scenario has {} bytes: at most {} (1 MiB) are read",
+                    text.len(),
+                    diag::MAX_FILE_BYTES
+                ),
+            ));
+        }
+        let scenario: Scenario =
+            toml::from_str(text).map_err(|e| diag::parse_error(&file, text, &e))?;
         let mut loaded = LoadedScenario {
             params: RigParams::paper().map_err(|e| ScenarioError {
                 file: file.clone(),
@@ -128,6 +128,7 @@ impl LoadedScenario {
             path: path.to_path_buf(),
             model: None,
             plant_model: None,
+            warnings: Vec::new(),
             text: text.to_string(),
             scenario,
             assets,
@@ -194,7 +195,7 @@ impl LoadedScenario {
         } else {
             let p = if Path::new(preset).extension().is_some() {
                 assets::find(preset, &self.base_dir(), Kind::Rig, self.assets.as_deref())
-                    .map_err(|e| self.error_at(&at, format!("rig preset: {e}")))?
+                    .map_err(|e| self.error_at(&at, format!("rig.preset: {e}")))?
             } else {
                 // A bare name: assets/rigs/NAME.toml or rigs/NAME.toml next to the scenarios
                 // tree, else rigs/NAME.toml in the assets directory.
@@ -224,7 +225,7 @@ impl LoadedScenario {
                     self.error_at(
                         &at,
                         format!(
-                            "no rig preset `{preset}`: expected `paper`, a path to a rig TOML file, \
+                            "rig.preset: no rig preset `{preset}`: expected `paper`, a path to a rig TOML file, \
                              or a name under assets/rigs/ (looked in assets/rigs/ and rigs/ in \
                              {} and 3 levels above, then in {})",
                             self.base_dir().display(),
@@ -236,27 +237,22 @@ impl LoadedScenario {
                     )
                 })?
             };
-            RigParams::from_toml_file(&p).map_err(|e| self.error_at(&at, e.to_string()))?
+            // Read here: a file of unreasonable size or not UTF-8 is refused with its position.
+            let text = diag::read_text(&p, "rig preset")
+                .map_err(|e| self.error_at(&at, format!("rig.preset: {e}")))?;
+            RigParams::from_toml_str(&text, &p.display().to_string())
+                .map_err(|e| self.error_at(&at, e.to_string()))?
         };
         if self.scenario.rig.overrides.is_empty() {
             return Ok(base);
         }
         base.with_overrides(&self.scenario.rig.overrides)
-            .map_err(|e| self.error_at(&["rig", "overrides"], format!("rig overrides: {e}")))
+            .map_err(|e| self.error_at(&["rig", "overrides"], format!("rig.overrides: {e}")))
     }
 
     fn check(&mut self) -> Result<(), ScenarioError> {
         let s = self.scenario.clone();
         let dt = TICK_S;
-        if !(s.duration_s > 0.0 && s.duration_s <= MAX_DURATION_S) {
-            return Err(self.error_at(
-                &["duration_s"],
-                format!(
-                    "duration_s = {}: must be in (0, {MAX_DURATION_S}] seconds",
-                    s.duration_s
-                ),
-            ));
-        }
         if s.name.trim().is_empty()
             || s.name.contains(['/', '\\'])
             || s.name.chars().any(|c| c.is_control())
@@ -267,16 +263,18 @@ impl LoadedScenario {
             ));
         }
         self.params = self.load_rig()?;
+        self.check_ranges()?;
         let mut plant = s.plant.clone();
         plant.seed = s.seed;
         if let Some(m) = &plant.arx_model {
             let at = ["plant", "arx_model"];
+            self.check_model(&m.display().to_string(), &at)?;
             let p = find_model(
                 &m.display().to_string(),
                 &self.base_dir(),
                 self.assets.as_deref(),
             )
-            .map_err(|e| self.error_at(&at, format!("arx_model: {e}")))?;
+            .map_err(|e| self.error_at(&at, format!("plant.arx_model: {e}")))?;
             let p = std::fs::canonicalize(&p).unwrap_or(p);
             let model =
                 ArxModel::from_toml_file(&p).map_err(|e| self.error_at(&at, e.to_string()))?;
@@ -333,10 +331,15 @@ impl LoadedScenario {
             }
         }
         if let Some(se) = &s.serial {
-            if !(5.0..=1000.0).contains(&se.stale_ms) {
+            if !(STALE_MS_MIN..=STALE_MS_MAX).contains(&se.stale_ms) {
                 return Err(self.error_at(
                     &["serial", "stale_ms"],
-                    format!("serial.stale_ms = {}: must be in [5, 1000] ms", se.stale_ms),
+                    format!(
+                        "serial.stale_ms = {}: must be in [{STALE_MS_MIN}, {STALE_MS_MAX}] ms (at \
+                         least two {} ms tick periods)",
+                        se.stale_ms,
+                        TICK_S * 1e3
+                    ),
                 ));
             }
             if !(230_400..=12_000_000).contains(&se.baud) {
@@ -354,13 +357,77 @@ impl LoadedScenario {
             }
         }
         if let Some(name) = s.law.model() {
+            self.check_model(name, &["law", "model"])?;
             let model = self
                 .load_model(name)
-                .map_err(|e| self.error_at(&["law", "model"], format!("model: {e}")))?;
+                .map_err(|e| self.error_at(&["law", "model"], format!("law.model: {e}")))?;
             self.model = Some(model);
         }
         // Build the law once to check every parameter.
         self.build_law(dt)?;
+        Ok(())
+    }
+
+    /// Every value written against its range (`ranges::SCENARIO_KEYS`) and the references' peaks
+    /// against the end stops: the first error, and every warning kept in `warnings`.
+    fn check_ranges(&mut self) -> Result<(), ScenarioError> {
+        let s = &self.scenario;
+        let ctx = Context::new(&self.params, s.law.u_max_v(), s.duration_s);
+        let file = self.path.display().to_string();
+        let found = ranges::check_text(&self.text, ranges::SCENARIO_KEYS, &ctx);
+        if let Some(f) = found.iter().find(|f| !f.warning) {
+            return Err(diag::at(&file, &self.text, f.span.start, f.message.clone()));
+        }
+        let mut warnings: Vec<ScenarioError> = found
+            .into_iter()
+            .map(|f| diag::at(&file, &self.text, f.span.start, f.message))
+            .collect();
+        let peaks = ranges::reference_findings([&s.reference.m1, &s.reference.m2], &ctx);
+        for (path, message, warning) in peaks {
+            let e = self.error_at(&path, message);
+            if !warning {
+                return Err(e);
+            }
+            // Said once: a key already warned about is not warned about again.
+            if !warnings
+                .iter()
+                .any(|w| (w.line, w.column) == (e.line, e.column))
+            {
+                warnings.push(e);
+            }
+        }
+        self.warnings.extend(warnings);
+        Ok(())
+    }
+
+    /// The model keys' ranges (`ranges::MODEL_KEYS`: sampled at 400 Hz, two outputs, …) of the
+    /// model `name` the scenario names at the key `at`: an error there that quotes the model
+    /// file's own position. A model that cannot be read is left to its loader.
+    fn check_model(&mut self, name: &str, at: &[&str]) -> Result<(), ScenarioError> {
+        let dotted = at.join(".");
+        let (file, text) = if name == BUILTIN_TABLE1 {
+            (BUILTIN_TABLE1.to_string(), TABLE1_TOML.to_string())
+        } else {
+            let Ok(p) = find_model(name, &self.base_dir(), self.assets.as_deref()) else {
+                return Ok(());
+            };
+            let text = diag::read_text(&p, "model")
+                .map_err(|e| self.error_at(at, format!("{dotted}: {e}")))?;
+            (p.display().to_string(), text)
+        };
+        let s = &self.scenario;
+        let ctx = Context::new(&self.params, s.law.u_max_v(), s.duration_s);
+        for f in ranges::check_text(&text, ranges::MODEL_KEYS, &ctx) {
+            let inner = diag::at(&file, &text, f.span.start, f.message);
+            let e = self.error_at(
+                at,
+                format!("{dotted} = \"{}\": the model {inner}", excerpt(name)),
+            );
+            if !f.warning {
+                return Err(e);
+            }
+            self.warnings.push(e);
+        }
         Ok(())
     }
 
@@ -417,34 +484,6 @@ impl LoadedScenario {
         }
         s
     }
-}
-
-/// serde reports an unknown key inside an internally tagged table (`[law]`, signals, estimators)
-/// at the whole table; find the key itself inside that span.
-fn refine_unknown_field(text: &str, span: std::ops::Range<usize>, message: &str) -> usize {
-    let key = message
-        .strip_prefix("unknown field `")
-        .and_then(|rest| rest.split('`').next());
-    let Some(key) = key else {
-        return span.start;
-    };
-    // The span may be only the table's header: search to the next header.
-    let tail = span.end.min(text.len());
-    let end = text[tail..].find("\n[").map_or(text.len(), |i| tail + i);
-    let region = &text[span.start.min(end)..end];
-    let bytes = region.as_bytes();
-    let mut from = 0;
-    while let Some(i) = region[from..].find(key) {
-        let at = from + i;
-        let before_ok =
-            at == 0 || matches!(bytes[at - 1], b' ' | b'\t' | b'\n' | b'{' | b',' | b'"');
-        let after = region[at + key.len()..].trim_start_matches([' ', '\t', '"']);
-        if before_ok && after.starts_with('=') {
-            return span.start + at;
-        }
-        from = at + key.len();
-    }
-    span.start
 }
 
 fn config_field(e: &ConfigError) -> String {
@@ -517,13 +556,23 @@ m1 = { kind = "sine", amplitude = 0.002, frequency_hz = 1.0 }
         assert_eq!(e.line, 10, "{e}");
         assert!(e.message.contains("zeta"), "{e}");
 
-        let t = format!("{BASE}\n[serial]\nport = \"/dev/ttyUSB0\"\nstale_ms = 2.0\n");
-        let e = parse(&t).unwrap_err();
-        assert_eq!(e.line, t.lines().count(), "{e}");
-        assert!(
-            e.message.contains("stale_ms") && e.message.contains("[5, 1000]"),
-            "{e}"
-        );
+        for bad in ["2.0", "4.9", "500.5", "1000.0", "-20.0", "nan"] {
+            let t = format!("{BASE}\n[serial]\nport = \"/dev/ttyUSB0\"\nstale_ms = {bad}\n");
+            let e = parse(&t).unwrap_err();
+            assert_eq!(e.line, t.lines().count(), "{e}");
+            assert!(
+                e.message.contains("serial.stale_ms")
+                    && e.message.contains("[5, 500] ms")
+                    && e.message.contains("two 2.5 ms tick periods"),
+                "{bad}: {e}"
+            );
+        }
+        for good in ["5.0", "20.0", "500.0"] {
+            let t = format!("{BASE}\n[serial]\nport = \"/dev/ttyUSB0\"\nstale_ms = {good}\n");
+            let ok = parse(&t).unwrap_or_else(|e| panic!("{good}: {e}"));
+            let se = ok.scenario.serial.as_ref().unwrap();
+            assert_eq!(se.stale_ms, good.parse::<f64>().unwrap());
+        }
         let t = format!("{BASE}\n[serial]\nport = \"/dev/ttyUSB0\"\n");
         let ok = parse(&t).unwrap();
         let se = ok.scenario.serial.as_ref().unwrap();
@@ -620,5 +669,161 @@ estimator = { kind = "rls_forgetting", lambda = 1.5 }
         let t2 = t.replace("lambda = 1.5", "lambda = 0.995, mu = 2");
         let e = parse(&t2).unwrap_err();
         assert!(e.message.contains("mu"), "{e}");
+    }
+
+    #[test]
+    fn references_the_masses_cannot_reach_are_refused_at_the_value() {
+        for bad in ["1e308", "5.0", "-1.0", "inf", "nan"] {
+            let t = BASE.replace("amplitude = 0.002", &format!("amplitude = {bad}"));
+            let e = parse(&t).unwrap_err();
+            assert_eq!((e.line, e.column), (12, 35), "{bad}: {e}");
+            assert!(
+                e.message.starts_with(&format!(
+                    "reference.m1.amplitude = {bad}: expected a value in [0, 0.075"
+                )) && e.message.contains("end stop"),
+                "{bad}: {e}"
+            );
+        }
+        // Each amplitude within the travel, but the peak |offset| + amplitude beyond it.
+        let t = BASE.replace("amplitude = 0.002", "amplitude = 0.05, offset = 0.04");
+        let e = parse(&t).unwrap_err();
+        assert_eq!(e.line, 12, "{e}");
+        assert!(e.message.contains("|offset| + amplitude = 0.09 m"), "{e}");
+    }
+
+    #[test]
+    fn unusual_values_are_warnings_with_positions() {
+        // 72 mm: inside the end stops (75 mm), beyond the soft limits (70 mm).
+        let t = BASE.replace("amplitude = 0.002", "amplitude = 0.072");
+        let l = parse(&t).expect("legal");
+        assert_eq!(l.warnings.len(), 1, "{:?}", l.warnings);
+        let w = &l.warnings[0];
+        assert_eq!((w.line, w.column), (12, 35), "{w}");
+        assert!(
+            w.message.contains("reference.m1.amplitude") && w.message.contains("soft limit"),
+            "{w}"
+        );
+        assert!(parse(BASE).expect("base").warnings.is_empty());
+    }
+
+    #[test]
+    fn estimator_parameters_that_overflow_are_refused() {
+        for (est, key) in [
+            (
+                "{ kind = \"constant_trace_dead_zone\", c1 = 1e308, delta = 0.0001 }",
+                "law.estimator.c1 = 1e308",
+            ),
+            (
+                "{ kind = \"constant_trace_dead_zone\", c1 = 0.001, delta = 0.0001, p0 = 1e308 }",
+                "law.estimator.p0 = 1e308",
+            ),
+            (
+                "{ kind = \"rls_forgetting\", lambda = 0.995, p0 = 1e308 }",
+                "law.estimator.p0",
+            ),
+        ] {
+            let t = format!(
+                "name = \"t\"\nduration_s = 1.0\n[law]\nkind = \"self_tuning\"\nmodel = \
+                 \"builtin:table1\"\nestimator = {est}\n"
+            );
+            let e = parse(&t).unwrap_err();
+            assert_eq!(e.line, 6, "{e}");
+            assert!(
+                e.message.starts_with(key) && e.message.contains("(0, 1000000] model units"),
+                "{e}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_model_sampled_at_another_rate_is_refused_where_it_is_named() {
+        let d = tmp("rate");
+        let model = d.join("fast.toml");
+        let text =
+            super::super::TABLE1_TOML.replace("sample_rate_hz = 400.0", "sample_rate_hz = 1000.0");
+        assert_ne!(text, super::super::TABLE1_TOML);
+        std::fs::write(&model, &text).unwrap();
+        let scn = BASE.replace("builtin:table1", "fast.toml");
+        let e = LoadedScenario::from_str_in(&scn, &d.join("s.toml"), None).unwrap_err();
+        assert_eq!(e.line, 9, "{e}");
+        let line = text
+            .lines()
+            .position(|l| l.starts_with("sample_rate_hz"))
+            .unwrap()
+            + 1;
+        let at = format!(
+            "{}:{line}:18: sample_rate_hz = 1000.0: expected exactly 400 Hz",
+            model.display()
+        );
+        assert!(
+            e.message
+                .starts_with("law.model = \"fast.toml\": the model ")
+                && e.message.contains(&at),
+            "{e}"
+        );
+        let _ = std::fs::remove_dir_all(&d);
+    }
+
+    #[test]
+    fn the_paper_scenarios_load_without_warnings() {
+        let dir = Path::new(ASSETS).join("scenarios/paper");
+        let mut n = 0;
+        for entry in std::fs::read_dir(&dir).unwrap() {
+            let p = entry.unwrap().path();
+            if p.extension().is_some_and(|e| e == "toml") {
+                let l = LoadedScenario::load(&p).unwrap_or_else(|e| panic!("{e}"));
+                assert!(l.warnings.is_empty(), "{}: {:?}", p.display(), l.warnings);
+                n += 1;
+            }
+        }
+        assert_eq!(n, 6);
+    }
+
+    #[test]
+    fn every_numeric_key_of_a_resolved_scenario_has_a_range() {
+        // Every default written out (as `rig run` resolves it): each number has a table entry.
+        for law in super::super::LawKind::ALL {
+            let mut l = parse(BASE).unwrap();
+            l.scenario.law = law.section(&l.scenario.law, BUILTIN_TABLE1);
+            l.scenario.identify = Some(crate::scenario::IdentifySection {
+                na: 2,
+                nb: 2,
+                skip_s: 0.0,
+                write: None,
+            });
+            l.scenario.serial = Some(crate::scenario::SerialSection::new("/dev/null"));
+            let text = toml::to_string(&l.scenario).unwrap();
+            let root = toml::de::DeTable::parse(&text).unwrap();
+            let mut missing = Vec::new();
+            fn walk(t: &toml::de::DeTable<'_>, path: &mut Vec<String>, missing: &mut Vec<String>) {
+                use toml::de::DeValue;
+                // As `ranges` does: the kind of the table that holds the key.
+                let kind_here = t
+                    .iter()
+                    .find(|(k, _)| k.get_ref().as_ref() == "kind")
+                    .and_then(|(_, v)| v.get_ref().as_str().map(str::to_string))
+                    .unwrap_or_default();
+                for (k, v) in t.iter() {
+                    path.push(k.get_ref().to_string());
+                    match v.get_ref() {
+                        DeValue::Table(t2) => walk(t2, path, missing),
+                        DeValue::Integer(_) | DeValue::Float(_) | DeValue::Array(_) => {
+                            let e = ranges::lookup(ranges::SCENARIO_KEYS, path, &kind_here);
+                            if e.is_none_or(|e| e.range.is_none() && e.values.is_empty()) {
+                                missing.push(path.join("."));
+                            }
+                        }
+                        _ => {
+                            if ranges::lookup(ranges::SCENARIO_KEYS, path, &kind_here).is_none() {
+                                missing.push(path.join("."));
+                            }
+                        }
+                    }
+                    path.pop();
+                }
+            }
+            walk(root.get_ref(), &mut Vec::new(), &mut missing);
+            assert!(missing.is_empty(), "{law:?}: no range for {missing:?}");
+        }
     }
 }

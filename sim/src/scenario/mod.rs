@@ -44,7 +44,7 @@
 //!
 //! [serial]                      # optional: drive the physical rig or `rig emulate`
 //! port = "/dev/ttyUSB0"         # [plant] above then runs as the shadow twin
-//! stale_ms = 20.0               # no sample for this long stops the law, in [5, 1000]
+//! stale_ms = 20.0               # no sample for this long stops the law, in [5, 500] ms
 //! baud = 1000000                # a UART's rate; ptys and USB CDC ignore it
 //! ```
 //!
@@ -54,15 +54,19 @@
 //!
 //! The module is split by concept: [`schema`] (the sections and their defaults), [`load`]
 //! ([`LoadedScenario`]: parsing, checks, the rig preset and models, errors with positions) and
-//! [`law`] (how the `[law]` section becomes a law, and the catalogue of laws).
+//! [`law`] (how the `[law]` section becomes a law, and the catalogue of laws), with [`ranges`]
+//! (the range of every key, docs/scenario-ranges.md) and [`diag`] (messages that name the key and
+//! point at it).
 
+pub mod diag;
 pub mod law;
 pub mod load;
+pub mod ranges;
 pub mod schema;
 
 pub use law::{BUILTIN_TABLE1, LawError, LawKind, TABLE1_TOML, default_pid, load_model};
 pub use load::{LoadedScenario, PAPER_RIG_TOML, ScenarioError};
 pub use schema::{
     IdentifySection, LawSection, MAX_DURATION_S, MetricsSection, OutputsSection, PerAxis,
-    ReferenceSection, RigSection, Scenario, SerialSection,
+    ReferenceSection, RigSection, STALE_MS_MAX, STALE_MS_MIN, Scenario, SerialSection,
 };

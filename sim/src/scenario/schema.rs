@@ -14,6 +14,14 @@ use serde::{Deserialize, Serialize};
 /// Longest scenario [s]: a day.
 pub const MAX_DURATION_S: f64 = 86_400.0;
 
+/// The shortest stale time a `[serial]` section accepts [ms]: two tick periods (2 × 2.5 ms), so
+/// one late sample never stops the law.
+pub const STALE_MS_MIN: f64 = 5.0;
+/// The longest stale time a `[serial]` section accepts [ms]: beyond it a dead rig would leave the
+/// host's law waiting (and the user looking at a frozen display) for too long. The rig's own
+/// watchdog (10 ms by default, at most 50 ms) zeroes the rig whatever the host's stale time.
+pub const STALE_MS_MAX: f64 = 500.0;
+
 /// One value for both axes, or one per axis.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(untagged)]
@@ -306,7 +314,8 @@ impl Default for OutputsSection {
 pub struct SerialSection {
     /// The port, e.g. `/dev/ttyUSB0` or the pty `rig emulate` prints.
     pub port: String,
-    /// No sample for this long marks the link stale and stops the law [ms], in [5, 1000].
+    /// No sample for this long marks the link stale and stops the law [ms], in
+    /// [[`STALE_MS_MIN`], [`STALE_MS_MAX`]] = [5, 500] (at least two tick periods).
     /// Default 20 (eight ticks). A USB-serial adapter's latency timer (16 ms on FTDI chips by
     /// default) needs lowering, or a longer limit here.
     #[serde(default = "default_stale_ms")]

@@ -35,7 +35,7 @@ pub struct CommissionArgs {
     /// The rig file to write. Default: commission-<rig serial>.toml in the current folder.
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// No sample for this long marks the link stale [ms], in [5, 1000].
+    /// No sample for this long marks the link stale [ms], in [5, 500].
     #[arg(long, default_value_t = 20.0)]
     pub stale_ms: f64,
     /// Baud rate of a UART, in [230400, 12000000]; ptys and USB CDC ignore it.

@@ -88,16 +88,18 @@ pub fn run(args: &CommissionArgs) -> Result<()> {
     finish(args, &serial, &measured, started)
 }
 
-/// The link's health over the session, in one line.
+/// The link's health over the session, in one line, in docs/design.md §11's names.
 fn link_text(l: &controller::bridge::LinkStats) -> String {
     format!(
-        "link: {} samples, {} lost, {} late answers, {} ticks the rig got no command in time, {} \
-         frame errors",
+        "link: {} samples, link_lost_samples {}, host_late_ticks {}, rig_missed_cmds {} (since \
+         the rig booted; {} in this session's samples), rig_late_ticks {}, frame_errors {}",
         l.samples,
-        l.samples_lost,
-        l.late_answers,
-        l.rig_missed_commands,
-        l.decode.errors()
+        l.link_lost_samples,
+        l.host_late_ticks(),
+        l.rig_missed_cmds,
+        l.rig_missed_cmds_seen,
+        l.rig_late_ticks,
+        l.frame_errors()
     )
 }
 

@@ -154,8 +154,8 @@ pub(super) fn validate_args(a: &CommissionArgs) -> Result<()> {
     check(
         "--stale-ms",
         a.stale_ms,
-        (5.0..=1000.0).contains(&a.stale_ms),
-        "[5, 1000] ms",
+        (sim::scenario::STALE_MS_MIN..=sim::scenario::STALE_MS_MAX).contains(&a.stale_ms),
+        "[5, 500] ms (at least two 2.5 ms tick periods)",
     )?;
     if !(230_400..=12_000_000).contains(&a.baud) {
         bail!("--baud {}: must be in [230400, 12000000]", a.baud);

@@ -8,7 +8,7 @@ use crate::live::channels::{
     DEAD_ZONE_WINDOW_TICKS, DIAGNOSTICS_HISTORY_S, RunningShare, SIGNALS_HISTORY_S, ViewerStores,
 };
 use crate::live::command::{Commands, LoopCommand, LoopEvent, Speed};
-use crate::live::snapshot::{LiveSnapshot, LoopTiming};
+use crate::live::snapshot::{LiveSnapshot, LoopTiming, StopCounts};
 use crate::live::source::{SerialConnection, Source};
 use crate::live::tuning::Tuning;
 use controller::control_loop::{ControlLoop, References};
@@ -178,6 +178,10 @@ impl LoopHandle {
             pacer: Pacer::default(),
             window: TimingWindow::new(now),
             timing: LoopTiming::default(),
+            rtt: Box::default(),
+            stops: StopCounts::default(),
+            publish_skipped: false,
+            publish_contended: 0,
             last_publish: now,
             last_design: None,
             design_dirty: true,

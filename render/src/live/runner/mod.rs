@@ -29,7 +29,7 @@ mod thread;
 
 pub use error::LiveError;
 pub use handle::{LoopConfig, LoopHandle, StartError, StepError};
-pub use save::scenario_beside;
+pub use save::{scenario_beside, unix_now_s, utc_file_stamp, utc_readable};
 
 #[cfg(test)]
 mod tests;

@@ -68,7 +68,17 @@ pub(super) struct TimingWindow {
     tick_s: f64,
     tick_max_s: f64,
     law_s: f64,
+    /// The longest round trip the rig measured in this window [µs] (physical rigs).
+    rtt_max_us: Option<u32>,
+    /// Round trips in this window that left less than [`SHORT_SLACK_FRACTION`] of the period.
+    short_slack: u64,
+    /// Round trips measured in this window.
+    rtts: u64,
 }
+
+/// A tick whose slack is below this share of the period counts as short of slack (1.0 ms of
+/// 2.5 ms): the viewer's throttle counts them.
+pub const SHORT_SLACK_FRACTION: f64 = 0.4;
 
 impl TimingWindow {
     /// An empty window from `now`.
@@ -79,6 +89,19 @@ impl TimingWindow {
             tick_s: 0.0,
             tick_max_s: 0.0,
             law_s: 0.0,
+            rtt_max_us: None,
+            short_slack: 0,
+            rtts: 0,
+        }
+    }
+
+    /// One round trip the rig measured (SAMPLE sent to CMD received, on the rig's clock) [µs],
+    /// of a tick of `dt_s`.
+    pub(super) fn add_rtt(&mut self, rtt_us: u32, dt_s: f64) {
+        self.rtt_max_us = Some(self.rtt_max_us.map_or(rtt_us, |m| m.max(rtt_us)));
+        self.rtts += 1;
+        if dt_s * 1e6 - f64::from(rtt_us) < SHORT_SLACK_FRACTION * dt_s * 1e6 {
+            self.short_slack += 1;
         }
     }
 
@@ -104,6 +127,42 @@ impl TimingWindow {
             timing.tick_max_us = self.tick_max_s * 1e6;
             timing.law_us = self.law_s / n * 1e6;
         }
+        timing.rtt_window_max_us = self.rtt_max_us.map(f64::from);
+        timing.slack_min_us = self.rtt_max_us.map(|r| dt_s * 1e6 - f64::from(r));
+        timing.short_slack_ticks = self.short_slack;
+        timing.window_rtts = self.rtts;
+        timing.windows += 1;
         *self = TimingWindow::new(now);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_window_reports_the_smallest_slack_of_the_rigs_deadline() {
+        let t0 = Instant::now();
+        let mut w = TimingWindow::new(t0);
+        let mut timing = LoopTiming::default();
+        for r in [250, 1900, 400] {
+            w.add(1e-4, 1e-5);
+            w.add_rtt(r, 0.0025);
+        }
+        // Not full yet: nothing published.
+        w.update(&mut timing, 0.0025, t0 + Duration::from_millis(100));
+        assert_eq!(timing.windows, 0);
+        assert_eq!(timing.slack_min_us, None);
+        w.update(&mut timing, 0.0025, t0 + Duration::from_millis(500));
+        assert_eq!(timing.windows, 1);
+        assert_eq!(timing.rtt_window_max_us, Some(1900.0));
+        assert!((timing.slack_min_us.unwrap_or(f64::NAN) - 600.0).abs() < 1e-9);
+        // 1900 µs leaves 600 µs, under 40 % of 2.5 ms: one short tick of three.
+        assert_eq!((timing.short_slack_ticks, timing.window_rtts), (1, 3));
+        // A window without round trips (a simulated plant) has no slack figure.
+        w.add(1e-4, 1e-5);
+        w.update(&mut timing, 0.0025, t0 + Duration::from_millis(1000));
+        assert_eq!(timing.windows, 2);
+        assert_eq!(timing.slack_min_us, None);
     }
 }

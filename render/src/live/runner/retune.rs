@@ -7,6 +7,7 @@ use super::pacing::TimingWindow;
 use super::thread::Runner;
 use crate::live::channels::RunningShare;
 use crate::live::snapshot::LoopTiming;
+use controller::bridge::link::Histogram;
 use controller::control_loop::{ControlLoop, References};
 use controller::io::{AXES, Command};
 use controller::law::{ControlLaw, ParamKey, ParamValue};
@@ -28,6 +29,7 @@ impl Runner {
         next.apply(key, value)?;
         self.law.set_param(key, value)?;
         self.tuning = Arc::new(next);
+        self.note(&super::save::param_event(key, value));
         let label = self
             .law
             .params()
@@ -70,6 +72,7 @@ impl Runner {
         let loaded = self.with_law(section.clone())?;
         self.law = self.build(&loaded)?;
         self.loaded = loaded;
+        self.note(&format!("law={}", super::save::law_event(&section)));
         Arc::make_mut(&mut self.tuning).law = section;
         Ok(())
     }
@@ -79,6 +82,7 @@ impl Runner {
         signal.validate(self.dt_s)?;
         let axis = axis.min(AXES - 1);
         self.refs.set(axis, &signal, self.dt_s)?;
+        self.note(&format!("ref_m{}={}", axis + 1, signal.kind()));
         Arc::make_mut(&mut self.tuning).reference[axis] = signal;
         Ok(())
     }
@@ -88,6 +92,11 @@ impl Runner {
         let axis = axis.min(AXES - 1);
         d.validate(&format!("disturbance.m{}", axis + 1))?;
         self.source.set_disturbance(axis, d)?;
+        self.note(&format!(
+            "dist_m{}={}",
+            axis + 1,
+            super::save::disturbance_event(&d)
+        ));
         Arc::make_mut(&mut self.tuning).disturbance[axis] = d;
         Ok(())
     }
@@ -111,7 +120,12 @@ impl Runner {
         self.diag_w.clear();
         self.stores.clear();
         self.dz.iter_mut().for_each(RunningShare::clear);
-        self.timing = LoopTiming::default();
+        // The window count goes on (the viewer acts once per window); the figures start over.
+        self.timing = LoopTiming {
+            windows: self.timing.windows,
+            ..LoopTiming::default()
+        };
+        *self.rtt = Histogram::default();
         self.window = TimingWindow::new(Instant::now());
         self.pacer.reanchor();
         self.stopped = None;

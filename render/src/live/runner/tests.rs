@@ -222,3 +222,130 @@ fn paces_virtual_time_against_the_wall_clock() {
     let snap = h.snapshot();
     assert!(snap.timing.tick_us > 0.0);
 }
+
+#[test]
+fn a_recording_notes_what_changed_and_its_sidecar_gives_its_start_and_length() {
+    let dir = tmp("events");
+    let h = paused(paper());
+    let c = h.commands();
+    h.step_blocking(40, WAIT).expect("ticks");
+    let trace = dir.join("rec.csv");
+    c.send(LoopCommand::StartRecording(trace.clone()));
+    h.step_blocking(10, WAIT).expect("ticks");
+    c.send(LoopCommand::SetParam {
+        key: ParamKey::axis("zeta", 0),
+        value: ParamValue::Real(0.9),
+    });
+    h.step_blocking(10, WAIT).expect("ticks");
+    c.send(LoopCommand::EStop(true));
+    h.step_blocking(5, WAIT).expect("ticks");
+    c.send(LoopCommand::EStop(false));
+    c.send(LoopCommand::SetLaw(LawSection::Pid {
+        m1: default_pid(0),
+        m2: default_pid(1),
+        u_max_v: 9.0,
+    }));
+    c.send(LoopCommand::ResetRig);
+    h.step_blocking(5, WAIT).expect("ticks");
+    c.send(LoopCommand::StopRecording);
+    let ev = wait_for(&h, |e| matches!(e, LoopEvent::RecordingStopped { .. }));
+    assert!(
+        ev.iter()
+            .all(|e| !matches!(e, LoopEvent::Rejected(_) | LoopEvent::Stopped(_))),
+        "{ev:?}"
+    );
+    drop(h);
+
+    let r = TraceReader::open(&trace).expect("the recording reads");
+    assert_eq!(r.len(), 30);
+    assert!(
+        (r.require("t_s").expect("t")[0] - 0.1).abs() < 1e-12,
+        "the session time"
+    );
+    let events = r.text_column("event").expect("an event column");
+    let noted: Vec<(usize, &str)> = events
+        .iter()
+        .enumerate()
+        .filter(|(_, e)| !e.is_empty())
+        .map(|(k, e)| (k, e.as_str()))
+        .collect();
+    assert_eq!(
+        noted,
+        [
+            (0, "rec=start;law=self_tuning_modified"),
+            (10, "zeta_m1=0.9"),
+            (20, "estop=on"),
+            (25, "estop=off;law=pid;reset=rig"),
+        ]
+    );
+
+    // The sidecar: the settings at the start, the recording's start and length.
+    let side = scenario_beside(&trace);
+    let text = std::fs::read_to_string(&side).expect("the sidecar");
+    assert!(text.contains("session t = 0.100 s"), "{text}");
+    assert!(text.contains("# Recording: 30 rows, 0.075 s"), "{text}");
+    assert!(!text.contains("still running"), "{text}");
+    let model_line = text
+        .lines()
+        .find(|l| l.trim_start().starts_with("model"))
+        .expect("a model line");
+    assert!(
+        model_line.contains("\"../") && !model_line.contains("\"/"),
+        "the model relative to the sidecar: {model_line}"
+    );
+    let loaded = LoadedScenario::load(&side).expect("the sidecar loads");
+    assert!((loaded.scenario.duration_s - 0.075).abs() < 1e-12);
+    assert!(loaded.model.is_some(), "its relative model loads");
+    assert!(
+        loaded
+            .scenario
+            .description
+            .starts_with("Self-tuning, modified LS law"),
+        "{}",
+        loaded.scenario.description
+    );
+    match &loaded.scenario.law {
+        LawSection::SelfTuning { zeta, .. } => {
+            assert_eq!(*zeta, PerAxis::One(0.7), "the settings at the start")
+        }
+        other => panic!("{other:?}"),
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_saved_scenario_names_its_model_relative_to_itself_and_the_law_it_holds() {
+    let dir = tmp("relative");
+    let h = paused(paper());
+    let c = h.commands();
+    c.send(LoopCommand::SetLaw(LawSection::Pid {
+        m1: default_pid(0),
+        m2: default_pid(1),
+        u_max_v: 9.0,
+    }));
+    c.send(LoopCommand::SetLaw(
+        sim::scenario::LawKind::FixedRst.section(&paper().scenario.law, ""),
+    ));
+    let saved = dir.join("deep/er/fixed.toml");
+    c.send(LoopCommand::SaveScenario(saved.clone()));
+    let ev = wait_for(&h, |e| {
+        matches!(e, LoopEvent::Saved(_) | LoopEvent::Rejected(_))
+    });
+    assert!(ev.contains(&LoopEvent::Saved(saved.clone())), "{ev:?}");
+    drop(h);
+    let text = std::fs::read_to_string(&saved).expect("saved");
+    let model_line = text
+        .lines()
+        .find(|l| l.trim_start().starts_with("model"))
+        .expect("a model line");
+    assert!(model_line.contains("\"../"), "{model_line}");
+    // Moved together with the assets, it still loads: here, it loads from where it is.
+    let loaded = LoadedScenario::load(&saved).expect("loads");
+    assert!(loaded.model.is_some());
+    assert!(
+        loaded.scenario.description.starts_with("Fixed RST law"),
+        "{}",
+        loaded.scenario.description
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -5,13 +5,14 @@ use super::pacing::{Pace, Pacer, TimingWindow, WallClock};
 use super::recorder::LiveRecorder;
 use crate::live::channels::{RunningShare, ViewerStores};
 use crate::live::command::{LoopCommand, LoopEvent, Speed};
-use crate::live::snapshot::{LiveSnapshot, LoopTiming, ZPlaneData};
+use crate::live::snapshot::{LiveSnapshot, LoopTiming, RttQuantiles, StopCounts, ZPlaneData};
 use crate::live::source::Source;
 use crate::live::tuning::Tuning;
 use crate::rig::RigPose;
 use crate::store::StoreWriter;
 use controller::control_loop::{ControlLoop, LoopError, References};
-use controller::io::{AXES, Command};
+use controller::bridge::link::Histogram;
+use controller::io::{AXES, Command, RigIo, RigIoError};
 use controller::law::ControlLaw;
 use sim::scenario::{LawKind, LoadedScenario};
 use sim::trace::TraceWriter;
@@ -57,6 +58,14 @@ pub(super) struct Runner {
     pub(super) pacer: Pacer,
     pub(super) window: TimingWindow,
     pub(super) timing: LoopTiming,
+    /// Round trips the rig measured since the last reset [µs] (physical rigs).
+    pub(super) rtt: Box<Histogram>,
+    /// Why the loop stopped, counted since it started.
+    pub(super) stops: StopCounts,
+    /// The last publish found the snapshot's lock busy (the UI held it): retry at the next tick.
+    pub(super) publish_skipped: bool,
+    /// Publishes skipped because the UI held the lock, since the loop started.
+    pub(super) publish_contended: u64,
     pub(super) last_publish: Instant,
     pub(super) last_design: Option<Instant>,
     pub(super) design_dirty: bool,
@@ -128,7 +137,7 @@ impl Runner {
                     }
                     Pace::Go { late } => {
                         if late {
-                            self.timing.missed_deadlines += 1;
+                            self.timing.host_late_ticks += 1;
                         }
                     }
                 }
@@ -203,14 +212,24 @@ impl Runner {
                 let tick_s = started.elapsed().as_secs_f64();
                 self.rows.1[self.stores.dia.tick_us.0] = tick_s * 1e6;
                 // Rows are in session-time order with the store's own lengths: pushes cannot fail.
+                // The writers never block (try_write, pending rows otherwise); their time per
+                // tick is measured, the worst kept.
+                let store_started = Instant::now();
                 let _ = self.sig_w.push(t_s, &self.rows.0);
                 let _ = self.diag_w.push(t_s, &self.rows.1);
+                let store_us = store_started.elapsed().as_secs_f64() * 1e6;
+                self.timing.store_max_us = self.timing.store_max_us.max(store_us);
                 self.tick += 1;
                 let law_s = self.rows.1[self.stores.dia.law_us.0] * 1e-6;
                 self.window.add(tick_s, law_s);
+                if let Some(rtt_us) = RigIo::link(&self.source).and_then(|l| l.rtt_us) {
+                    self.window.add_rtt(rtt_us, self.dt_s);
+                    self.rtt.record(u64::from(rtt_us));
+                }
                 self.design_dirty = true;
             }
             Err(e) => {
+                self.count_stop(&e);
                 let msg = match &e {
                     LoopError::Rig { source, .. } => format!("the rig stopped the loop: {source}"),
                     LoopError::Record { source, .. } => {
@@ -227,9 +246,36 @@ impl Runner {
         }
     }
 
+    /// Counts a stop by its cause.
+    fn count_stop(&mut self, e: &LoopError) {
+        let c = &mut self.stops;
+        match e {
+            LoopError::Rig { source, .. } => match source {
+                RigIoError::LinkStale { .. } => c.link_stale += 1,
+                RigIoError::Fault { code, .. } if *code == controller::bridge::fault::WATCHDOG => {
+                    c.rig_watchdog += 1;
+                }
+                RigIoError::Fault { .. } => c.rig_other_fault += 1,
+                RigIoError::Disconnected(_) => c.disconnected += 1,
+                _ => c.other += 1,
+            },
+            LoopError::Record { .. } => c.other += 1,
+        }
+    }
+
+    /// The session's round-trip quantiles (`None` before the first measured round trip).
+    fn rtt_quantiles(&self) -> Option<RttQuantiles> {
+        (self.rtt.count() > 0).then(|| RttQuantiles {
+            p50_us: self.rtt.quantile_us(0.5) as f64,
+            p99_us: self.rtt.quantile_us(0.99) as f64,
+            max_us: self.rtt.max_us() as f64,
+            count: self.rtt.count(),
+        })
+    }
+
     fn maybe_publish(&mut self) {
         let now = Instant::now();
-        if (now - self.last_publish).as_secs_f64() < PUBLISH_EVERY_S {
+        if !self.publish_skipped && (now - self.last_publish).as_secs_f64() < PUBLISH_EVERY_S {
             return;
         }
         self.window.update(&mut self.timing, self.dt_s, now);
@@ -270,6 +316,8 @@ impl Runner {
 
     pub(super) fn publish(&mut self) {
         self.last_publish = Instant::now();
+        self.timing.rtt_session_us = self.rtt_quantiles();
+        self.timing.publish_skips = self.publish_contended;
         let snap = LiveSnapshot {
             tick: self.tick,
             t_s: self.tick as f64 * self.dt_s,
@@ -288,9 +336,24 @@ impl Runner {
                 .map(|r| (r.path().to_path_buf(), r.rows())),
             stopped: self.stopped.clone(),
             rail_v: self.tuning.law.u_max_v(),
+            stops: self.stops,
         };
-        if let Ok(mut s) = self.shared.lock() {
-            *s = snap;
+        // Never wait for the UI: it may hold the lock while the OS runs something else (a
+        // rasteriser's threads), and a real-time loop blocked on it would miss the rig's deadline
+        // (no priority inheritance). A busy lock skips this publish; the next tick tries again.
+        match self.shared.try_lock() {
+            Ok(mut s) => {
+                *s = snap;
+                self.publish_skipped = false;
+            }
+            Err(std::sync::TryLockError::Poisoned(p)) => {
+                *p.into_inner() = snap;
+                self.publish_skipped = false;
+            }
+            Err(std::sync::TryLockError::WouldBlock) => {
+                self.publish_skipped = true;
+                self.publish_contended += 1;
+            }
         }
     }
 
@@ -361,10 +424,14 @@ impl Runner {
                     .reset_rig()
                     .map(|()| "rig back at rest".to_string())
                     .map_err(Into::into);
+                if r.is_ok() {
+                    self.note("reset=rig");
+                }
                 self.send(reply(r));
             }
             LoopCommand::ResetEstimator => {
                 let r = if self.law.restart_estimator() {
+                    self.note("reset=estimator");
                     Ok("estimator restarted from θ(0)".to_string())
                 } else {
                     Err(LiveError::NoEstimator(self.law_label()))
@@ -373,6 +440,7 @@ impl Runner {
             }
             LoopCommand::EStop(on) => {
                 self.estop = on;
+                self.note(if on { "estop=on" } else { "estop=off" });
                 if on {
                     self.lp.set_pending_command(Command::ZERO);
                 }

@@ -1,0 +1,187 @@
+//! `rig design --freq`: the designed loop in frequency as a PNG, Bode style. Top: the singular
+//! values of the output sensitivity S and the complementary sensitivity T [dB]; the modulus
+//! margin is marked where σ_max(S) peaks. Bottom: the singular values of S·G, a disturbance at
+//! the motor inputs [V] to the outputs [mm], in dB re 1 mm/V. Frequency on a log axis [Hz] up to
+//! Nyquist. The title carries the modulus margin and each loop's gain, phase and delay margins.
+
+use crate::report::{
+    AxisTicks, PALETTE, ReportError, draw_err, linear_axis, log_axis, log_ticks, register_font,
+};
+use controller::freq::LoopAnalysis;
+use plotters::prelude::*;
+use std::path::Path;
+
+/// The PNG's size [px].
+pub const FREQ_PLOT_SIZE: (u32, u32) = (1400, 900);
+
+/// One curve: legend label, values [dB], colour, dashed.
+type Curve<'a> = (&'a str, &'a Vec<f64>, RGBColor, bool);
+
+fn db(v: f64) -> f64 {
+    20.0 * v.max(1e-12).log10()
+}
+
+/// One margin line of the title: "loop 1: GM 6.1 dB at 80 Hz, PM 41° at 31 Hz, delay 3.6 ms".
+pub fn margins_text(an: &LoopAnalysis) -> Vec<String> {
+    let mut out = vec![format!(
+        "modulus margin {:.3} (max σ(S) {:.1} dB at {:.1} Hz)",
+        an.modulus_margin,
+        -db(an.modulus_margin),
+        an.modulus_margin_f_hz
+    )];
+    for (i, l) in an.loops.iter().enumerate() {
+        let gm = match (l.gain_margin_db, l.phase_crossover_hz) {
+            (Some(g), Some(f)) => format!("GM {g:.1} dB at {f:.1} Hz"),
+            _ => "GM ∞ (no phase crossover)".into(),
+        };
+        let pm = match (l.phase_margin_deg, l.gain_crossover_hz) {
+            (Some(p), Some(f)) => format!("PM {p:.1}° at {f:.1} Hz"),
+            _ => "PM ∞ (no gain crossover)".into(),
+        };
+        let dm = l
+            .delay_margin_s
+            .map_or("delay margin -".into(), |d| format!("delay margin {:.2} ms", d * 1e3));
+        out.push(format!("loop {} (others closed): {gm}, {pm}, {dm}", i + 1));
+    }
+    out
+}
+
+/// Draws the analysis to `path` under `title`.
+pub fn frequency_plot(an: &LoopAnalysis, title: &str, path: &Path) -> Result<(), ReportError> {
+    register_font();
+    let err = draw_err(path);
+    let root = BitMapBackend::new(path, FREQ_PLOT_SIZE).into_drawing_area();
+    root.fill(&WHITE).map_err(&err)?;
+    let lines = margins_text(an);
+    let head = 34 + 22 * lines.len() as u32;
+    let (top, body) = root.split_vertically(head);
+    top.draw(&Text::new(
+        title.to_string(),
+        (20, 8),
+        ("sans-serif", 24).into_font().color(&BLACK),
+    ))
+    .map_err(&err)?;
+    for (k, l) in lines.iter().enumerate() {
+        top.draw(&Text::new(
+            l.clone(),
+            (20, 36 + 22 * k as i32),
+            ("sans-serif", 18).into_font().color(&RGBColor(60, 60, 60)),
+        ))
+        .map_err(&err)?;
+    }
+    let (f0, f1) = match (an.f_hz.first(), an.f_hz.last()) {
+        (Some(a), Some(b)) if b > a => (*a, *b),
+        _ => {
+            return Err(ReportError::Draw {
+                path: path.display().to_string(),
+                message: "the frequency grid has fewer than two points".into(),
+            });
+        }
+    };
+    let x_ticks = log_ticks(f0, f1);
+    let panels = body.split_evenly((2, 1));
+    let sv = |r: &controller::freq::TransferResponse| -> (Vec<f64>, Vec<f64>) {
+        r.singular_values()
+            .iter()
+            .map(|s| {
+                (
+                    db(s.first().copied().unwrap_or(0.0)),
+                    db(s.last().copied().unwrap_or(0.0)),
+                )
+            })
+            .unzip()
+    };
+    let (s_max, s_min) = sv(&an.sensitivity);
+    let (t_max, t_min) = sv(&an.complementary);
+    let (g_max, g_min) = sv(&an.disturbance_to_output);
+    let groups: [(&str, Vec<Curve<'_>>); 2] = [
+        (
+            "S and T [dB]",
+            vec![
+                ("σmax(S)", &s_max, PALETTE[0], false),
+                ("σmin(S)", &s_min, PALETTE[0], true),
+                ("σmax(T)", &t_max, PALETTE[1], false),
+                ("σmin(T)", &t_min, PALETTE[1], true),
+            ],
+        ),
+        (
+            "S·G: motor input [V] to y [mm], dB re 1 mm/V",
+            vec![
+                ("σmax(SG)", &g_max, PALETTE[2], false),
+                ("σmin(SG)", &g_min, PALETTE[2], true),
+            ],
+        ),
+    ];
+    for (area, (y_desc, series)) in panels.iter().zip(groups.iter()) {
+        let all: Vec<f64> = series
+            .iter()
+            .flat_map(|(_, v, _, _)| v.iter().copied())
+            .filter(|v| v.is_finite())
+            .collect();
+        let lo = all.iter().copied().fold(f64::INFINITY, f64::min).max(-120.0);
+        let hi = all.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let y_axis = AxisTicks::new(lo.min(hi), hi.max(lo), 6.0, 8);
+        let mut chart = ChartBuilder::on(area)
+            .margin(14)
+            .x_label_area_size(44)
+            .y_label_area_size(70)
+            .build_cartesian_2d(
+                log_axis(f0, f1, &x_ticks),
+                linear_axis(y_axis.lo, y_axis.hi, &y_axis.ticks),
+            )
+            .map_err(&err)?;
+        chart
+            .configure_mesh()
+            .x_label_formatter(&|v: &f64| crate::report::log_label(*v))
+            .y_label_formatter(&|v: &f64| y_axis.label(*v))
+            .x_desc("frequency [Hz]")
+            .y_desc(*y_desc)
+            .label_style(("sans-serif", 15))
+            .axis_desc_style(("sans-serif", 17))
+            .draw()
+            .map_err(&err)?;
+        for (label, values, color, dashed) in series {
+            let pts: Vec<(f64, f64)> = an
+                .f_hz
+                .iter()
+                .zip(values.iter())
+                .filter(|(_, v)| v.is_finite())
+                .map(|(f, v)| (*f, v.clamp(y_axis.lo, y_axis.hi)))
+                .collect();
+            let style = color.stroke_width(if *dashed { 1 } else { 2 });
+            let drawn = if *dashed {
+                chart.draw_series(DashedLineSeries::new(pts, 6, 4, style))
+            } else {
+                chart.draw_series(LineSeries::new(pts, style))
+            };
+            drawn
+                .map_err(&err)?
+                .label(*label)
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], *color));
+        }
+        if y_desc.starts_with("S and T") {
+            // The modulus margin: the peak of σmax(S).
+            let peak_db = -db(an.modulus_margin);
+            let f = an.modulus_margin_f_hz;
+            chart
+                .draw_series(std::iter::once(Circle::new(
+                    (f, peak_db.clamp(y_axis.lo, y_axis.hi)),
+                    6,
+                    PALETTE[3].filled(),
+                )))
+                .map_err(&err)?
+                .label(format!("max σ(S) = 1/{:.3}", an.modulus_margin))
+                .legend(|(x, y)| Circle::new((x + 10, y), 5, PALETTE[3].filled()));
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK.mix(0.3))
+            .label_font(("sans-serif", 15))
+            .position(SeriesLabelPosition::UpperLeft)
+            .draw()
+            .map_err(&err)?;
+    }
+    root.present().map_err(&err)?;
+    Ok(())
+}

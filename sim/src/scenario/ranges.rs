@@ -1,0 +1,1549 @@
+//! The range of every scenario and model key, in one table ([`SCENARIO_KEYS`], [`MODEL_KEYS`]):
+//! the interval a value must lie in (an error outside it), the band where it is usual (a warning
+//! outside it), its unit and the reason, which follows from the rig (the travel between the end
+//! stops, the ±9 V rails, the 400 Hz rate) or from what an estimator parameter means.
+//!
+//! The same table checks the files ([`check_text`], called when a scenario is loaded, so by
+//! `rig check` and `rig run` alike) and writes docs/scenario-ranges.md ([`markdown`]; a test keeps
+//! the two equal).
+//!
+//! Keys are dotted paths as written in the file; `*` stands for `m1` or `m2`. Values are checked
+//! as written, before any default is applied, so a key that is not written is not checked (its
+//! default is in range).
+
+use crate::params::RigParams;
+use controller::io::{AXES, RATE_HZ, TICK_S};
+use std::f64::consts::PI;
+use std::fmt::Write as _;
+use std::ops::Range;
+use toml::de::{DeTable, DeValue};
+
+/// Soft limits sit this far inside the end stops [m], as on the rig side (`sim::mirror`: a
+/// position beyond them trips the rig's soft-limit fault).
+pub const SOFT_LIMIT_MARGIN_M: f64 = 0.005;
+
+/// The longest scenario [s]: a day.
+const DAY_S: f64 = super::schema::MAX_DURATION_S;
+
+/// The Nyquist frequency of the 400 Hz loop [Hz].
+const NYQUIST_HZ: f64 = 0.5 * RATE_HZ;
+
+/// One end of an interval: a number, or a figure of the rig or of the scenario (times a factor).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Bound {
+    /// A number.
+    Num(f64),
+    /// The travel from the equilibrium to the nearer end stop of the key's axis [m] (the
+    /// smaller axis's when the key has none), times the factor.
+    Travel(f64),
+    /// The travel to the soft limits, [`SOFT_LIMIT_MARGIN_M`] inside the end stops [m], times
+    /// the factor.
+    Soft(f64),
+    /// The travel to the nearer end stop in millimetres, times the factor.
+    TravelMm(f64),
+    /// The law's rail `u_max_v` [V], times the factor.
+    Rail(f64),
+    /// The DAC's range `dac.range_v` of the rig [V], times the factor.
+    Dac(f64),
+    /// The scenario's `duration_s` [s], times the factor.
+    Duration(f64),
+}
+
+/// An interval of [`Bound`]s, each end open or closed.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Interval {
+    /// The lower end.
+    pub lo: Bound,
+    /// The lower end is excluded.
+    pub lo_open: bool,
+    /// The upper end.
+    pub hi: Bound,
+    /// The upper end is excluded.
+    pub hi_open: bool,
+}
+
+const fn closed(lo: Bound, hi: Bound) -> Option<Interval> {
+    Some(Interval {
+        lo,
+        lo_open: false,
+        hi,
+        hi_open: false,
+    })
+}
+const fn open_closed(lo: Bound, hi: Bound) -> Option<Interval> {
+    Some(Interval {
+        lo,
+        lo_open: true,
+        hi,
+        hi_open: false,
+    })
+}
+const fn closed_open(lo: Bound, hi: Bound) -> Option<Interval> {
+    Some(Interval {
+        lo,
+        lo_open: false,
+        hi,
+        hi_open: true,
+    })
+}
+const fn open(lo: Bound, hi: Bound) -> Option<Interval> {
+    Some(Interval {
+        lo,
+        lo_open: true,
+        hi,
+        hi_open: true,
+    })
+}
+
+use Bound::{Dac, Duration, Num, Rail, Soft, Travel, TravelMm};
+
+/// One key's rule.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct KeyRange {
+    /// The dotted key path, `*` for `m1` or `m2`.
+    pub key: &'static str,
+    /// The kinds (`kind = …` of the table holding the key) the entry applies to; empty: all.
+    pub kinds: &'static [&'static str],
+    /// The unit.
+    pub unit: &'static str,
+    /// A number must lie in this interval (an error outside it).
+    pub range: Option<Interval>,
+    /// A number outside this band is unusual (a warning).
+    pub usual: Option<Interval>,
+    /// A text of at most this many characters.
+    pub max_chars: Option<usize>,
+    /// The allowed values in words, for keys that are not numbers (checked by the parser).
+    pub values: &'static str,
+    /// Why the range is what it is.
+    pub reason: &'static str,
+    /// Why a value outside the usual band is unusual.
+    pub usual_reason: &'static str,
+}
+
+const E: KeyRange = KeyRange {
+    key: "",
+    kinds: &[],
+    unit: "–",
+    range: None,
+    usual: None,
+    max_chars: None,
+    values: "",
+    reason: "",
+    usual_reason: "",
+};
+
+const PATH_CHARS: usize = 4096;
+const WAVES: &[&str] = &["sine", "square", "chirp", "prbs"];
+const ST: &[&str] = &["self_tuning"];
+const RST: &[&str] = &["fixed_rst", "self_tuning"];
+const OFFSETS: &[&str] = &["sine", "square", "step"];
+
+/// Every key of a scenario file, with its range, unit and reason.
+pub static SCENARIO_KEYS: &[KeyRange] = &[
+    KeyRange {
+        key: "name",
+        max_chars: Some(100),
+        values: "1 to 100 characters, no `/`, `\\` or control characters",
+        reason: "it names the output directory",
+        ..E
+    },
+    KeyRange {
+        key: "description",
+        max_chars: Some(10_000),
+        values: "at most 10 000 characters",
+        reason: "a description is read by people: longer text belongs in a document",
+        ..E
+    },
+    KeyRange {
+        key: "duration_s",
+        unit: "s",
+        range: open_closed(Num(0.0), Num(DAY_S)),
+        reason: "a run holds duration/T + 1 ticks in memory and on disk: a day is 34.6 million",
+        ..E
+    },
+    KeyRange {
+        key: "seed",
+        values: "a whole number in [0, 2⁶³)",
+        reason: "any seed is as good as any other (TOML integers are 64-bit signed)",
+        ..E
+    },
+    // [plant]
+    KeyRange {
+        key: "plant.kind",
+        values: "`rapier`, `linear` or `arx`",
+        reason: "the three plants of sim",
+        ..E
+    },
+    KeyRange {
+        key: "plant.substeps",
+        unit: "steps per tick",
+        range: closed(Num(1.0), Num(1000.0)),
+        usual: closed(Num(1.0), Num(50.0)),
+        reason: "at least one physics step per tick; 1000 (2.5 µs steps) is far below any time \
+                 constant of the rig and costs 1000 times the run time",
+        usual_reason: "beyond 50 steps (50 µs) the rapier scene no longer changes, only its cost",
+        ..E
+    },
+    KeyRange {
+        key: "plant.seed",
+        values: "a whole number in [0, 2⁶³)",
+        reason: "replaced by the scenario's `seed`",
+        ..E
+    },
+    KeyRange {
+        key: "plant.arx_model",
+        max_chars: Some(PATH_CHARS),
+        values: "a path (at most 4096 characters) to a model file, see the model keys",
+        reason: "kind = \"arx\" only",
+        ..E
+    },
+    KeyRange {
+        key: "plant.nonlinearities.*",
+        values: "true or false (`spring`, `friction`, `backlash`)",
+        reason: "kind = \"rapier\" only",
+        ..E
+    },
+    KeyRange {
+        key: "plant.sensors.noise_std_m",
+        unit: "m",
+        range: closed(Num(0.0), Travel(1.0)),
+        usual: closed(Num(0.0), Num(0.001)),
+        reason: "noise larger than the travel to the end stops (75 mm on the paper rig) measures \
+                 nothing",
+        usual_reason: "1 mm of noise is 25 encoder counts (0.039 mm each): a rig this noisy is \
+                       broken",
+        ..E
+    },
+    KeyRange {
+        key: "plant.sensors.encoder",
+        values: "true or false",
+        ..E
+    },
+    KeyRange {
+        key: "plant.sensors.dac",
+        values: "true or false",
+        ..E
+    },
+    KeyRange {
+        key: "plant.disturbance.*.kind",
+        values: "`off`, `wheel`, `random_wheel` or `random_force`",
+        ..E
+    },
+    KeyRange {
+        key: "plant.disturbance.*.speed_hz",
+        unit: "Hz",
+        range: closed(Num(0.0), Num(100.0)),
+        usual: closed(Num(0.0), Num(20.0)),
+        reason: "beyond 100 Hz a physics substep turns the wheel by more than a quarter turn",
+        usual_reason: "above 20 Hz the eccentric's force m·e·ω² exceeds 60 N on the paper rig, \
+                       more than the motors' 36 N (4 N/V × 9 V) can cancel",
+        ..E
+    },
+    KeyRange {
+        key: "plant.disturbance.*.mean_hz",
+        unit: "Hz",
+        range: closed(Num(0.0), Num(100.0)),
+        usual: closed(Num(0.0), Num(20.0)),
+        reason: "as `speed_hz`; mean ± spread must stay in [0, 100] Hz too",
+        usual_reason: "as `speed_hz`",
+        ..E
+    },
+    KeyRange {
+        key: "plant.disturbance.*.spread_hz",
+        unit: "Hz",
+        range: closed(Num(0.0), Num(100.0)),
+        reason: "as `speed_hz`; mean ± spread must stay in [0, 100] Hz too",
+        ..E
+    },
+    KeyRange {
+        key: "plant.disturbance.*.hold_s",
+        unit: "s",
+        range: closed(Num(TICK_S), Num(DAY_S)),
+        reason: "the speed changes at most once a tick (2.5 ms)",
+        ..E
+    },
+    KeyRange {
+        key: "plant.disturbance.*.std_dev_n",
+        unit: "N",
+        range: closed(Num(0.0), Num(1000.0)),
+        usual: closed(Num(0.0), Num(36.0)),
+        reason: "1 kN on a 1 to 5 kg mass is 20 to 100 g: no shaker of this rig",
+        usual_reason: "above 36 N, the motors' largest force (4 N/V × 9 V on the paper rig), no \
+                       law can cancel the disturbance",
+        ..E
+    },
+    KeyRange {
+        key: "plant.disturbance.*.cutoff_hz",
+        unit: "Hz",
+        range: open(Num(0.0), Num(NYQUIST_HZ)),
+        reason: "below the 200 Hz Nyquist frequency of the 400 Hz loop",
+        ..E
+    },
+    // [rig]
+    KeyRange {
+        key: "rig.preset",
+        max_chars: Some(PATH_CHARS),
+        values: "`paper`, a name under assets/rigs/ or a path (at most 4096 characters)",
+        ..E
+    },
+    KeyRange {
+        key: "rig.overrides",
+        values: "keys of the rig file",
+        reason: "checked by the rig file's own rules (sim/src/params.rs, `RigParams::validate`)",
+        ..E
+    },
+    // [law]
+    KeyRange {
+        key: "law.kind",
+        values: "`none`, `open_loop`, `pid`, `fixed_rst` or `self_tuning`",
+        ..E
+    },
+    KeyRange {
+        key: "law.u_max_v",
+        unit: "V",
+        range: open_closed(Num(0.0), Dac(1.0)),
+        reason: "the DAC saturates at its range (±9 V on the paper rig): a law that thinks its rail \
+                 is higher is clipped without knowing it, and its anti-windup and saturation flags \
+                 are wrong",
+        ..E
+    },
+    KeyRange {
+        key: "law.model",
+        max_chars: Some(PATH_CHARS),
+        values: "`builtin:table1` or a path (at most 4096 characters) to a model file",
+        reason: "the model must be sampled at 400 Hz and have 2 outputs (see the model keys)",
+        ..E
+    },
+    KeyRange {
+        key: "law.zeta",
+        kinds: RST,
+        range: open_closed(Num(0.0), Num(10.0)),
+        usual: closed(Num(0.1), Num(2.0)),
+        reason: "ζ > 0 keeps the desired poles inside the unit circle; beyond 10 one of them sits \
+                 at z ≈ 1 and the loop stops responding",
+        usual_reason: "ζ < 0.1 rings for tens of periods, ζ > 2 is slower than the open loop",
+        ..E
+    },
+    KeyRange {
+        key: "law.wn_rad_per_s",
+        kinds: RST,
+        unit: "rad/s",
+        range: open(Num(0.0), Num(PI * RATE_HZ)),
+        usual: closed(Num(1.0), Num(2.0 * PI * 100.0)),
+        reason: "ωn·T must stay below π (ωn < 1256.6 rad/s at 400 Hz): beyond, the desired \
+                 poles alias",
+        usual_reason: "above 628 rad/s (100 Hz, a quarter of the sample rate) the design asks \
+                       for more than a 2.5 ms tick and a two-sample delay can give; below 1 rad/s \
+                       it is slower than the rig's own modes (4.4 and 7.3 Hz)",
+        ..E
+    },
+    KeyRange {
+        key: "law.d",
+        kinds: RST,
+        unit: "samples",
+        range: closed(Num(1.0), Num(16.0)),
+        usual: closed(Num(1.0), Num(4.0)),
+        reason: "at least the model's own sample; 16 (40 ms) is longer than any delay of the rig",
+        usual_reason: "the rig's delay is 2 samples (the command of tick k is applied from k + 1)",
+        ..E
+    },
+    KeyRange {
+        key: "law.conditioning",
+        kinds: RST,
+        values: "true or false",
+        ..E
+    },
+    KeyRange {
+        key: "law.state_limit",
+        kinds: ST,
+        unit: "mm",
+        range: open_closed(Num(0.0), Num(1e12)),
+        usual: closed(TravelMm(1.0), Num(1e9)),
+        reason: "a positive bound; 10¹² mm keeps the RST arithmetic far from overflow",
+        usual_reason: "a bound below the travel to the end stops (75 mm) clips states the rig \
+                       really takes",
+        ..E
+    },
+    KeyRange {
+        key: "law.condition_limit",
+        kinds: ST,
+        range: open_closed(Num(1.0), Num(1e16)),
+        reason: "a condition number is at least 1; beyond 10¹⁶ (1/ε of f64) the solve of eq. (25) \
+                 has no correct digit",
+        ..E
+    },
+    KeyRange {
+        key: "law.estimator.kind",
+        kinds: &["rls_forgetting", "constant_trace_dead_zone"],
+        values: "`rls_forgetting` or `constant_trace_dead_zone`",
+        ..E
+    },
+    KeyRange {
+        key: "law.estimator.lambda",
+        range: open_closed(Num(0.0), Num(1.0)),
+        usual: closed(Num(0.95), Num(1.0)),
+        reason: "a forgetting factor: λ = 1 forgets nothing, λ ≤ 0 is no weighting",
+        usual_reason: "below 0.95 the memory 1/(1 − λ) is under 20 ticks (50 ms), a fraction of \
+                       the slowest mode's 230 ms period: the estimate follows the noise",
+        ..E
+    },
+    KeyRange {
+        key: "law.estimator.p0",
+        unit: "model units",
+        range: open_closed(Num(0.0), Num(1e6)),
+        usual: closed(Num(1e-6), Num(100.0)),
+        reason: "P(0) = p0·I is θ's prior covariance: positive; beyond 10⁶ the first update's \
+                 ΨᵀPΨ (Ψ in mm and V) swamps the 1 of the normaliser and P overflows within a few \
+                 updates",
+        usual_reason: "θ's entries are of order 1 (a's) and 0.01 (b's in mm/V): a prior standard \
+                       deviation √p0 above 10 is no prior, below 0.001 freezes θ(0)",
+        ..E
+    },
+    KeyRange {
+        key: "law.estimator.c1",
+        unit: "model units",
+        range: open_closed(Num(0.0), Num(1e6)),
+        usual: closed(Num(1e-8), Num(100.0)),
+        reason: "C1 is the trace P is normalised to after every update (eq. 9): positive, and \
+                 bounded like p0",
+        usual_reason: "as p0: the trace is shared by 8 parameters of order 1 and 0.01",
+        ..E
+    },
+    KeyRange {
+        key: "law.estimator.c2",
+        unit: "model units",
+        range: closed(Num(0.0), Num(1e6)),
+        usual: closed(Num(0.0), Num(1.0)),
+        reason: "a floor added to P's diagonal (eq. 9): zero or positive, bounded like p0",
+        usual_reason: "a floor above 1 is larger than any meaningful trace C1",
+        ..E
+    },
+    KeyRange {
+        key: "law.estimator.a_bar",
+        range: open_closed(Num(0.0), Num(1.0)),
+        reason: "ā is the update gain outside the dead zone (eq. 10): a fraction of the full step",
+        ..E
+    },
+    KeyRange {
+        key: "law.estimator.delta",
+        unit: "mm (model output unit)",
+        range: closed(Num(0.0), TravelMm(0.5)),
+        usual: closed(Num(0.0), Num(1.0)),
+        reason: "the estimator is frozen while |e| ≤ 2δ: with 2δ beyond the travel to the end \
+                 stops (75 mm) it never updates",
+        usual_reason: "a dead zone 2δ above 2 mm hides errors of a seventh of the paper's 15 mm \
+                       references",
+        ..E
+    },
+    KeyRange {
+        key: "law.estimator.c_bar",
+        unit: "model units",
+        range: closed(Num(0.0), Num(1e6)),
+        usual: closed(Num(0.0), Num(1.0)),
+        reason: "c̄ regularises the normaliser 1 + ΨᵀPΨ + c̄ΨᵀΨ (eqs. 7–8): zero or positive, \
+                 bounded like p0",
+        usual_reason: "ΨᵀΨ is of order 10³ (mm and V): c̄ > 1 divides every update by a thousand",
+        ..E
+    },
+    // [law] pid: m1, m2
+    KeyRange {
+        key: "law.*.kp_v_per_m",
+        unit: "V/m",
+        range: closed(Num(0.0), Num(1e6)),
+        usual: closed(Num(0.0), Num(2.3e5)),
+        reason: "1e6 V/m turns a quarter of an encoder count (9.8 µm) into the full 9 V: beyond, \
+                 the law is a relay on quantisation",
+        usual_reason: "above 2.3·10⁵ V/m one encoder count (39 µm) of error saturates the motor",
+        ..E
+    },
+    KeyRange {
+        key: "law.*.ki_v_per_m_s",
+        unit: "V/(m·s)",
+        range: closed(Num(0.0), Num(1e8)),
+        usual: closed(Num(0.0), Num(1e6)),
+        reason: "1e8 V/(m·s) integrates one encoder count to the rail in a tick: no slower law \
+                 is left",
+        usual_reason: "above 10⁶ V/(m·s) the integral time Kp/Ki of any usual Kp is below a tick",
+        ..E
+    },
+    KeyRange {
+        key: "law.*.kd_v_s_per_m",
+        unit: "V·s/m",
+        range: closed(Num(0.0), Num(1e4)),
+        usual: closed(Num(0.0), Num(573.0)),
+        reason: "1e4 V·s/m gives 9 V from a speed of 0.9 mm/s, a twentieth of one count per tick",
+        usual_reason: "above 573 V·s/m one encoder count per tick (15.7 mm/s) saturates the motor",
+        ..E
+    },
+    KeyRange {
+        key: "law.*.derivative_filter_s",
+        unit: "s",
+        range: open_closed(Num(0.0), Num(10.0)),
+        usual: closed(Num(TICK_S * 0.5), Num(1.0)),
+        reason: "a positive time constant; beyond 10 s the derivative is filtered away",
+        usual_reason: "below half a tick the filter does nothing, above 1 s it removes the \
+                       derivative action at the rig's modes",
+        ..E
+    },
+    KeyRange {
+        key: "law.*.tracking_time_s",
+        unit: "s",
+        range: closed(Num(0.0), Num(100.0)),
+        reason: "0 picks √(Ti·Td); a positive anti-windup time beyond 100 s never unwinds",
+        ..E
+    },
+    // [law] open_loop: m1, m2 (volts)
+    KeyRange {
+        key: "law.*.kind",
+        values: "`zero`, `constant`, `sine`, `square`, `step`, `chirp`, `prbs` or `noise`",
+        reason: "open_loop's voltage signals",
+        ..E
+    },
+    KeyRange {
+        key: "law.*.value",
+        unit: "V",
+        range: closed(Num(-1000.0), Num(1000.0)),
+        usual: closed(Rail(-1.0), Rail(1.0)),
+        reason: "no amplifier of this rig reaches 1 kV: a typo",
+        usual_reason: "the command is clipped at the rail u_max_v (9 V)",
+        ..E
+    },
+    KeyRange {
+        key: "law.*.amplitude",
+        kinds: &["step"],
+        unit: "V",
+        range: closed(Num(-2000.0), Num(2000.0)),
+        usual: closed(Rail(-2.0), Rail(2.0)),
+        reason: "a step from offset to offset + amplitude, both within ±1 kV",
+        usual_reason: "a step larger than rail to rail is clipped",
+        ..E
+    },
+    KeyRange {
+        key: "law.*.amplitude",
+        kinds: WAVES,
+        unit: "V",
+        range: closed(Num(0.0), Num(1000.0)),
+        usual: closed(Num(0.0), Rail(1.0)),
+        reason: "half the peak-to-peak, so not negative (a sign is a phase: use phase_rad); no \
+                 amplifier of this rig reaches 1 kV",
+        usual_reason: "the command is clipped at the rail u_max_v (9 V): the excitation is not \
+                       the one written",
+        ..E
+    },
+    KeyRange {
+        key: "law.*.offset",
+        kinds: OFFSETS,
+        unit: "V",
+        range: closed(Num(-1000.0), Num(1000.0)),
+        usual: closed(Rail(-1.0), Rail(1.0)),
+        reason: "no amplifier of this rig reaches 1 kV: a typo",
+        usual_reason: "the command is clipped at the rail u_max_v (9 V)",
+        ..E
+    },
+    KeyRange {
+        key: "law.*.std_dev",
+        kinds: &["noise"],
+        unit: "V",
+        range: closed(Num(0.0), Num(1000.0)),
+        usual: closed(Num(0.0), Rail(1.0 / 3.0)),
+        reason: "no amplifier of this rig reaches 1 kV: a typo",
+        usual_reason: "above a third of the rail more than 0.3 % of the samples are clipped",
+        ..E
+    },
+    // [reference] m1, m2 (metres, from the static equilibrium)
+    KeyRange {
+        key: "reference.*.kind",
+        values: "`zero`, `constant`, `sine`, `square`, `step`, `chirp`, `prbs` or `noise`",
+        ..E
+    },
+    KeyRange {
+        key: "reference.*.value",
+        unit: "m",
+        range: closed(Travel(-1.0), Travel(1.0)),
+        usual: closed(Soft(-1.0), Soft(1.0)),
+        reason: "a position the mass can reach: between the end stops, measured from the static \
+                 equilibrium (±75 mm on the paper rig)",
+        usual_reason: "beyond the soft limits, 5 mm inside the end stops, a physical rig trips \
+                       its soft-limit fault",
+        ..E
+    },
+    KeyRange {
+        key: "reference.*.amplitude",
+        kinds: &["step"],
+        unit: "m",
+        range: closed(Travel(-2.0), Travel(2.0)),
+        usual: closed(Soft(-2.0), Soft(2.0)),
+        reason: "a step from offset to offset + amplitude, both between the end stops (offset + \
+                 amplitude is checked too)",
+        usual_reason: "beyond the soft limits, 5 mm inside the end stops, a physical rig trips \
+                       its soft-limit fault",
+        ..E
+    },
+    KeyRange {
+        key: "reference.*.amplitude",
+        kinds: WAVES,
+        unit: "m",
+        range: closed(Num(0.0), Travel(1.0)),
+        usual: closed(Num(0.0), Soft(1.0)),
+        reason: "half the peak-to-peak, so not negative (a sign is a phase: use phase_rad), and \
+                 the peak |offset| + amplitude must lie between the end stops (±75 mm from the \
+                 equilibrium on the paper rig)",
+        usual_reason: "beyond the soft limits, 5 mm inside the end stops, a physical rig trips \
+                       its soft-limit fault",
+        ..E
+    },
+    KeyRange {
+        key: "reference.*.offset",
+        kinds: OFFSETS,
+        unit: "m",
+        range: closed(Travel(-1.0), Travel(1.0)),
+        usual: closed(Soft(-1.0), Soft(1.0)),
+        reason: "a position between the end stops, from the static equilibrium",
+        usual_reason: "beyond the soft limits, 5 mm inside the end stops, a physical rig trips \
+                       its soft-limit fault",
+        ..E
+    },
+    KeyRange {
+        key: "reference.*.std_dev",
+        kinds: &["noise"],
+        unit: "m",
+        range: closed(Num(0.0), Travel(1.0)),
+        usual: closed(Num(0.0), Soft(1.0 / 3.0)),
+        reason: "a spread larger than the travel to the end stops is not a reference",
+        usual_reason: "above a third of the travel to the soft limits, more than 0.3 % of the \
+                       samples lie beyond them",
+        ..E
+    },
+    KeyRange {
+        key: "reference.*.frequency_hz",
+        kinds: &["sine"],
+        unit: "Hz",
+        range: closed_open(Num(0.0), Num(NYQUIST_HZ)),
+        usual: closed(Num(0.0), Num(20.0)),
+        reason: "below the 200 Hz Nyquist frequency of the 400 Hz loop",
+        usual_reason: "above 20 Hz, three times the rig's highest mode (7.3 Hz), a millimetre \
+                       sine on M1 already needs more than the motors' 36 N",
+        ..E
+    },
+    KeyRange {
+        key: "reference.*.frequency_hz",
+        kinds: &["square"],
+        unit: "Hz",
+        range: open(Num(0.0), Num(NYQUIST_HZ)),
+        usual: closed(Num(0.0), Num(20.0)),
+        reason: "below the 200 Hz Nyquist frequency of the 400 Hz loop",
+        usual_reason: "above 20 Hz, three times the rig's highest mode, the masses cannot follow",
+        ..E
+    },
+    KeyRange {
+        key: "reference.*.f0_hz",
+        unit: "Hz",
+        range: closed_open(Num(0.0), Num(NYQUIST_HZ)),
+        usual: closed(Num(0.0), Num(20.0)),
+        reason: "below the 200 Hz Nyquist frequency of the 400 Hz loop",
+        usual_reason: "above 20 Hz, three times the rig's highest mode, the masses cannot follow",
+        ..E
+    },
+    KeyRange {
+        key: "reference.*.f1_hz",
+        unit: "Hz",
+        range: closed_open(Num(0.0), Num(NYQUIST_HZ)),
+        usual: closed(Num(0.0), Num(20.0)),
+        reason: "below the 200 Hz Nyquist frequency of the 400 Hz loop",
+        usual_reason: "above 20 Hz, three times the rig's highest mode, the masses cannot follow",
+        ..E
+    },
+    KeyRange {
+        key: "law.*.frequency_hz",
+        kinds: &["sine"],
+        unit: "Hz",
+        range: closed_open(Num(0.0), Num(NYQUIST_HZ)),
+        reason: "below the 200 Hz Nyquist frequency of the 400 Hz loop",
+        ..E
+    },
+    KeyRange {
+        key: "law.*.frequency_hz",
+        kinds: &["square"],
+        unit: "Hz",
+        range: open(Num(0.0), Num(NYQUIST_HZ)),
+        reason: "below the 200 Hz Nyquist frequency of the 400 Hz loop",
+        ..E
+    },
+    KeyRange {
+        key: "law.*.f0_hz",
+        unit: "Hz",
+        range: closed_open(Num(0.0), Num(NYQUIST_HZ)),
+        reason: "below the 200 Hz Nyquist frequency of the 400 Hz loop",
+        ..E
+    },
+    KeyRange {
+        key: "law.*.f1_hz",
+        unit: "Hz",
+        range: closed_open(Num(0.0), Num(NYQUIST_HZ)),
+        reason: "below the 200 Hz Nyquist frequency of the 400 Hz loop",
+        ..E
+    },
+    KeyRange {
+        key: "reference.*.cutoff_hz",
+        unit: "Hz",
+        range: open(Num(0.0), Num(NYQUIST_HZ)),
+        reason: "below the 200 Hz Nyquist frequency of the 400 Hz loop",
+        ..E
+    },
+    KeyRange {
+        key: "law.*.cutoff_hz",
+        unit: "Hz",
+        range: open(Num(0.0), Num(NYQUIST_HZ)),
+        reason: "below the 200 Hz Nyquist frequency of the 400 Hz loop",
+        ..E
+    },
+    KeyRange {
+        key: "reference.*.phase_rad",
+        unit: "rad",
+        range: closed(Num(-2.0 * PI), Num(2.0 * PI)),
+        reason: "a phase is defined modulo 2π",
+        ..E
+    },
+    KeyRange {
+        key: "law.*.phase_rad",
+        unit: "rad",
+        range: closed(Num(-2.0 * PI), Num(2.0 * PI)),
+        reason: "a phase is defined modulo 2π",
+        ..E
+    },
+    KeyRange {
+        key: "reference.*.at_s",
+        unit: "s",
+        range: closed(Num(0.0), Num(DAY_S)),
+        usual: closed_open(Num(0.0), Duration(1.0)),
+        reason: "a time of the run, at most a day",
+        usual_reason: "a step at or after the end of the run never happens",
+        ..E
+    },
+    KeyRange {
+        key: "law.*.at_s",
+        unit: "s",
+        range: closed(Num(0.0), Num(DAY_S)),
+        usual: closed_open(Num(0.0), Duration(1.0)),
+        reason: "a time of the run, at most a day",
+        usual_reason: "a step at or after the end of the run never happens",
+        ..E
+    },
+    KeyRange {
+        key: "reference.*.duration_s",
+        unit: "s",
+        range: open_closed(Num(0.0), Num(DAY_S)),
+        reason: "the chirp's sweep time, positive and at most a day",
+        ..E
+    },
+    KeyRange {
+        key: "law.*.duration_s",
+        unit: "s",
+        range: open_closed(Num(0.0), Num(DAY_S)),
+        reason: "the chirp's sweep time, positive and at most a day",
+        ..E
+    },
+    KeyRange {
+        key: "reference.*.clock_ticks",
+        unit: "ticks",
+        range: closed(Num(1.0), Num(DAY_S * RATE_HZ)),
+        usual: closed(Num(1.0), Num(400.0)),
+        reason: "at least one tick per bit, at most a day",
+        usual_reason: "bits longer than 1 s excite only the static gain (the slowest mode's \
+                       period is 0.23 s)",
+        ..E
+    },
+    KeyRange {
+        key: "law.*.clock_ticks",
+        unit: "ticks",
+        range: closed(Num(1.0), Num(DAY_S * RATE_HZ)),
+        usual: closed(Num(1.0), Num(400.0)),
+        reason: "at least one tick per bit, at most a day",
+        usual_reason: "bits longer than 1 s excite only the static gain (the slowest mode's \
+                       period is 0.23 s)",
+        ..E
+    },
+    KeyRange {
+        key: "reference.*.register_bits",
+        unit: "bits",
+        range: closed(Num(2.0), Num(32.0)),
+        reason: "the LFSR's length: maximal-length taps are tabulated for 2 to 32 bits",
+        ..E
+    },
+    KeyRange {
+        key: "law.*.register_bits",
+        unit: "bits",
+        range: closed(Num(2.0), Num(32.0)),
+        reason: "the LFSR's length: maximal-length taps are tabulated for 2 to 32 bits",
+        ..E
+    },
+    KeyRange {
+        key: "reference.*.seed",
+        values: "a whole number in [0, 2⁶³)",
+        reason: "any seed is as good as any other",
+        ..E
+    },
+    KeyRange {
+        key: "law.*.seed",
+        values: "a whole number in [0, 2⁶³)",
+        reason: "any seed is as good as any other",
+        ..E
+    },
+    // [metrics]
+    KeyRange {
+        key: "metrics.window.start_s",
+        unit: "s",
+        range: closed_open(Num(0.0), Duration(1.0)),
+        reason: "a time of the run, before its end",
+        ..E
+    },
+    KeyRange {
+        key: "metrics.window.end_s",
+        unit: "s",
+        range: open_closed(Num(0.0), Duration(1.0)),
+        reason: "a time of the run, after start_s and at most the duration",
+        ..E
+    },
+    KeyRange {
+        key: "metrics.suppression",
+        values: "true or false",
+        ..E
+    },
+    // [identify]
+    KeyRange {
+        key: "identify.na",
+        range: closed(Num(1.0), Num(8.0)),
+        reason: "an order of at least 1; 8 is four times the rig's two modes per axis",
+        ..E
+    },
+    KeyRange {
+        key: "identify.nb",
+        range: closed(Num(1.0), Num(8.0)),
+        reason: "an order of at least 1; 8 is four times the rig's two modes per axis",
+        ..E
+    },
+    KeyRange {
+        key: "identify.skip_s",
+        unit: "s",
+        range: closed_open(Num(0.0), Duration(1.0)),
+        reason: "a time of the run, before its end",
+        ..E
+    },
+    KeyRange {
+        key: "identify.write",
+        max_chars: Some(PATH_CHARS),
+        values: "a path (at most 4096 characters)",
+        ..E
+    },
+    // [outputs]
+    KeyRange {
+        key: "outputs.*",
+        values: "true or false (`trace`, `plots`, `pole_analysis`)",
+        ..E
+    },
+    // [serial]
+    KeyRange {
+        key: "serial.port",
+        max_chars: Some(PATH_CHARS),
+        values: "a non-empty device path (at most 4096 characters)",
+        ..E
+    },
+    KeyRange {
+        key: "serial.stale_ms",
+        unit: "ms",
+        range: closed(
+            Num(super::schema::STALE_MS_MIN),
+            Num(super::schema::STALE_MS_MAX),
+        ),
+        reason: "no sample for this long stops the law: at least two 2.5 ms tick periods, so one \
+                 late sample never stops it; at most half a second, the rig's own watchdog \
+                 zeroes it much sooner anyway",
+        ..E
+    },
+    KeyRange {
+        key: "serial.baud",
+        unit: "baud",
+        range: closed(Num(230_400.0), Num(12_000_000.0)),
+        reason: "a SAMPLE stream at 400 Hz needs 230400; 12 Mbaud is the fastest USB-serial \
+                 adapter",
+        ..E
+    },
+];
+
+/// Every key of a model file (an ARX model, `assets/models/*.toml`), as a scenario's law or ARX
+/// plant uses it.
+pub static MODEL_KEYS: &[KeyRange] = &[
+    KeyRange {
+        key: "name",
+        max_chars: Some(100),
+        values: "at most 100 characters",
+        ..E
+    },
+    KeyRange {
+        key: "description",
+        max_chars: Some(10_000),
+        values: "at most 10 000 characters",
+        reason: "read by people",
+        ..E
+    },
+    KeyRange {
+        key: "output_unit",
+        values: "`mm` or `m`",
+        reason: "θ's unit (docs/design.md §9)",
+        ..E
+    },
+    KeyRange {
+        key: "input_unit",
+        values: "`V`",
+        reason: "the rig's inputs are motor voltages",
+        ..E
+    },
+    KeyRange {
+        key: "sample_rate_hz",
+        unit: "Hz",
+        range: closed(Num(RATE_HZ), Num(RATE_HZ)),
+        reason: "the loop runs at 400 Hz: a model sampled at another rate has other poles and \
+                 delays (its a's and b's describe other steps than 2.5 ms)",
+        ..E
+    },
+    KeyRange {
+        key: "outputs",
+        range: closed(Num(AXES as f64), Num(AXES as f64)),
+        reason: "the rig has two masses",
+        ..E
+    },
+    KeyRange {
+        key: "na",
+        range: closed(Num(1.0), Num(8.0)),
+        reason: "as `[identify] na`",
+        ..E
+    },
+    KeyRange {
+        key: "nb",
+        range: closed(Num(1.0), Num(8.0)),
+        reason: "as `[identify] nb`",
+        ..E
+    },
+    KeyRange {
+        key: "theta",
+        unit: "mm, mm/V",
+        range: closed(Num(-1e3), Num(1e3)),
+        reason: "a's of a polynomial with roots in |z| ≤ 1.5 are at most C(8, 4)·1.5⁴ ≈ 354; \
+                 b = 1000 mm/V would move a mass 9 m in a tick",
+        ..E
+    },
+];
+
+/// What the bounds are measured against: the rig's travel and the scenario's rail and duration.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Context {
+    /// The travel from the equilibrium to the nearer end stop, per axis [m].
+    pub travel_m: [f64; AXES],
+    /// The law's rail [V].
+    pub rail_v: f64,
+    /// The DAC's range [V].
+    pub dac_v: f64,
+    /// The scenario's duration [s].
+    pub duration_s: f64,
+}
+
+impl Context {
+    /// The figures of `params`, with the rail and duration given (ill-formed values are replaced
+    /// by the largest legal ones: their own keys are reported).
+    pub fn new(params: &RigParams, rail_v: f64, duration_s: f64) -> Self {
+        let eq = params.equilibrium_m();
+        let travel = |i: usize, m: &crate::params::MassParams| {
+            (eq[i] - m.end_stop_lower_m).min(m.end_stop_upper_m - eq[i])
+        };
+        let dac_v = params.dac.range_v;
+        Context {
+            travel_m: [travel(0, &params.m1), travel(1, &params.m2)],
+            rail_v: if rail_v > 0.0 && rail_v <= dac_v {
+                rail_v
+            } else {
+                dac_v
+            },
+            dac_v,
+            duration_s: if duration_s > 0.0 && duration_s <= DAY_S {
+                duration_s
+            } else {
+                DAY_S
+            },
+        }
+    }
+
+    fn value(&self, b: Bound, axis: Option<usize>) -> f64 {
+        let travel = match axis {
+            Some(i) => self.travel_m[i.min(AXES - 1)],
+            None => self.travel_m[0].min(self.travel_m[1]),
+        };
+        match b {
+            Num(v) => v,
+            Travel(f) => f * travel,
+            Soft(f) => f * (travel - SOFT_LIMIT_MARGIN_M),
+            TravelMm(f) => f * travel * 1e3,
+            Rail(f) => f * self.rail_v,
+            Dac(f) => f * self.dac_v,
+            Duration(f) => f * self.duration_s,
+        }
+    }
+}
+
+/// A number for messages and tables: short, exact for round values.
+pub fn num(v: f64) -> String {
+    if v == 0.0 {
+        return "0".into();
+    }
+    if !v.is_finite() {
+        return format!("{v}");
+    }
+    let a = v.abs();
+    if (1e-4..1e7).contains(&a) {
+        let s = format!("{v:.6}");
+        let s = s.trim_end_matches('0').trim_end_matches('.');
+        // Keep 6 significant digits at most.
+        let digits = s.chars().filter(char::is_ascii_digit).count();
+        if digits <= 7 {
+            return s.to_string();
+        }
+        let p = (6 - (a.log10().floor() as i32) - 1).max(0) as usize;
+        let s = format!("{v:.p$}");
+        return s.trim_end_matches('0').trim_end_matches('.').to_string();
+    }
+    let s = format!("{v:.3e}");
+    match s.split_once('e') {
+        Some((m, e)) => {
+            let m = m.trim_end_matches('0').trim_end_matches('.');
+            format!("{m}e{e}")
+        }
+        None => s,
+    }
+}
+
+/// `v` rounded to four significant digits (figures of the rig: 0.074998 m reads 0.075 m).
+fn sig4(v: f64) -> f64 {
+    if v == 0.0 || !v.is_finite() {
+        return v;
+    }
+    let p = 10f64.powi(3 - v.abs().log10().floor() as i32);
+    (v * p).round() / p
+}
+
+fn bound_symbol(b: Bound) -> Option<String> {
+    let f = |f: f64, what: &str| {
+        if f == 1.0 {
+            what.to_string()
+        } else if f == -1.0 {
+            format!("−{what}")
+        } else if f == 0.5 {
+            format!("{what}/2")
+        } else if (f - 1.0 / 3.0).abs() < 1e-12 {
+            format!("{what}/3")
+        } else {
+            format!("{}·{what}", num(f)).replace('-', "−")
+        }
+    };
+    match b {
+        Num(_) => None,
+        Travel(x) => Some(f(x, "travel")),
+        Soft(x) => Some(f(x, "soft")),
+        TravelMm(x) => Some(f(x, "travel_mm")),
+        Rail(x) => Some(f(x, "u_max_v")),
+        Dac(x) => Some(f(x, "dac.range_v")),
+        Duration(x) => Some(f(x, "duration_s")),
+    }
+}
+
+impl Interval {
+    fn contains(&self, ctx: &Context, axis: Option<usize>, v: f64) -> bool {
+        let (lo, hi) = (ctx.value(self.lo, axis), ctx.value(self.hi, axis));
+        // A closed end admits rounding of the last digits (a rate of 399.99999999999994 Hz).
+        let slack = |b: f64| 1e-12 * b.abs();
+        let above = if self.lo_open {
+            v > lo
+        } else {
+            v >= lo - slack(lo)
+        };
+        let below = if self.hi_open {
+            v < hi
+        } else {
+            v <= hi + slack(hi)
+        };
+        above && below
+    }
+
+    /// `[0, 0.075]` with the context's figures; `[0, travel]` without.
+    fn text(&self, ctx: Option<&Context>, axis: Option<usize>) -> String {
+        let end = |b: Bound| match (ctx, b) {
+            (Some(_), Num(v)) | (None, Num(v)) => num(v),
+            (Some(c), _) => num(sig4(c.value(b, axis))),
+            (None, _) => bound_symbol(b).unwrap_or_default(),
+        };
+        let (lo, hi) = (end(self.lo), end(self.hi));
+        if lo == hi && !self.lo_open && !self.hi_open {
+            return format!("exactly {lo}");
+        }
+        format!(
+            "{}{lo}, {hi}{}",
+            if self.lo_open { "(" } else { "[" },
+            if self.hi_open { ")" } else { "]" }
+        )
+    }
+
+    fn symbols(&self) -> Vec<Bound> {
+        [self.lo, self.hi]
+            .into_iter()
+            .filter(|b| !matches!(b, Num(_)))
+            .collect()
+    }
+}
+
+/// What a symbolic bound stands for, with the context's figure.
+fn legend(b: Bound, ctx: &Context, axis: Option<usize>) -> String {
+    let mass = match axis {
+        Some(0) => "M1",
+        Some(_) => "M2",
+        None => "the masses",
+    };
+    let v = ctx.value(b, axis).abs();
+    match b {
+        Num(_) => String::new(),
+        Travel(_) | TravelMm(_) => format!(
+            "{mass}'s travel from its equilibrium to the nearer end stop is {} mm",
+            num(sig4(ctx.value(Travel(1.0), axis) * 1e3))
+        ),
+        Soft(_) => format!(
+            "{mass}'s soft limits are {} mm from its equilibrium",
+            num(sig4(ctx.value(Soft(1.0), axis) * 1e3))
+        ),
+        Rail(_) => format!("the rail u_max_v is {} V", num(ctx.rail_v)),
+        Dac(_) => format!("the DAC's range is ±{} V", num(v)),
+        Duration(_) => format!("the run lasts {} s", num(ctx.duration_s)),
+    }
+}
+
+/// A finding of the checks: where, what and whether it is only a warning.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Finding {
+    /// The dotted key path.
+    pub path: String,
+    /// The value's (or key's) byte span in the file.
+    pub span: Range<usize>,
+    /// What is wrong (without the position).
+    pub message: String,
+    /// Unusual, not wrong.
+    pub warning: bool,
+}
+
+/// A value's text as written, cut to a short excerpt.
+pub fn excerpt(s: &str) -> String {
+    const MAX: usize = 40;
+    let s = s.trim();
+    if s.chars().count() <= MAX && !s.contains('\n') {
+        return s.to_string();
+    }
+    let head: String = s.chars().take(MAX).take_while(|c| *c != '\n').collect();
+    format!("{head}… ({} bytes)", s.len())
+}
+
+fn pattern_matches(pattern: &str, path: &[String]) -> bool {
+    let pat: Vec<&str> = pattern.split('.').collect();
+    pat.len() == path.len() && pat.iter().zip(path).all(|(p, s)| *p == "*" || *p == s)
+}
+
+/// The entry for a key path in a table of the given kind.
+pub fn lookup<'t>(table: &'t [KeyRange], path: &[String], kind: &str) -> Option<&'t KeyRange> {
+    table
+        .iter()
+        .find(|e| pattern_matches(e.key, path) && (e.kinds.is_empty() || e.kinds.contains(&kind)))
+}
+
+fn number(v: &DeValue<'_>) -> Option<f64> {
+    match v {
+        DeValue::Integer(i) => {
+            Some(i128::from_str_radix(i.as_str(), i.radix()).map_or(f64::NAN, |n| n as f64))
+        }
+        DeValue::Float(f) => Some(f.as_str().parse::<f64>().unwrap_or(f64::NAN)),
+        _ => None,
+    }
+}
+
+fn axis_of(path: &[String]) -> Option<usize> {
+    path.iter().find_map(|s| match s.as_str() {
+        "m1" => Some(0),
+        "m2" => Some(1),
+        _ => None,
+    })
+}
+
+/// Checks one value against its entry.
+#[allow(clippy::too_many_arguments)]
+fn check_value(
+    e: &KeyRange,
+    path: &[String],
+    axis: Option<usize>,
+    v: &DeValue<'_>,
+    span: Range<usize>,
+    text: &str,
+    ctx: &Context,
+    out: &mut Vec<Finding>,
+) {
+    let dotted = path.join(".");
+    let written = excerpt(text.get(span.clone()).unwrap_or(""));
+    let unit = if e.unit == "–" {
+        String::new()
+    } else {
+        format!(" {}", e.unit)
+    };
+    if let (Some(r), Some(x)) = (e.range, number(v)) {
+        if !r.contains(ctx, axis, x) {
+            let r_text = r.text(Some(ctx), axis);
+            let expected = if r_text.starts_with("exactly") {
+                r_text
+            } else {
+                format!("a value in {r_text}")
+            };
+            let mut msg = format!("{dotted} = {written}: expected {expected}{unit}");
+            let legends: Vec<String> = r
+                .symbols()
+                .into_iter()
+                .map(|b| legend(b, ctx, axis))
+                .collect::<std::collections::BTreeSet<_>>()
+                .into_iter()
+                .collect();
+            if !legends.is_empty() {
+                let _ = write!(msg, " ({})", legends.join("; "));
+            }
+            if !x.is_finite() {
+                msg.push_str(", and a finite number");
+            }
+            if !e.reason.is_empty() {
+                let _ = write!(msg, ": {}", e.reason);
+            }
+            out.push(Finding {
+                path: dotted,
+                span,
+                message: msg,
+                warning: false,
+            });
+            return;
+        }
+        if let Some(u) = e.usual
+            && !u.contains(ctx, axis, x)
+        {
+            let mut msg = format!(
+                "{dotted} = {written}: unusual, outside {}{unit}",
+                u.text(Some(ctx), axis)
+            );
+            let legends: Vec<String> = u
+                .symbols()
+                .into_iter()
+                .map(|b| legend(b, ctx, axis))
+                .collect::<std::collections::BTreeSet<_>>()
+                .into_iter()
+                .collect();
+            if !legends.is_empty() {
+                let _ = write!(msg, " ({})", legends.join("; "));
+            }
+            if !e.usual_reason.is_empty() {
+                let _ = write!(msg, ": {}", e.usual_reason);
+            }
+            out.push(Finding {
+                path: dotted.clone(),
+                span: span.clone(),
+                message: msg,
+                warning: true,
+            });
+        }
+    }
+    if let (Some(max), DeValue::String(s)) = (e.max_chars, v) {
+        let n = s.chars().count();
+        if n > max {
+            out.push(Finding {
+                path: dotted.clone(),
+                span,
+                message: format!(
+                    "{dotted} = {written}: expected at most {max} characters, found {n}{}",
+                    if e.reason.is_empty() {
+                        String::new()
+                    } else {
+                        format!(": {}", e.reason)
+                    }
+                ),
+                warning: false,
+            });
+        }
+    }
+}
+
+fn walk(
+    table: &DeTable<'_>,
+    path: &mut Vec<String>,
+    keys: &[KeyRange],
+    text: &str,
+    ctx: &Context,
+    out: &mut Vec<Finding>,
+) {
+    let kind = table
+        .iter()
+        .find(|(k, _)| k.get_ref().as_ref() == "kind")
+        .and_then(|(_, v)| v.get_ref().as_str().map(str::to_string))
+        .unwrap_or_default();
+    for (k, v) in table.iter() {
+        path.push(k.get_ref().to_string());
+        match v.get_ref() {
+            DeValue::Table(t) => walk(t, path, keys, text, ctx, out),
+            value => {
+                if let Some(e) = lookup(keys, path, &kind) {
+                    leaf(e, path, &[], value, v.span(), text, ctx, out);
+                }
+            }
+        }
+        path.pop();
+    }
+}
+
+/// A value or, for arrays, each element (a per-axis `[M1, M2]` takes its axis from the index).
+#[allow(clippy::too_many_arguments)]
+fn leaf(
+    e: &KeyRange,
+    path: &[String],
+    index: &[usize],
+    v: &DeValue<'_>,
+    span: Range<usize>,
+    text: &str,
+    ctx: &Context,
+    out: &mut Vec<Finding>,
+) {
+    match v {
+        DeValue::Array(items) => {
+            for (i, item) in items.iter().enumerate() {
+                let mut idx = index.to_vec();
+                idx.push(i);
+                leaf(e, path, &idx, item.get_ref(), item.span(), text, ctx, out);
+            }
+        }
+        DeValue::Table(_) => {}
+        _ => {
+            let axis = axis_of(path).or(index.first().copied().filter(|i| *i < AXES));
+            let mut p = path.to_vec();
+            if let Some(last) = p.last_mut() {
+                for i in index {
+                    let _ = write!(last, "[{i}]");
+                }
+            }
+            check_value(e, &p, axis, v, span, text, ctx, out);
+        }
+    }
+}
+
+/// Checks every value of a TOML text against `keys`, in file order (errors and warnings). Text
+/// that does not parse gives nothing: the parser reports it.
+pub fn check_text(text: &str, keys: &[KeyRange], ctx: &Context) -> Vec<Finding> {
+    let Ok(root) = DeTable::parse(text) else {
+        return Vec::new();
+    };
+    let mut out = Vec::new();
+    walk(root.get_ref(), &mut Vec::new(), keys, text, ctx, &mut out);
+    out.sort_by_key(|f| f.span.start);
+    out
+}
+
+/// The peak |r| of a reference signal [m]: the largest position it asks for (for noise, 3σ).
+pub fn reference_peak(s: &controller::signal::Signal) -> f64 {
+    use controller::signal::Signal;
+    match *s {
+        Signal::Zero => 0.0,
+        Signal::Constant { value } => value.abs(),
+        Signal::Sine {
+            amplitude, offset, ..
+        }
+        | Signal::Square {
+            amplitude, offset, ..
+        } => offset.abs() + amplitude.abs(),
+        Signal::Step {
+            amplitude, offset, ..
+        } => offset.abs().max((offset + amplitude).abs()),
+        Signal::Chirp { amplitude, .. } | Signal::Prbs { amplitude, .. } => amplitude.abs(),
+        Signal::Noise { std_dev, .. } => 3.0 * std_dev,
+    }
+}
+
+/// The checks that need two keys: a reference's peak |offset| + amplitude against the end stops
+/// (an error) and the soft limits (a warning). Returns (key path, message, warning).
+pub fn reference_findings(
+    reference: [&controller::signal::Signal; AXES],
+    ctx: &Context,
+) -> Vec<(Vec<&'static str>, String, bool)> {
+    let mut out = Vec::new();
+    for (i, s) in reference.iter().enumerate() {
+        let axis = if i == 0 { "m1" } else { "m2" };
+        let peak = reference_peak(s);
+        let (travel, soft) = (
+            ctx.value(Travel(1.0), Some(i)),
+            ctx.value(Soft(1.0), Some(i)),
+        );
+        let key = match s {
+            controller::signal::Signal::Constant { .. } => "value",
+            controller::signal::Signal::Noise { .. } => "std_dev",
+            _ => "amplitude",
+        };
+        let what = match s {
+            controller::signal::Signal::Noise { .. } => "3 standard deviations",
+            controller::signal::Signal::Step { .. } => "max(|offset|, |offset + amplitude|)",
+            controller::signal::Signal::Sine { .. } | controller::signal::Signal::Square { .. } => {
+                "|offset| + amplitude"
+            }
+            _ => "the peak",
+        };
+        let noise = matches!(s, controller::signal::Signal::Noise { .. });
+        if peak > travel && !noise {
+            out.push((
+                vec!["reference", axis, key],
+                format!(
+                    "reference.{axis}: {what} = {} m: expected at most {} m, M{}'s travel from its \
+                     equilibrium to the nearer end stop: the mass cannot get there",
+                    num(peak),
+                    num(sig4(travel)),
+                    i + 1
+                ),
+                false,
+            ));
+        } else if peak > soft {
+            out.push((
+                vec!["reference", axis, key],
+                format!(
+                    "reference.{axis}: {what} = {} m: unusual, beyond M{}'s soft limits at ±{} m \
+                     (5 mm inside the end stops), where a physical rig trips its soft-limit fault",
+                    num(peak),
+                    i + 1,
+                    num(sig4(soft))
+                ),
+                true,
+            ));
+        }
+    }
+    out
+}
+
+/// The ranges as Markdown tables (docs/scenario-ranges.md), with the paper rig's figures.
+pub fn markdown() -> String {
+    let mut s = String::new();
+    let table = |s: &mut String, keys: &[KeyRange]| {
+        s.push_str("| key | range | usual (else a warning) | unit | why |\n");
+        s.push_str("|---|---|---|---|---|\n");
+        for e in keys {
+            let range = match (e.range, e.values) {
+                (Some(r), _) => r.text(None, None),
+                (None, v) => v.to_string(),
+            };
+            let usual = e.usual.map_or(String::new(), |u| u.text(None, None));
+            let mut why = e.reason.to_string();
+            if !e.usual_reason.is_empty() {
+                let _ = write!(why, "; unusual: {}", e.usual_reason);
+            }
+            let kinds = if e.kinds.is_empty() {
+                String::new()
+            } else {
+                format!(" ({})", e.kinds.join(", "))
+            };
+            let _ = writeln!(
+                s,
+                "| `{}`{kinds} | {} | {} | {} | {} |",
+                e.key,
+                range.replace('|', "\\|"),
+                usual,
+                e.unit,
+                why.replace('|', "\\|")
+            );
+        }
+    };
+    s.push_str("### Scenario keys\n\n");
+    table(&mut s, SCENARIO_KEYS);
+    s.push_str("\n### Model keys (a scenario's `law.model` and `plant.arx_model`)\n\n");
+    table(&mut s, MODEL_KEYS);
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ctx() -> Context {
+        Context::new(&RigParams::paper().expect("paper"), 9.0, 10.0)
+    }
+
+    #[test]
+    fn the_paper_rig_has_75_mm_of_travel() {
+        let c = ctx();
+        for t in c.travel_m {
+            assert!((t - 0.075).abs() < 1e-3, "{t}");
+        }
+    }
+
+    #[test]
+    fn numbers_are_short() {
+        assert_eq!(num(0.075), "0.075");
+        assert_eq!(num(86400.0), "86400");
+        assert_eq!(num(1e308), "1e308");
+        assert_eq!(num(PI * 400.0), "1256.64");
+        assert_eq!(num(-2.0), "-2");
+        assert_eq!(num(0.0025), "0.0025");
+    }
+
+    #[test]
+    fn excerpts_are_short() {
+        let long = "x".repeat(10_000_000);
+        let e = excerpt(&long);
+        assert!(e.len() < 80 && e.contains("10000000 bytes"), "{e}");
+        assert_eq!(excerpt("1e308"), "1e308");
+    }
+
+    #[test]
+    fn a_value_out_of_range_names_the_key_the_range_and_why() {
+        let t = "[reference]\nm1 = { kind = \"sine\", amplitude = 1e308, frequency_hz = 1.0 }\n";
+        let f = check_text(t, SCENARIO_KEYS, &ctx());
+        assert_eq!(f.len(), 1, "{f:?}");
+        assert!(!f[0].warning);
+        assert_eq!(f[0].path, "reference.m1.amplitude");
+        assert_eq!(&t[f[0].span.clone()], "1e308");
+        assert!(f[0].message.contains("end stop"), "{}", f[0].message);
+        let t = "[law]\nkind = \"fixed_rst\"\nzeta = [0.7, -1]\n";
+        let f = check_text(t, SCENARIO_KEYS, &ctx());
+        assert_eq!(f.len(), 1, "{f:?}");
+        assert_eq!(f[0].path, "law.zeta[1]");
+        assert_eq!(&t[f[0].span.clone()], "-1");
+    }
+
+    #[test]
+    fn the_table_is_the_documentation() {
+        let doc_path = concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/scenario-ranges.md");
+        let doc = std::fs::read_to_string(doc_path).unwrap_or_default();
+        let want = markdown();
+        let (begin, end) = ("<!-- ranges:begin -->\n", "<!-- ranges:end -->");
+        let inside = doc
+            .split_once(begin)
+            .and_then(|(_, rest)| rest.split_once(end))
+            .map(|(mid, _)| mid.to_string());
+        if inside.as_deref() != Some(want.as_str()) && std::env::var_os("RIG_UPDATE_DOCS").is_some()
+        {
+            let (head, tail) = match doc.split_once(begin) {
+                Some((h, rest)) => (
+                    h.to_string(),
+                    rest.split_once(end)
+                        .map_or(String::new(), |(_, t)| t.to_string()),
+                ),
+                None => (doc.clone(), "\n".to_string()),
+            };
+            let new = format!("{head}{begin}{want}{end}{tail}");
+            std::fs::write(doc_path, new).expect("writing docs/scenario-ranges.md");
+            return;
+        }
+        assert_eq!(
+            inside.as_deref(),
+            Some(want.as_str()),
+            "docs/scenario-ranges.md is out of date: RIG_UPDATE_DOCS=1 cargo test -p sim --lib \
+             the_table_is_the_documentation"
+        );
+    }
+}
