@@ -138,15 +138,25 @@ fn design_freq_writes_the_plot_and_the_margins() {
     };
     for k in (0..grid.len()).step_by(37) {
         let (s, t) = (c("sensitivity", k), c("complementary", k));
-        assert!((s.0 + t.0 - 1.0).abs() < 1e-6 && (s.1 + t.1).abs() < 1e-6, "at {} Hz", grid[k]);
+        assert!(
+            (s.0 + t.0 - 1.0).abs() < 1e-6 && (s.1 + t.1).abs() < 1e-6,
+            "at {} Hz",
+            grid[k]
+        );
     }
     // The PNG: the right size, and drawn (not blank).
     let img = image::open(&png).expect("the plot reads").to_rgb8();
     assert_eq!(img.dimensions(), (1400, 900));
-    let inked = img.pixels().filter(|p| p.0.iter().any(|&c| c < 200)).count();
+    let inked = img
+        .pixels()
+        .filter(|p| p.0.iter().any(|&c| c < 200))
+        .count();
     assert!(inked > 20_000, "{inked} inked pixels");
     // Without --json the margins are printed.
     let out = rig().args(["design", "--freq"]).arg(&png).output().unwrap();
     let text = String::from_utf8_lossy(&out.stdout);
-    assert!(text.contains("modulus margin") && text.contains("loop 2"), "{text}");
+    assert!(
+        text.contains("modulus margin") && text.contains("loop 2"),
+        "{text}"
+    );
 }

@@ -274,7 +274,11 @@ fn estop_from_the_host_then_fault_clear_and_rearm() {
         }
         break (code, text);
     };
-    assert_eq!(code, fault::ESTOP, "{text} (after {watchdog_retries} stall retries)");
+    assert_eq!(
+        code,
+        fault::ESTOP,
+        "{text} (after {watchdog_retries} stall retries)"
+    );
     // ARM alone is refused while the fault is latched, and says how to clear it.
     let e = rig.arm().expect_err("ARM refused");
     assert!(e.to_string().contains("FAULT_CLEAR"), "{e}");

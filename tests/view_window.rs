@@ -393,13 +393,20 @@ fn the_viewer_keeps_the_emulated_rigs_deadlines_for_15_s() {
     println!("{text}");
     let n = |v: &serde_json::Value| v.as_u64().unwrap_or(u64::MAX);
     let stops = &m["stops"];
-    assert_eq!(n(&stops["rig_watchdog"]), 0, "a watchdog trip:\n{text}\n{log}");
+    assert_eq!(
+        n(&stops["rig_watchdog"]),
+        0,
+        "a watchdog trip:\n{text}\n{log}"
+    );
     assert_eq!(n(&stops["link_stale"]), 0, "a stale stop:\n{text}\n{log}");
     assert!(m["stopped"].is_null(), "the loop stopped:\n{text}\n{log}");
     // The loop really ran the rig for most of the 15 s (it arms after the handshake), and the
     // window really drew.
     assert!(n(&m["ticks"]) >= 400 * 10, "ticks:\n{text}");
-    assert!(m["rtt_us"]["count"].as_u64().unwrap_or(0) >= 400 * 10, "round trips:\n{text}");
+    assert!(
+        m["rtt_us"]["count"].as_u64().unwrap_or(0) >= 400 * 10,
+        "round trips:\n{text}"
+    );
     assert!(n(&m["frames"]["frames"]) >= 15, "frames drawn:\n{text}");
 }
 

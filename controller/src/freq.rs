@@ -77,7 +77,13 @@ impl TransferResponse {
 
 /// Singular values of a complex matrix, largest first.
 pub fn singular_values(m: &DMatrix<Complex<f64>>) -> Vec<f64> {
-    let mut s: Vec<f64> = m.clone().svd(false, false).singular_values.iter().copied().collect();
+    let mut s: Vec<f64> = m
+        .clone()
+        .svd(false, false)
+        .singular_values
+        .iter()
+        .copied()
+        .collect();
     s.sort_by(|a, b| b.total_cmp(a));
     s
 }
@@ -156,7 +162,9 @@ pub fn analyse_loop(
         return Err(FreqError::Grid("no frequencies".into()));
     }
     if f_hz.windows(2).any(|w| w[1] <= w[0]) || f_hz[0] <= 0.0 {
-        return Err(FreqError::Grid("frequencies must be positive and increasing".into()));
+        return Err(FreqError::Grid(
+            "frequencies must be positive and increasing".into(),
+        ));
     }
     if f_hz[f_hz.len() - 1] > nyquist * (1.0 + 1e-9) {
         return Err(FreqError::Grid(format!(
@@ -199,11 +207,15 @@ pub fn analyse_loop(
     }
     let sensitivity = TransferResponse { values: sens };
     let sigma = sensitivity.sigma_max();
-    let (k_peak, peak) = sigma
-        .iter()
-        .copied()
-        .enumerate()
-        .fold((0, 0.0f64), |(ki, best), (k, v)| if v > best { (k, v) } else { (ki, best) });
+    let (k_peak, peak) =
+        sigma
+            .iter()
+            .copied()
+            .enumerate()
+            .fold(
+                (0, 0.0f64),
+                |(ki, best), (k, v)| if v > best { (k, v) } else { (ki, best) },
+            );
     let loops = (0..m)
         .map(|i| {
             let l: Vec<Complex<f64>> = sensitivity
@@ -220,7 +232,11 @@ pub fn analyse_loop(
         input_sensitivity: TransferResponse { values: input },
         disturbance_to_output: TransferResponse { values: dist },
         sensitivity,
-        modulus_margin: if peak > 0.0 { 1.0 / peak } else { f64::INFINITY },
+        modulus_margin: if peak > 0.0 {
+            1.0 / peak
+        } else {
+            f64::INFINITY
+        },
         modulus_margin_f_hz: f_hz[k_peak],
         loops,
     })
@@ -263,7 +279,10 @@ pub fn margins(f_hz: &[f64], l: &[Complex<f64>]) -> LoopMargins {
             if pm > 180.0 {
                 pm -= 360.0;
             }
-            if out.phase_margin_deg.is_none_or(|best| pm.abs() < best.abs()) {
+            if out
+                .phase_margin_deg
+                .is_none_or(|best| pm.abs() < best.abs())
+            {
                 out.phase_margin_deg = Some(pm);
                 out.gain_crossover_hz = Some(f);
                 out.delay_margin_s = (pm > 0.0).then(|| pm.to_radians() / (2.0 * PI * f));
@@ -324,7 +343,9 @@ mod tests {
             let s = (Complex::new(1.0, 0.0) - zi * a) / den;
             let sg = zi * b / den;
             assert!((an.sensitivity.values[i][(0, 0)] - s).norm() < 1e-12);
-            assert!((an.complementary.values[i][(0, 0)] - (Complex::new(1.0, 0.0) - s)).norm() < 1e-12);
+            assert!(
+                (an.complementary.values[i][(0, 0)] - (Complex::new(1.0, 0.0) - s)).norm() < 1e-12
+            );
             assert!((an.disturbance_to_output.values[i][(0, 0)] - sg).norm() < 1e-12);
             // SISO: the input sensitivity equals the output sensitivity.
             assert!((an.input_sensitivity.values[i][(0, 0)] - s).norm() < 1e-12);
@@ -349,7 +370,10 @@ mod tests {
         assert!((dm - pm_exact.to_radians() / w_c / 400.0).abs() < 2e-5);
         // The phase reaches −180° only at Nyquist, where |l| = bk/(1+a): GM = (1+a)/(bk).
         let gm = m.gain_margin_db.expect("a gain margin at Nyquist");
-        assert!((gm - 20.0 * ((1.0 + a) / (b * k)).log10()).abs() < 0.1, "{gm}");
+        assert!(
+            (gm - 20.0 * ((1.0 + a) / (b * k)).log10()).abs() < 0.1,
+            "{gm}"
+        );
     }
 
     #[test]
@@ -377,9 +401,18 @@ mod tests {
     #[test]
     fn grids_are_checked() {
         let (model, rst) = siso(0.9, 0.5, 0.6);
-        assert!(matches!(analyse_loop(&model, &rst, 1, &[]), Err(FreqError::Grid(_))));
-        assert!(matches!(analyse_loop(&model, &rst, 1, &[1.0, 0.5]), Err(FreqError::Grid(_))));
-        assert!(matches!(analyse_loop(&model, &rst, 1, &[300.0]), Err(FreqError::Grid(_))));
+        assert!(matches!(
+            analyse_loop(&model, &rst, 1, &[]),
+            Err(FreqError::Grid(_))
+        ));
+        assert!(matches!(
+            analyse_loop(&model, &rst, 1, &[1.0, 0.5]),
+            Err(FreqError::Grid(_))
+        ));
+        assert!(matches!(
+            analyse_loop(&model, &rst, 1, &[300.0]),
+            Err(FreqError::Grid(_))
+        ));
         let g = log_grid(0.1, 400.0, 10);
         assert!(g.windows(2).all(|w| w[1] > w[0]));
         assert!((g[0] - 0.1).abs() < 1e-12 && (g[g.len() - 1] - 200.0).abs() < 1e-9);

@@ -154,7 +154,10 @@ pub fn avoid_rt_core() -> bool {
     if !pinning_on() {
         return false;
     }
-    let others: Vec<usize> = os::allowed_cores().into_iter().filter(|c| *c != rt).collect();
+    let others: Vec<usize> = os::allowed_cores()
+        .into_iter()
+        .filter(|c| *c != rt)
+        .collect();
     !others.is_empty() && os::set_affinity(Some(&others))
 }
 

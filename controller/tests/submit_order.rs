@@ -2,7 +2,9 @@
 //! behind a link gets its answer while the recorder, the viewer's stores and a shadow twin are
 //! still to run; the next exchange hands over the same command.
 
-use controller::control_loop::{ControlLoop, NoClock, RecordError, Recorder, References, TickRecord};
+use controller::control_loop::{
+    ControlLoop, NoClock, RecordError, Recorder, References, TickRecord,
+};
 use controller::io::{Command, RigIo, RigIoError, Sample};
 use controller::law::OpenLoop;
 use controller::signal::Signal;
@@ -82,7 +84,11 @@ fn each_command_is_submitted_before_the_tick_is_recorded() {
         let Event::Submit(u) = sub else {
             panic!("tick {k}: submit second: {log:?}")
         };
-        assert_eq!(recd, &Event::Record(*u), "tick {k}: the recorded command is the submitted one");
+        assert_eq!(
+            recd,
+            &Event::Record(*u),
+            "tick {k}: the recorded command is the submitted one"
+        );
         // The next exchange hands over the previous tick's (already submitted) command again;
         // the first has none (0 V).
         let handed = if k == 0 { [0.0, 0.0] } else { [1.5, -0.5] };

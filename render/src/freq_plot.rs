@@ -38,9 +38,9 @@ pub fn margins_text(an: &LoopAnalysis) -> Vec<String> {
             (Some(p), Some(f)) => format!("PM {p:.1}° at {f:.1} Hz"),
             _ => "PM ∞ (no gain crossover)".into(),
         };
-        let dm = l
-            .delay_margin_s
-            .map_or("delay margin -".into(), |d| format!("delay margin {:.2} ms", d * 1e3));
+        let dm = l.delay_margin_s.map_or("delay margin -".into(), |d| {
+            format!("delay margin {:.2} ms", d * 1e3)
+        });
         out.push(format!("loop {} (others closed): {gm}, {pm}, {dm}", i + 1));
     }
     out
@@ -118,7 +118,11 @@ pub fn frequency_plot(an: &LoopAnalysis, title: &str, path: &Path) -> Result<(),
             .flat_map(|(_, v, _, _)| v.iter().copied())
             .filter(|v| v.is_finite())
             .collect();
-        let lo = all.iter().copied().fold(f64::INFINITY, f64::min).max(-120.0);
+        let lo = all
+            .iter()
+            .copied()
+            .fold(f64::INFINITY, f64::min)
+            .max(-120.0);
         let hi = all.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         let y_axis = AxisTicks::new(lo.min(hi), hi.max(lo), 6.0, 8);
         let mut chart = ChartBuilder::on(area)

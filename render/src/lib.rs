@@ -10,8 +10,8 @@
 //! - [`display`]: whether a window can open here.
 
 pub mod demo;
-pub mod freq_plot;
 pub mod display;
+pub mod freq_plot;
 pub mod live;
 pub mod offscreen;
 pub mod plots;

@@ -1032,7 +1032,10 @@ mod tests {
             w.push(k as f64 * 0.0025, &[k as f64]).expect("push");
         }
         assert_eq!(shared.read().len(), CHUNK_ROWS + 1);
-        assert!(shared.read().spare.is_none(), "the prepared chunk became the second chunk");
+        assert!(
+            shared.read().spare.is_none(),
+            "the prepared chunk became the second chunk"
+        );
         shared.prepare_spare();
         assert!(shared.spare_ready());
     }

@@ -206,12 +206,22 @@ fn transfer_json(r: &controller::freq::TransferResponse, m: usize) -> TransferJs
     let sv = r.singular_values();
     let el = |f: &dyn Fn(Complex<f64>) -> f64| -> Vec<Vec<Vec<f64>>> {
         (0..m)
-            .map(|i| (0..m).map(|j| r.element(i, j).into_iter().map(f).collect()).collect())
+            .map(|i| {
+                (0..m)
+                    .map(|j| r.element(i, j).into_iter().map(f).collect())
+                    .collect()
+            })
             .collect()
     };
     TransferJson {
-        sigma_max_db: sv.iter().map(|s| db(s.first().copied().unwrap_or(0.0))).collect(),
-        sigma_min_db: sv.iter().map(|s| db(s.last().copied().unwrap_or(0.0))).collect(),
+        sigma_max_db: sv
+            .iter()
+            .map(|s| db(s.first().copied().unwrap_or(0.0)))
+            .collect(),
+        sigma_min_db: sv
+            .iter()
+            .map(|s| db(s.last().copied().unwrap_or(0.0)))
+            .collect(),
         mag_db: el(&|c| db(c.norm())),
         phase_deg: el(&|c| c.arg().to_degrees()),
     }
@@ -358,7 +368,11 @@ pub fn run(args: &DesignArgs) -> Result<()> {
             let an = loop_analysis(&model, &spec)?;
             let title = format!(
                 "{}: ζ {:?}, ωn {:?} rad/s, d = {}",
-                if doc.model.name.is_empty() { &doc.model.source } else { &doc.model.name },
+                if doc.model.name.is_empty() {
+                    &doc.model.source
+                } else {
+                    &doc.model.name
+                },
                 doc.spec.zeta,
                 doc.spec.wn_rad_per_s,
                 spec.d

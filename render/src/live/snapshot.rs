@@ -23,7 +23,7 @@ pub enum LinkStatus {
         ok: bool,
         /// `rig_missed_cmds`: commands the rig did not receive in time, as the rig counts them
         /// (cumulative since it booted, from the last sample).
-        missed_commands: u32,
+        rig_missed_cmds: u32,
         /// The link's figures for the tooltip (state, round trip, the rig's watchdog and the
         /// host's stale time, the rig's and the host's counters), if known.
         detail: Option<String>,
@@ -41,11 +41,11 @@ impl LinkStatus {
             LinkStatus::Serial {
                 port,
                 ok,
-                missed_commands,
+                rig_missed_cmds,
                 ..
             } => {
                 let state = if *ok { "ok" } else { "LOST" };
-                format!("link {port}: {state} · rig_missed_cmds {missed_commands}")
+                format!("link {port}: {state} · rig_missed_cmds {rig_missed_cmds}")
             }
         }
     }

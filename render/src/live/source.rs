@@ -234,7 +234,7 @@ impl Source {
                 LinkStatus::Serial {
                     port: s.port.clone(),
                     ok: info.health == LinkHealth::Up,
-                    missed_commands: status.missed_cmds,
+                    rig_missed_cmds: status.missed_cmds,
                     detail: Some(link_detail(&info, status.missed_cmds, status.late_ticks)),
                 }
             }
@@ -316,7 +316,7 @@ mod tests {
         let status = LinkStatus::Serial {
             port: "/tmp/rig".into(),
             ok: true,
-            missed_commands: 5,
+            rig_missed_cmds: 5,
             detail: Some(link_detail(&info, 5, 6)),
         };
         let text = status.detail();

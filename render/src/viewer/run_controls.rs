@@ -310,7 +310,7 @@ mod tests {
         let rig = clicks_step_and_max(LinkStatus::Serial {
             port: "/dev/ttyUSB0".into(),
             ok: true,
-            missed_commands: 0,
+            rig_missed_cmds: 0,
             detail: None,
         });
         assert!(

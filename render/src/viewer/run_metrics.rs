@@ -55,11 +55,11 @@ impl ViewerRunMetrics {
             LinkStatus::Serial {
                 port,
                 ok,
-                missed_commands,
+                rig_missed_cmds,
                 detail,
             } => (
                 port.clone(),
-                Some(*missed_commands),
+                Some(*rig_missed_cmds),
                 Some(*ok),
                 detail.clone(),
             ),

@@ -99,9 +99,12 @@ impl StatusLine {
                 ui.monospace(format!("t {:9.3} s", s.t_s));
                 ui.separator();
                 let state = match (&s.stopped, s.paused) {
-                    (Some(why), _) => RichText::new(format!("stopped: {}", short(why, 48)))
-                        .color(ESTOP_RED),
-                    (None, true) => RichText::new("paused").color(Color32::from_rgb(0xff, 0x9f, 0x43)),
+                    (Some(why), _) => {
+                        RichText::new(format!("stopped: {}", short(why, 48))).color(ESTOP_RED)
+                    }
+                    (None, true) => {
+                        RichText::new("paused").color(Color32::from_rgb(0xff, 0x9f, 0x43))
+                    }
                     (None, false) => RichText::new(format!("running {}", s.speed.label()))
                         .color(Color32::from_rgb(0x3c, 0xc0, 0x86)),
                 };
@@ -115,13 +118,16 @@ impl StatusLine {
                     ui.monospace(format!("rt ×{:.2}", t.real_time_factor))
                         .on_hover_text("Real-time factor: virtual seconds per wall second");
                     ui.separator();
-                    ui.monospace(format!("tick {:.0} µs (max {:.0})", t.tick_us, t.tick_max_us))
-                        .on_hover_text(format!(
-                            "Whole tick: plant (or the wait for the rig's sample), law, recording \
+                    ui.monospace(format!(
+                        "tick {:.0} µs (max {:.0})",
+                        t.tick_us, t.tick_max_us
+                    ))
+                    .on_hover_text(format!(
+                        "Whole tick: plant (or the wait for the rig's sample), law, recording \
                              and store, and the longest in the last 0.5 s; the longest time one \
                              tick spent in the stores since the reset: {:.0} µs",
-                            t.store_max_us
-                        ));
+                        t.store_max_us
+                    ));
                     ui.monospace(format!("law {:.1} µs", t.law_us))
                         .on_hover_text("The law's compute time per tick");
                     ui.separator();
@@ -217,17 +223,18 @@ impl StatusLine {
                     );
             }
             if let Some(m) = self.messages.back()
-                && m.at.elapsed().as_secs_f64() < MESSAGE_S {
-                    ui.separator();
-                    // Cut to the line's width with "…"; the whole text on hover.
-                    let text = if m.error {
-                        RichText::new(&m.text).color(ESTOP_RED)
-                    } else {
-                        RichText::new(&m.text)
-                    };
-                    ui.add(eframe::egui::Label::new(text).truncate())
-                        .on_hover_text(&m.text);
-                }
+                && m.at.elapsed().as_secs_f64() < MESSAGE_S
+            {
+                ui.separator();
+                // Cut to the line's width with "…"; the whole text on hover.
+                let text = if m.error {
+                    RichText::new(&m.text).color(ESTOP_RED)
+                } else {
+                    RichText::new(&m.text)
+                };
+                ui.add(eframe::egui::Label::new(text).truncate())
+                    .on_hover_text(&m.text);
+            }
         });
     }
 }

@@ -118,9 +118,9 @@ impl Throttle {
         let (ok, rig_missed) = match &snap.link {
             LinkStatus::Serial {
                 ok,
-                missed_commands,
+                rig_missed_cmds,
                 ..
-            } => (*ok, *missed_commands),
+            } => (*ok, *rig_missed_cmds),
             // A simulated plant (or a replay) never throttles.
             _ => {
                 self.level = 0;
@@ -209,7 +209,7 @@ mod tests {
             link: LinkStatus::Serial {
                 port: "/dev/pts/9".into(),
                 ok,
-                missed_commands: missed,
+                rig_missed_cmds: missed,
                 detail: None,
             },
             ..Default::default()
@@ -260,11 +260,18 @@ mod tests {
     fn a_missed_command_jumps_two_levels_and_the_floor_holds() {
         let mut t = Throttle::default();
         t.update(&snap(1, Some(2000.0), 7, true), PERIOD_S);
-        assert_eq!(t.level(), 0, "the first window only learns the rig's counter");
+        assert_eq!(
+            t.level(),
+            0,
+            "the first window only learns the rig's counter"
+        );
         t.update(&snap(2, Some(2000.0), 9, true), PERIOD_S);
         assert_eq!(t.level(), 2);
         assert!(!t.current().rig_3d, "the 3D view pauses at level 2");
-        assert!(t.status_text().is_some_and(|s| s.contains("missed 2 commands")));
+        assert!(
+            t.status_text()
+                .is_some_and(|s| s.contains("missed 2 commands"))
+        );
         t.update(&snap(3, Some(-100.0), 12, true), PERIOD_S);
         t.update(&snap(4, Some(100.0), 12, true), PERIOD_S);
         assert_eq!(t.level(), 3);
@@ -292,6 +299,9 @@ mod tests {
         let mut t = Throttle::default();
         t.update(&snap(1, None, 0, false), PERIOD_S);
         assert_eq!(t.level(), 1);
-        assert!(t.status_text().is_some_and(|s| s.contains("link is not up")));
+        assert!(
+            t.status_text()
+                .is_some_and(|s| s.contains("link is not up"))
+        );
     }
 }

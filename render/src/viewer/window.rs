@@ -181,7 +181,10 @@ pub fn run(content: WindowContent, opts: WindowOptions) -> Result<(), ViewerErro
     // off the core the loop thread is pinned to (controller::realtime): on a PREEMPT_NONE kernel
     // their time in the kernel would otherwise delay the loop's wake-ups by milliseconds.
     if let WindowContent::Live { handle, .. } = &content
-        && matches!(handle.snapshot().link, crate::live::LinkStatus::Serial { .. })
+        && matches!(
+            handle.snapshot().link,
+            crate::live::LinkStatus::Serial { .. }
+        )
     {
         controller::realtime::avoid_rt_core();
     }
@@ -272,7 +275,11 @@ fn write_metrics(path: &std::path::Path, slot: &MetricsSlot) -> Result<(), Viewe
         .lock()
         .map_err(|_| io(std::io::Error::other("the metrics slot was poisoned")))?
         .clone()
-        .ok_or_else(|| io(std::io::Error::other("the window closed before its first frame")))?;
+        .ok_or_else(|| {
+            io(std::io::Error::other(
+                "the window closed before its first frame",
+            ))
+        })?;
     let text = serde_json::to_string_pretty(&m).map_err(|e| io(std::io::Error::other(e)))?;
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(io)?;
