@@ -273,7 +273,8 @@ impl RigView {
 
     /// A row of controls: motion exaggeration, labels, camera reset.
     pub fn controls_ui(&mut self, ui: &mut Ui) {
-        ui.horizontal(|ui| {
+        // Wraps in a narrow panel (a small window) instead of running under the next panel.
+        ui.horizontal_wrapped(|ui| {
             ui.label("Motion ×");
             ui.add(
                 egui::Slider::new(&mut self.options.motion_exaggeration, 1.0..=50.0)

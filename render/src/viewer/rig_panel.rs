@@ -66,7 +66,7 @@ impl RigPanel {
     /// Controls row, lamps, then the rig in the rest of `ui`.
     pub fn ui(&mut self, ui: &mut Ui) {
         self.view.controls_ui(ui);
-        ui.horizontal(|ui| {
+        ui.horizontal_wrapped(|ui| {
             let lamp = |ui: &mut Ui, on: bool, text: String, c: Color32| {
                 ui.colored_label(if on { c } else { Color32::from_gray(90) }, text);
             };
