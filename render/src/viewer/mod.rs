@@ -558,7 +558,7 @@ impl ViewerApp {
         self.pump();
         // Deterministic frames (snapshot tests) do not depend on timing: no throttle there.
         if self.ui_ms >= 0.0 {
-            self.throttle.update(&self.snapshot, controller::io::TICK_S);
+            self.throttle.update(&self.snapshot);
         }
         let level = self.throttle.current();
         self.status.throttle = self.throttle.status_text();

@@ -112,9 +112,9 @@ impl Throttle {
         })
     }
 
-    /// Looks at the loop's snapshot; acts once per new timing window. `period_s` is the tick
-    /// period (2.5 ms).
-    pub fn update(&mut self, snap: &LiveSnapshot, period_s: f64) {
+    /// Looks at the loop's snapshot; acts once per new timing window (the loop thread has
+    /// already classified each tick's slack against its own period).
+    pub fn update(&mut self, snap: &LiveSnapshot) {
         let (ok, rig_missed) = match &snap.link {
             LinkStatus::Serial {
                 ok,
@@ -139,7 +139,6 @@ impl Throttle {
             .last_rig_missed
             .map_or(0, |m| rig_missed.saturating_sub(m));
         self.last_rig_missed = Some(rig_missed);
-        let _ = period_s;
         let t = &snap.timing;
         let short = t.short_slack_ticks;
         let danger_short = short >= DANGER_SHORT_MIN
@@ -189,8 +188,6 @@ mod tests {
     use super::*;
     use crate::live::LoopTiming;
 
-    const PERIOD_S: f64 = 0.0025;
-
     /// A window of 200 round trips; `slack_us` below 1 ms counts `short` short ticks (10 when
     /// not given), above it none.
     fn snap(window: u64, slack_us: Option<f64>, missed: u32, ok: bool) -> LiveSnapshot {
@@ -219,11 +216,11 @@ mod tests {
     #[test]
     fn shrinking_slack_steps_the_viewer_down_and_calm_steps_it_back_up() {
         let mut t = Throttle::default();
-        t.update(&snap(1, Some(2200.0), 0, true), PERIOD_S);
+        t.update(&snap(1, Some(2200.0), 0, true));
         assert_eq!(t.level(), 0);
         assert_eq!(t.status_text(), None);
         // 0.9 ms of slack is below 40 % of 2.5 ms.
-        t.update(&snap(2, Some(900.0), 0, true), PERIOD_S);
+        t.update(&snap(2, Some(900.0), 0, true));
         assert_eq!(t.level(), 1);
         assert_eq!(
             t.status_text().as_deref(),
@@ -231,26 +228,26 @@ mod tests {
         );
         assert_eq!(t.current().cap_hz, 15.0);
         // The same window seen again changes nothing.
-        t.update(&snap(2, Some(900.0), 0, true), PERIOD_S);
+        t.update(&snap(2, Some(900.0), 0, true));
         assert_eq!(t.level(), 1);
         // In between (one short tick is calm, two of 200 are not danger but not calm): hold.
         let mut between = snap(3, Some(600.0), 0, true);
         between.timing.short_slack_ticks = 2;
-        t.update(&between, PERIOD_S);
+        t.update(&between);
         assert_eq!(t.level(), 1);
         // A single short tick is the noise floor: not a danger.
         let mut one = snap(3, Some(600.0), 0, true);
         one.timing.windows = 4;
         one.timing.short_slack_ticks = 1;
         let mut t2 = Throttle::default();
-        t2.update(&one, PERIOD_S);
+        t2.update(&one);
         assert_eq!(t2.level(), 0);
         // Six calm windows step down once.
         for w in 4..9 {
-            t.update(&snap(w, Some(2000.0), 0, true), PERIOD_S);
+            t.update(&snap(w, Some(2000.0), 0, true));
             assert_eq!(t.level(), 1, "window {w}");
         }
-        t.update(&snap(9, Some(2000.0), 0, true), PERIOD_S);
+        t.update(&snap(9, Some(2000.0), 0, true));
         assert_eq!(t.level(), 0);
         assert_eq!(t.status_text(), None);
         assert_eq!(t.changes(), 2);
@@ -259,25 +256,25 @@ mod tests {
     #[test]
     fn a_missed_command_jumps_two_levels_and_the_floor_holds() {
         let mut t = Throttle::default();
-        t.update(&snap(1, Some(2000.0), 7, true), PERIOD_S);
+        t.update(&snap(1, Some(2000.0), 7, true));
         assert_eq!(
             t.level(),
             0,
             "the first window only learns the rig's counter"
         );
-        t.update(&snap(2, Some(2000.0), 9, true), PERIOD_S);
+        t.update(&snap(2, Some(2000.0), 9, true));
         assert_eq!(t.level(), 2);
         assert!(!t.current().rig_3d, "the 3D view pauses at level 2");
         assert!(
             t.status_text()
                 .is_some_and(|s| s.contains("missed 2 commands"))
         );
-        t.update(&snap(3, Some(-100.0), 12, true), PERIOD_S);
-        t.update(&snap(4, Some(100.0), 12, true), PERIOD_S);
+        t.update(&snap(3, Some(-100.0), 12, true));
+        t.update(&snap(4, Some(100.0), 12, true));
         assert_eq!(t.level(), 3);
         assert_eq!(t.current().cap_hz, 4.0, "the floor");
         // A rig that restarted (counter back to 0) is not a miss.
-        t.update(&snap(5, Some(2000.0), 0, true), PERIOD_S);
+        t.update(&snap(5, Some(2000.0), 0, true));
         assert_eq!(t.level(), 3);
         assert_eq!(t.windows_at_level().iter().sum::<u64>(), 5);
     }
@@ -289,7 +286,7 @@ mod tests {
         s.link = LinkStatus::Simulated;
         for w in 1..10 {
             s.timing.windows = w;
-            t.update(&s, PERIOD_S);
+            t.update(&s);
         }
         assert_eq!(t.level(), 0);
     }
@@ -297,7 +294,7 @@ mod tests {
     #[test]
     fn a_link_that_is_down_while_running_is_a_danger() {
         let mut t = Throttle::default();
-        t.update(&snap(1, None, 0, false), PERIOD_S);
+        t.update(&snap(1, None, 0, false));
         assert_eq!(t.level(), 1);
         assert!(
             t.status_text()
