@@ -179,6 +179,26 @@ fn window_tools() -> Option<()> {
     None
 }
 
+/// `rig view` on the private display `x`, with eframe's state in `state` (and a private runtime
+/// folder beside it), so no test sees another's saved settings.
+fn viewer(x: &Xvfb, state: &Path) -> Command {
+    let runtime = state.with_file_name("runtime");
+    std::fs::create_dir_all(&runtime).expect("runtime dir");
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        let _ = std::fs::set_permissions(&runtime, std::fs::Permissions::from_mode(0o700));
+    }
+    let mut c = Command::new(RIG);
+    c.arg("view")
+        .env("DISPLAY", &x.display)
+        .env_remove("WAYLAND_DISPLAY")
+        .env("XDG_DATA_HOME", state)
+        .env("XDG_CONFIG_HOME", state)
+        .env("XDG_RUNTIME_DIR", &runtime);
+    c
+}
+
 /// The window tests take turns: each draws on lavapipe (software Vulkan, both cores), and the
 /// emulator test below measures whether the loop keeps the rig's deadlines next to one viewer,
 /// not next to three.
@@ -197,28 +217,15 @@ fn run_window(name: &str, args: &[&str], exit_after_s: u32) -> (PathBuf, PathBuf
     let _one = one_window();
     let dir = out_dir(name);
     let state = dir.join("state");
-    let runtime = dir.join("runtime");
-    std::fs::create_dir_all(&runtime).expect("runtime dir");
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::PermissionsExt;
-        let _ = std::fs::set_permissions(&runtime, std::fs::Permissions::from_mode(0o700));
-    }
     let shot = dir.join("window.png");
     let root = dir.join("x_root.png");
     let x = Xvfb::start();
-    let mut app = Command::new(RIG)
-        .arg("view")
+    let mut app = viewer(&x, &state)
         .args(args)
         .args(["--reset-settings", "--size", "1280x800", "--exit-after-s"])
         .arg(exit_after_s.to_string())
         .arg("--screenshot")
         .arg(&shot)
-        .env("DISPLAY", &x.display)
-        .env_remove("WAYLAND_DISPLAY")
-        .env("XDG_DATA_HOME", &state)
-        .env("XDG_CONFIG_HOME", &state)
-        .env("XDG_RUNTIME_DIR", &runtime)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -357,25 +364,13 @@ fn the_viewer_keeps_the_emulated_rigs_deadlines_for_15_s() {
         std::thread::sleep(Duration::from_millis(50));
     }
     let state = dir.join("state");
-    let runtime = dir.join("runtime");
-    std::fs::create_dir_all(&runtime).expect("runtime dir");
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::PermissionsExt;
-        let _ = std::fs::set_permissions(&runtime, std::fs::Permissions::from_mode(0o700));
-    }
     let metrics = dir.join("metrics.json");
     let x = Xvfb::start();
-    let out = Command::new(RIG)
-        .args(["view", "--reset-settings", "--size", "1280x800", "--port"])
+    let out = viewer(&x, &state)
+        .args(["--reset-settings", "--size", "1280x800", "--port"])
         .arg(&pty)
         .args(["--exit-after-s", "15", "--metrics"])
         .arg(&metrics)
-        .env("DISPLAY", &x.display)
-        .env_remove("WAYLAND_DISPLAY")
-        .env("XDG_DATA_HOME", &state)
-        .env("XDG_CONFIG_HOME", &state)
-        .env("XDG_RUNTIME_DIR", &runtime)
         .output()
         .expect("rig view runs");
     let _ = emu.kill();
@@ -472,25 +467,13 @@ fn an_explicit_size_wins_over_the_saved_window_size() {
     let _one = one_window();
     let dir = out_dir("view_size");
     let state = dir.join("state");
-    let runtime = dir.join("runtime");
-    std::fs::create_dir_all(&runtime).expect("runtime dir");
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::PermissionsExt;
-        let _ = std::fs::set_permissions(&runtime, std::fs::Permissions::from_mode(0o700));
-    }
     let x = Xvfb::start();
     let shot = |name: &str, size: &str| -> (u32, u32) {
         let png = dir.join(name);
-        let out = Command::new(RIG)
-            .args(["view", "--paused", "--size", size, "--exit-after-s", "4"])
+        let out = viewer(&x, &state)
+            .args(["--paused", "--size", size, "--exit-after-s", "4"])
             .arg("--screenshot")
             .arg(&png)
-            .env("DISPLAY", &x.display)
-            .env_remove("WAYLAND_DISPLAY")
-            .env("XDG_DATA_HOME", &state)
-            .env("XDG_CONFIG_HOME", &state)
-            .env("XDG_RUNTIME_DIR", &runtime)
             .output()
             .expect("rig view runs");
         assert!(

@@ -862,6 +862,9 @@ mod tests {
         h.key_press(egui::Key::Escape);
         h.run_steps(1);
         assert!(until(&mut h, |s| s.estop));
+        // One more frame: `until` saw the loop's snapshot, the status line draws the copy the
+        // frame took at its start.
+        h.run_steps(1);
         // The status line says so, and how to release it.
         assert!(h.query_by_label(status::ESTOP_BADGE).is_some());
         assert!(h.query_by_label(status::ESTOP_RELEASE).is_some());
@@ -880,6 +883,7 @@ mod tests {
         h.key_press(egui::Key::Escape);
         h.run_steps(2);
         assert!(until(&mut h, |s| s.estop), "the menu did not swallow Esc");
+        h.run_steps(1);
         assert!(
             h.query_by_label("Start recording").is_none(),
             "the menu closed"

@@ -182,6 +182,7 @@ impl LoopHandle {
             stops: StopCounts::default(),
             publish_skipped: false,
             publish_contended: 0,
+            rtt_quantiles_window: None,
             last_publish: now,
             last_design: None,
             design_dirty: true,

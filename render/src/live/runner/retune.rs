@@ -126,6 +126,7 @@ impl Runner {
             ..LoopTiming::default()
         };
         *self.rtt = Histogram::default();
+        self.rtt_quantiles_window = None;
         self.window = TimingWindow::new(Instant::now());
         self.pacer.reanchor();
         self.stopped = None;

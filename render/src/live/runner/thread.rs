@@ -66,6 +66,8 @@ pub(super) struct Runner {
     pub(super) publish_skipped: bool,
     /// Publishes skipped because the UI held the lock, since the loop started.
     pub(super) publish_contended: u64,
+    /// The timing window the round-trip quantiles were last computed in.
+    pub(super) rtt_quantiles_window: Option<u64>,
     pub(super) last_publish: Instant,
     pub(super) last_design: Option<Instant>,
     pub(super) design_dirty: bool,
@@ -316,7 +318,12 @@ impl Runner {
 
     pub(super) fn publish(&mut self) {
         self.last_publish = Instant::now();
-        self.timing.rtt_session_us = self.rtt_quantiles();
+        // The quantiles walk the histogram's 3000 bins: once per timing window (2 Hz), not at
+        // every publish (60 Hz) of the loop thread.
+        if self.rtt_quantiles_window != Some(self.timing.windows) {
+            self.rtt_quantiles_window = Some(self.timing.windows);
+            self.timing.rtt_session_us = self.rtt_quantiles();
+        }
         self.timing.publish_skips = self.publish_contended;
         let snap = LiveSnapshot {
             tick: self.tick,
