@@ -205,7 +205,7 @@ impl PtyEmulator {
                 // same machine as a real-time host loop it made the link worse, not better: on
                 // this project's 2-core PREEMPT_NONE machine with the viewer drawing, 3 of 4
                 // runs of 40-60 s tripped the watchdog with both threads at SCHED_FIFO, none in
-                // 5 runs with the emulator at normal priority (docs/design.md §3). So it is
+                // 6 runs with the emulator at normal priority (docs/design.md §3). So it is
                 // opt-in: RIG_EMULATOR_RT=1, above the host's priority when asked for.
                 let _rt = std::env::var("RIG_EMULATOR_RT")
                     .is_ok_and(|v| v == "1")
