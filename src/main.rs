@@ -32,6 +32,13 @@ enum Command {
     Regress(cmd::regress::RegressArgs),
     /// Run a scenario over a grid of parameters in parallel: CSV of metrics and a heatmap.
     Sweep(cmd::sweep::SweepArgs),
+    /// Suppression ratio against the wheels' frequency per law, measured and predicted: CSV, PNG.
+    Transmissibility(cmd::transmissibility::TransmissibilityArgs),
+    /// Compare runs (folders or traces): a metrics table with changes and better/worse, and
+    /// overlaid plots of positions, errors and voltages.
+    Compare(cmd::compare::CompareArgs),
+    /// Export a trace to MCAP (Foxglove, PlotJuggler) and/or MATLAB MAT v5, with units.
+    Export(cmd::export::ExportArgs),
     /// Print the performance figures (end-to-end scenario time, sweep speed-up).
     Bench(cmd::bench::BenchArgs),
     /// Bring up a physical rig: check its constants, jog each motor, measure dead band and static
@@ -54,6 +61,9 @@ fn main() -> ExitCode {
         Command::Paper(a) => cmd::paper::run(&a),
         Command::Regress(a) => cmd::regress::run(&a),
         Command::Sweep(a) => cmd::sweep::run(&a),
+        Command::Transmissibility(a) => cmd::transmissibility::run(&a),
+        Command::Compare(a) => cmd::compare::run(&a),
+        Command::Export(a) => cmd::export::run(&a),
         Command::Bench(a) => cmd::bench::run(&a),
         Command::Commission(a) => cmd::commission::run(&a),
         Command::Emulate(a) => cmd::emulate::run(&a),

@@ -167,8 +167,10 @@ fn self_tuning_closes_the_loop_on_the_emulated_rig_for_10_s() {
         assert!(!column(&trace, "y1_residual_m")[10].is_empty());
         // A rig trace measures what a simulated one cannot: the law's compute time on the wall
         // clock [s], every tick; and has no simulated true state.
+        // (A stopped run's end row has no sample, and no compute time.)
         let compute: Vec<f64> = column(&trace, "law_compute_s")
             .iter()
+            .filter(|c| !c.is_empty())
             .map(|c| c.parse().expect("a number of seconds"))
             .collect();
         assert!(compute.iter().all(|c| c.is_finite() && *c >= 0.0));
@@ -197,8 +199,14 @@ fn self_tuning_closes_the_loop_on_the_emulated_rig_for_10_s() {
         let link_m = check_link_metrics(&m);
         eprintln!("metrics.json link: {link_m:?}");
         if out.status.success() {
-            // 10 s at 400 Hz: ticks 0..=4000.
-            assert_eq!(trace.lines().count(), 1 + 4001);
+            // 10 s of the rig's time at 400 Hz: the run ends with the sample of tick 4000, and
+            // holds one row per tick less the samples lost on the link or skipped by the host.
+            let ticks = column(&trace, "tick");
+            assert_eq!(ticks.last().map(String::as_str), Some("4000"));
+            let rows = trace.lines().count() - 1;
+            let gaps = m["link"]["host_skipped_samples"].as_u64().unwrap()
+                + m["link"]["link_lost_samples"].as_u64().unwrap();
+            assert!(rows <= 4001 && rows as u64 + gaps >= 4001, "{rows} rows, {gaps} gaps");
             let last = |c: &str| -> u64 {
                 column(&trace, c)
                     .last()

@@ -6,6 +6,11 @@
 //! recorder.record(tick, &sample, &command, law.diagnostics())
 //! ```
 //!
+//! When the rig stops the loop (a latched fault, a stale link, a disconnect), the loop hands the
+//! recorder one [`RunEnd`] ([`Recorder::end`]) before it returns the error, so a trace records
+//! its own end: the code of what stopped it ([`crate::io::RigIoError::end_code`]) and the link's
+//! state at that moment.
+//!
 //! The loop owns no clock and no thread. A [`Clock`] may be passed to measure the law's compute
 //! time; simulated runs pass [`NoClock`] so that their traces stay bit-identical.
 
@@ -120,10 +125,41 @@ impl RecordError {
     }
 }
 
+/// How a run ended when the rig stopped it: what the loop hands [`Recorder::end`] before it
+/// returns [`LoopError::Rig`].
+#[derive(Clone, Copy, Debug)]
+pub struct RunEnd<'a> {
+    /// The loop's tick that did not complete (the ticks completed so far).
+    pub tick: u64,
+    /// Why: the rig's error.
+    pub error: &'a RigIoError,
+    /// The end code: the rig's fault code (1–255), or a host-side code (≥ 256) for an end the
+    /// host detected ([`RigIoError::end_code`], docs/protocol.md §10).
+    pub code: u16,
+    /// The link's health at the end (after the error), for a rig behind a serial link.
+    pub link: Option<LinkInfo>,
+}
+
+impl RunEnd<'_> {
+    /// A short `key=value` text for a trace's `event` column: `end=watchdog`, `end=link_stale`,
+    /// … ([`RigIoError::end_name`]).
+    pub fn event(&self) -> String {
+        format!("end={}", self.error.end_name())
+    }
+}
+
 /// Takes every tick of a run.
 pub trait Recorder {
     /// Records one tick. An error stops the loop.
     fn record(&mut self, rec: &TickRecord<'_>) -> Result<(), RecordError>;
+
+    /// The rig stopped the run: record its end (a trace writes a final row with the end code
+    /// and the link state, and flushes). Called at most once per stop, after the last
+    /// [`Recorder::record`]. The default keeps nothing.
+    fn end(&mut self, end: &RunEnd<'_>) -> Result<(), RecordError> {
+        let _ = end;
+        Ok(())
+    }
 }
 
 /// A recorder that keeps nothing.
@@ -251,16 +287,18 @@ impl ControlLoop {
         C: Clock + ?Sized,
     {
         let tick = self.ticks;
-        let sample = io
-            .exchange(&self.previous)
-            .map_err(|source| LoopError::Rig { tick, source })?;
+        let sample = match io.exchange(&self.previous) {
+            Ok(s) => s,
+            Err(source) => return Err(Self::end(tick, source, io, recorder)),
+        };
         let reference_m = references.next_values();
         let t0 = clock.now_s();
         let command = law.step(&sample, &reference_m);
         let compute_s = (clock.now_s() - t0).max(0.0);
         // The answer leaves now; recording (and a twin) come after, off the rig's deadline.
-        io.submit(&command)
-            .map_err(|source| LoopError::Rig { tick, source })?;
+        if let Err(source) = io.submit(&command) {
+            return Err(Self::end(tick, source, io, recorder));
+        }
         self.max_compute_s = self.max_compute_s.max(compute_s);
         self.total_compute_s += compute_s;
         let rec = TickRecord {
@@ -280,6 +318,24 @@ impl ControlLoop {
         self.previous = command;
         self.ticks += 1;
         Ok((sample, command))
+    }
+
+    /// The rig stopped the loop at `tick`: tells the recorder ([`Recorder::end`]) and returns the
+    /// error (the rig's; a recorder that cannot write the end only loses its last row).
+    fn end<I, R>(tick: u64, source: RigIoError, io: &I, recorder: &mut R) -> LoopError
+    where
+        I: RigIo + ?Sized,
+        R: Recorder + ?Sized,
+    {
+        let end = RunEnd {
+            tick,
+            error: &source,
+            code: source.end_code(),
+            link: io.link(),
+        };
+        // The rig's error is the one to report; a failing trace has no better place to go.
+        let _ = recorder.end(&end);
+        LoopError::Rig { tick, source }
     }
 
     /// Runs `n` ticks, stopping at the first error.
@@ -319,4 +375,95 @@ where
     let mut lp = ControlLoop::new();
     lp.run(n, io, law, references, recorder, &mut NoClock)?;
     Ok(lp)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::io::LinkHealth;
+    use crate::law::ZeroLaw;
+
+    /// A rig whose link goes stale at tick `fail_at`.
+    struct StaleAt {
+        tick: u64,
+        fail_at: u64,
+    }
+
+    impl RigIo for StaleAt {
+        fn dt_s(&self) -> f64 {
+            crate::io::TICK_S
+        }
+        fn exchange(&mut self, _c: &Command) -> Result<Sample, RigIoError> {
+            if self.tick == self.fail_at {
+                return Err(RigIoError::LinkStale {
+                    elapsed_ms: 20.1,
+                    limit_ms: 20.0,
+                });
+            }
+            self.tick += 1;
+            Ok(Sample {
+                tick: self.tick - 1,
+                ..Default::default()
+            })
+        }
+        fn link(&self) -> Option<LinkInfo> {
+            Some(LinkInfo {
+                health: if self.tick == self.fail_at {
+                    LinkHealth::Stale
+                } else {
+                    LinkHealth::Up
+                },
+                ..Default::default()
+            })
+        }
+    }
+
+    #[derive(Default)]
+    struct Ends {
+        records: u64,
+        ends: Vec<(u64, u16, Option<LinkHealth>, String)>,
+    }
+
+    impl Recorder for Ends {
+        fn record(&mut self, _rec: &TickRecord<'_>) -> Result<(), RecordError> {
+            self.records += 1;
+            Ok(())
+        }
+        fn end(&mut self, end: &RunEnd<'_>) -> Result<(), RecordError> {
+            self.ends
+                .push((end.tick, end.code, end.link.map(|l| l.health), end.event()));
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn a_rig_error_hands_the_recorder_the_end_once_after_the_last_tick() {
+        let mut io = StaleAt {
+            tick: 0,
+            fail_at: 3,
+        };
+        let mut rec = Ends::default();
+        let mut law = ZeroLaw::default();
+        let mut refs = References::zero(crate::io::TICK_S);
+        let e = run_loop(&mut io, &mut law, &mut refs, 10, &mut rec).unwrap_err();
+        assert!(matches!(e, LoopError::Rig { tick: 3, .. }), "{e}");
+        assert_eq!(rec.records, 3);
+        assert_eq!(
+            rec.ends,
+            vec![(
+                3,
+                crate::io::end_code::LINK_STALE,
+                Some(LinkHealth::Stale),
+                "end=link_stale".to_string()
+            )]
+        );
+        // A run that ends normally has no end.
+        let mut rec = Ends::default();
+        let mut io = StaleAt {
+            tick: 0,
+            fail_at: 100,
+        };
+        run_loop(&mut io, &mut law, &mut refs, 10, &mut rec).unwrap();
+        assert!(rec.ends.is_empty());
+    }
 }

@@ -245,6 +245,7 @@ pub struct Designer {
     am: PolyMatrix,
     sylvester: DMatrix<f64>,
     rhs: DMatrix<f64>,
+    roll_off: bool,
 }
 
 impl Designer {
@@ -265,7 +266,63 @@ impl Designer {
             spec,
             sylvester: DMatrix::zeros(nc * m, nc * m),
             rhs: DMatrix::zeros(nc * m, m),
+            roll_off: false,
         })
+    }
+
+    /// With `on`, the controller's numerator gets the fixed factor F = (1 + q⁻¹)·I (our option,
+    /// off in the paper): S̃ = F S̃′, a controller zero at the Nyquist frequency, so encoder
+    /// flicker (a ±1-count toggle is a Nyquist-rate signal) does not reach the output. The
+    /// Diophantine equation becomes
+    ///
+    /// ```text
+    /// A R + B_d F S̃′ = A_m,   deg R = nb + d,  deg S̃′ = na − 1,  deg S̃ = na
+    /// ```
+    ///
+    /// (F is scalar, so it commutes with B_d: it is a design for B′ = B_d F.) R has one more
+    /// coefficient; the closed loop's characteristic polynomial is still A_m, so the desired poles
+    /// are kept and the extra pole is at the origin. This is the fixed part H_R = 1 + q⁻¹ of
+    /// Landau & Zito, *Digital Control Systems* (2006), §3.6 ("opening the loop" at 0.5 f_s),
+    /// whose R is our S̃ (Landau writes S u = −R y).
+    #[must_use]
+    pub fn with_roll_off(mut self, on: bool) -> Self {
+        self.roll_off = on;
+        let nc = self.na + self.nr();
+        self.sylvester = DMatrix::zeros(nc * self.m, nc * self.m);
+        self.rhs = DMatrix::zeros(nc * self.m, self.m);
+        self
+    }
+
+    /// True when the controller's numerator carries the fixed factor (1 + q⁻¹).
+    pub fn roll_off(&self) -> bool {
+        self.roll_off
+    }
+
+    /// Auxiliary poles (our option; Landau & Zito §3.3 "auxiliary poles" P_F): the desired
+    /// characteristic polynomial becomes A_m(q⁻¹)·(1 − p q⁻¹)² per axis, two poles at z = p in
+    /// place of two at the origin, which lowers the controller's high-frequency gain (0 ≤ p < 1;
+    /// p = 0 is the paper's A_m). Needs deg A_m + 2 ≤ na + nr (true for ARX(2,2), d ≥ 1).
+    #[must_use]
+    pub fn with_aux_pole(mut self, p: f64) -> Self {
+        if p.is_finite() && p > 0.0 && p < 1.0 {
+            let m = self.m;
+            let f = [1.0, -2.0 * p, p * p];
+            let old = self.am.clone();
+            let mut am = PolyMatrix::zeros(m, m, 4);
+            for k in 0..=4 {
+                if let Some(c) = am.coeff_mut(k) {
+                    for (l, fl) in f.iter().enumerate() {
+                        if k >= l {
+                            if let Some(o) = old.coeff(k - l) {
+                                *c += o * *fl;
+                            }
+                        }
+                    }
+                }
+            }
+            self.am = am;
+        }
+        self
     }
 
     /// A designer shaped for `model`.
@@ -278,9 +335,9 @@ impl Designer {
         &self.spec
     }
 
-    /// Degree of R, nr = nb + d − 1.
+    /// Degree of R, nr = nb + d − 1 (nb + d with the roll-off factor).
     pub fn nr(&self) -> usize {
-        self.nb + self.spec.d - 1
+        self.nb + self.spec.d - 1 + usize::from(self.roll_off)
     }
 
     /// Degree of S̃, ns = na − 1.
@@ -306,7 +363,8 @@ impl Designer {
             )));
         }
         let d = self.spec.d;
-        let nr = nb + d - 1;
+        let roll = self.roll_off;
+        let nr = self.nr();
         let nc = na + nr;
         // A_l(i, j) = theta[(i, j*na + l - 1)] for l = 1..na; A_0 = I.
         let a = |l: usize, i: usize, j: usize| -> f64 {
@@ -319,7 +377,7 @@ impl Designer {
             }
         };
         // B_d,l = B_{l-(d-1)}; B_l(i, j) = theta[(i, m*na + j*nb + l - 1)] for l = 1..nb.
-        let bd = |l: usize, i: usize, j: usize| -> f64 {
+        let bd0 = |l: usize, i: usize, j: usize| -> f64 {
             if l < d {
                 0.0
             } else {
@@ -329,6 +387,14 @@ impl Designer {
                 } else {
                     0.0
                 }
+            }
+        };
+        // With the roll-off, B′ = B_d (1 + q⁻¹): B′_l = B_d,l + B_d,l−1.
+        let bd = |l: usize, i: usize, j: usize| -> f64 {
+            if roll && l > 0 {
+                bd0(l, i, j) + bd0(l - 1, i, j)
+            } else {
+                bd0(l, i, j)
             }
         };
         let mat = &mut self.sylvester;
@@ -394,9 +460,26 @@ impl Designer {
         for j in 1..=nr {
             r.push(x.rows((j - 1) * m, m).into_owned());
         }
-        let s = (0..na)
+        let s_prime: Vec<DMatrix<f64>> = (0..na)
             .map(|j| x.rows((nr + j) * m, m).into_owned())
             .collect();
+        let s = if roll {
+            // S̃ = (1 + q⁻¹) S̃′.
+            (0..=na)
+                .map(|j| {
+                    let mut c = DMatrix::zeros(m, m);
+                    if j < na {
+                        c += &s_prime[j];
+                    }
+                    if j > 0 {
+                        c += &s_prime[j - 1];
+                    }
+                    c
+                })
+                .collect()
+        } else {
+            s_prime
+        };
         Ok(RstCoefficients { r, s, condition })
     }
 
@@ -614,5 +697,75 @@ mod tests {
                 .to_string()
                 .contains("zeta")
         );
+    }
+
+    #[test]
+    fn roll_off_puts_a_controller_zero_at_nyquist_and_keeps_the_poles() {
+        for model in [
+            table1(),
+            ArxModel::from_toml_str(include_str!("../../assets/models/paper-rig.toml"), "rig")
+                .unwrap(),
+        ] {
+            let spec = DesignSpec::default();
+            let mut designer = Designer::for_model(&model, spec.clone())
+                .unwrap()
+                .with_roll_off(true);
+            let rst = designer.solve(&model).unwrap();
+            // deg R = nb + d = 4, deg S̃ = na = 2.
+            assert_eq!(rst.r.len(), 5);
+            assert_eq!(rst.s.len(), 3);
+            // S̃(z = −1) = Σ (−1)ʲ S̃ⱼ = 0: the controller's gain at Nyquist is zero.
+            let mut at_nyquist = DMatrix::zeros(2, 2);
+            for (j, c) in rst.s.iter().enumerate() {
+                at_nyquist += c * if j % 2 == 0 { 1.0 } else { -1.0 };
+            }
+            let scale = rst.s.iter().map(|c| c.amax()).fold(0.0, f64::max);
+            assert!(at_nyquist.amax() < 1e-12 * scale, "{at_nyquist}");
+            // Without it S̃(−1) is not small: the paper's controller passes Nyquist.
+            let plain = design(&model, &spec).unwrap().rst;
+            let mut plain_ny = DMatrix::zeros(2, 2);
+            for (j, c) in plain.s.iter().enumerate() {
+                plain_ny += c * if j % 2 == 0 { 1.0 } else { -1.0 };
+            }
+            assert!(plain_ny.amax() > 0.1 * plain.s[0].amax());
+            // A R + B_d S̃ = A_m: the desired poles, the rest at the origin.
+            let rep = analyse(&model, &spec, rst);
+            let diff = rep
+                .achieved
+                .add(
+                    &PolyMatrix::from_coeffs(rep.am.coeffs().iter().map(|c| -c).collect()).unwrap(),
+                )
+                .unwrap();
+            assert!(diff.max_abs() < 1e-9, "residual {}", diff.max_abs());
+            assert!(rep.pole_error() < 1e-6, "pole error {}", rep.pole_error());
+            let origin = rep
+                .closed_loop_poles
+                .iter()
+                .filter(|p| p.norm() < 1e-3)
+                .count();
+            assert_eq!(origin + 4, rep.closed_loop_poles.len());
+        }
+    }
+
+    #[test]
+    fn aux_poles_are_placed_with_the_desired_ones() {
+        let model = table1();
+        let spec = DesignSpec::default();
+        for roll in [false, true] {
+            let mut designer = Designer::for_model(&model, spec.clone())
+                .unwrap()
+                .with_roll_off(roll)
+                .with_aux_pole(0.6);
+            let rst = designer.solve(&model).unwrap();
+            let rep = analyse(&model, &spec, rst);
+            assert!(rep.pole_error() < 1e-6, "pole error {}", rep.pole_error());
+            // Four poles at z = 0.6 (two per axis), found as roots of A R + B_d S̃.
+            let near = rep
+                .closed_loop_poles
+                .iter()
+                .filter(|p| (**p - Complex::new(0.6, 0.0)).norm() < 1e-3)
+                .count();
+            assert_eq!(near, 4, "{:?}", rep.closed_loop_poles);
+        }
     }
 }

@@ -228,6 +228,64 @@ pub enum RigIoError {
     /// Any other I/O problem, with its description.
     #[error("rig I/O: {0}")]
     Other(String),
+    /// The host was told to stop (Ctrl-C or SIGTERM during `rig run`): the law stops, the rig
+    /// is disarmed.
+    #[error("interrupted: {0}")]
+    Interrupted(String),
+}
+
+/// The end codes a trace's last row carries when the rig stopped a run (`rig_fault_code`,
+/// docs/protocol.md §10): the rig's own fault code (1–255) when it reported one, else one of
+/// these host-side codes (≥ 256, so they never collide with a rig's), for ends the host detected.
+pub mod end_code {
+    /// No sample within the host's stale time ([`super::RigIoError::LinkStale`]).
+    pub const LINK_STALE: u16 = 256;
+    /// The port is gone, or a reconnect has not completed
+    /// ([`super::RigIoError::Disconnected`]).
+    pub const DISCONNECTED: u16 = 257;
+    /// The host was interrupted: Ctrl-C or SIGTERM ([`super::RigIoError::Interrupted`]).
+    pub const INTERRUPTED: u16 = 258;
+    /// A simulated plant's state became invalid ([`super::RigIoError::InvalidState`]).
+    pub const PLANT_INVALID: u16 = 259;
+    /// Any other I/O error of the rig ([`super::RigIoError::Other`]).
+    pub const OTHER: u16 = 260;
+}
+
+impl RigIoError {
+    /// The end code of a run this error stopped ([`end_code`]): a rig fault's own code, else a
+    /// host-side code ≥ 256. A fault with code 0 (never sent by a rig) reads as
+    /// [`end_code::OTHER`].
+    pub fn end_code(&self) -> u16 {
+        match self {
+            RigIoError::Fault { code, .. } if *code != 0 => u16::from(*code),
+            RigIoError::Fault { .. } | RigIoError::Other(_) => end_code::OTHER,
+            RigIoError::LinkStale { .. } => end_code::LINK_STALE,
+            RigIoError::Disconnected(_) => end_code::DISCONNECTED,
+            RigIoError::Interrupted(_) => end_code::INTERRUPTED,
+            RigIoError::InvalidState(_) => end_code::PLANT_INVALID,
+        }
+    }
+
+    /// A word for the end, for a trace's `event` column: `watchdog`, `estop`, `soft_limit_m1`,
+    /// `soft_limit_m2`, `encoder`, `driver`, `estop_button`, `fault_N` (other rig codes),
+    /// `link_stale`, `disconnected`, `interrupted`, `plant_invalid`, `other`.
+    pub fn end_name(&self) -> String {
+        match self.end_code() {
+            1 => "watchdog".into(),
+            2 => "estop".into(),
+            3 => "soft_limit_m1".into(),
+            4 => "soft_limit_m2".into(),
+            5 => "encoder".into(),
+            6 => "driver".into(),
+            7 => "estop_button".into(),
+            end_code::LINK_STALE => "link_stale".into(),
+            end_code::DISCONNECTED => "disconnected".into(),
+            end_code::INTERRUPTED => "interrupted".into(),
+            end_code::PLANT_INVALID => "plant_invalid".into(),
+            end_code::OTHER => "other".into(),
+            c => format!("fault_{c}"),
+        }
+    }
 }
 
 /// The capability the 400 Hz loop needs from a rig. See the module docs for the timing contract.
@@ -327,6 +385,32 @@ forward_rig_io!(&mut T, Box<T>);
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn end_codes_keep_the_rigs_fault_codes_and_put_the_hosts_above_them() {
+        let fault = |code| RigIoError::Fault {
+            code,
+            text: String::new(),
+        };
+        // The rig's codes (docs/protocol.md §10) pass through unchanged.
+        for code in 1..=255u8 {
+            assert_eq!(fault(code).end_code(), u16::from(code));
+        }
+        assert_eq!(fault(1).end_name(), "watchdog");
+        assert_eq!(fault(2).end_name(), "estop");
+        assert_eq!(fault(200).end_name(), "fault_200");
+        let stale = RigIoError::LinkStale {
+            elapsed_ms: 20.0,
+            limit_ms: 20.0,
+        };
+        assert_eq!(stale.end_code(), 256);
+        assert_eq!(stale.end_name(), "link_stale");
+        assert_eq!(RigIoError::Disconnected("x".into()).end_code(), 257);
+        assert_eq!(RigIoError::Interrupted("x".into()).end_code(), 258);
+        assert_eq!(RigIoError::InvalidState("x".into()).end_code(), 259);
+        assert_eq!(RigIoError::Other("x".into()).end_code(), 260);
+        assert_eq!(fault(0).end_code(), 260);
+    }
 
     #[test]
     fn the_tick_is_two_and_a_half_milliseconds() {

@@ -23,6 +23,7 @@ pub mod poly;
 #[cfg(feature = "realtime")]
 pub mod realtime;
 pub mod signal;
+pub mod step_metrics;
 pub mod toml_pos;
 
 pub use control_loop::{ControlLoop, References, run_loop};

@@ -159,6 +159,10 @@ fn self_tuning_adapts_from_a_wrong_initial_model() {
             delta: 0.0001,
             c_bar: 0.0,
             p0: 0.1,
+            dead_zone: None,
+            projection: None,
+            excitation: None,
+            leakage: 0.0,
         },
         ..SelfTuningConfig::default()
     };
@@ -271,6 +275,10 @@ fn non_coprime_estimate_holds_the_last_good_controller() {
             delta: 1e9,
             c_bar: 0.0,
             p0: 0.1,
+            dead_zone: None,
+            projection: None,
+            excitation: None,
+            leakage: 0.0,
         },
         ..SelfTuningConfig::default()
     };

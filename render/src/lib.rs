@@ -6,9 +6,11 @@
 //! - [`rig`]: the 3D rig drawn with wgpu (an egui paint callback) and rendered headless to PNG.
 //! - [`offscreen`]: any egui UI (the whole viewer) rendered to an image without a window.
 //! - [`report`]: PNG plots of runs (plotters): tracking, control with rails, estimates, Fig. 2/9.
+//! - [`compare`]: overlaid PNG plots of several runs (`rig compare`).
 //! - [`demo`]: a demo app shell with synthetic signals (`cargo run -p render --example demo`).
 //! - [`display`]: whether a window can open here.
 
+pub mod compare;
 pub mod demo;
 pub mod display;
 pub mod freq_plot;
@@ -16,6 +18,8 @@ pub mod live;
 pub mod offscreen;
 pub mod plots;
 pub mod report;
+pub mod resid_plot;
 pub mod rig;
 pub mod store;
+pub mod transmit_plot;
 pub mod viewer;

@@ -11,13 +11,14 @@ use crate::mirror::MirroredRig;
 use crate::scenario::{LawSection, LoadedScenario};
 use crate::trace::{TraceLayout, TraceWriter};
 use controller::control_loop::{
-    Clock, ControlLoop, NoClock, RecordError, Recorder, References, TickRecord,
+    Clock, ControlLoop, NoClock, RecordError, Recorder, References, RunEnd, TickRecord,
 };
 use controller::io::{AXES, LinkSummary, RigIo, TICK_S};
 use controller::metrics::{
     Window, amplitude_m, crossing_region_rms_error_m, peak_error_m, peak_region_rms_error_m,
     rail_flips_per_s, rms_error_m, saturation_fraction, suppression_ratio,
 };
+use controller::step_metrics::{StepResponse, step_responses, summarise};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -61,6 +62,9 @@ pub struct RunOutput {
     /// The link statistics of a run against a rig behind a serial link, taken when the loop
     /// ended (`metrics.json`'s `link`); `None` for simulated runs.
     pub link: Option<LinkSummary>,
+    /// Each mass's steps of the reference in the metrics window and the responses to them
+    /// ([`axis_steps`]; `metrics.json`'s `steps`); empty without steps.
+    pub steps: [Vec<StepResponse>; AXES],
 }
 
 /// Errors of a run (the scenario was already checked when loaded).
@@ -181,11 +185,49 @@ impl Recorder for Tee<'_> {
         }
         Ok(())
     }
+
+    fn end(&mut self, end: &RunEnd<'_>) -> Result<(), RecordError> {
+        match self.trace.as_deref_mut() {
+            Some(t) => t.end(end),
+            None => Ok(()),
+        }
+    }
 }
 
-/// The per-mass metrics of docs/design.md §10 over a window.
+/// Each mass's reference steps inside `window` and the responses to them
+/// (`controller::step_metrics`). The level before the run's first tick is 0: the rig starts at
+/// rest at its zero, so a reference that starts elsewhere steps there at t = 0. A window that
+/// starts later takes the reference of the tick before it as the level before.
+pub fn axis_steps(cols: &Columns, window: Window) -> [Vec<StepResponse>; AXES] {
+    let r = window.range(&cols.t_s);
+    std::array::from_fn(|i| {
+        let before = match r.start {
+            0 => 0.0,
+            s => cols.r_m[i][s - 1],
+        };
+        step_responses(
+            &cols.t_s[r.clone()],
+            &cols.r_m[i][r.clone()],
+            &cols.y_m[i][r.clone()],
+            Some(before),
+        )
+    })
+}
+
+/// The per-mass metrics of docs/design.md §10 over a window, with the step-response aggregates
+/// (`m{i}.overshoot_percent`, `m{i}.itae_m_s2`, …, [`StepSummary::named`]) when the reference has
+/// steps there.
+///
+/// [`StepSummary::named`]: controller::step_metrics::StepSummary::named
 pub fn axis_metrics(cols: &Columns, window: Window, rail_v: f64, dt_s: f64) -> Metrics {
     let mut m = Metrics::new();
+    for (i, steps) in axis_steps(cols, window).iter().enumerate() {
+        if let Some(s) = summarise(steps) {
+            for (name, v) in s.named() {
+                m.insert(format!("m{}.{name}", i + 1), v);
+            }
+        }
+    }
     let r = window.range(&cols.t_s);
     for i in 0..AXES {
         let y = &cols.y_m[i][r.clone()];
@@ -287,15 +329,24 @@ fn drive(
             columns: &mut cols,
             trace: writer.as_mut(),
         };
+        // The run lasts `duration_s` of rig time: it ends with the sample of tick N = total − 1
+        // (a rig's tick, which skips the samples lost on the link; k itself in simulation).
         for k in 0..total {
-            if let Err(e) = lp.step(io, &mut *law, &mut refs, &mut tee, clock) {
-                stopped = Some(e.to_string());
-                break;
-            }
+            let tick = match lp.step(io, &mut *law, &mut refs, &mut tee, clock) {
+                Ok((sample, _)) => sample.tick,
+                Err(e) => {
+                    stopped = Some(e.to_string());
+                    break;
+                }
+            };
+            let done = tick.saturating_add(1).max(k + 1).min(total);
             if let Some(p) = progress.as_deref_mut()
-                && ((k + 1) % PROGRESS_EVERY_TICKS == 0 || k + 1 == total)
+                && (done % PROGRESS_EVERY_TICKS == 0 || done == total)
             {
-                p(k + 1, total);
+                p(done, total);
+            }
+            if done == total {
+                break;
             }
         }
     }
@@ -348,6 +399,7 @@ pub fn run_with_rig(
     let link = mirrored.link_summary();
     let dt = mirrored.dt_s();
     let metrics = axis_metrics(&cols, sc.metrics.window, sc.law.u_max_v(), dt);
+    let steps = axis_steps(&cols, sc.metrics.window);
     let output = RunOutput {
         name: sc.name.clone(),
         metrics,
@@ -358,6 +410,7 @@ pub fn run_with_rig(
         identified: None,
         wall_s: start.elapsed().as_secs_f64(),
         link,
+        steps,
     };
     if let Some(d) = &out {
         write_outputs(loaded, &output, d)?;
@@ -459,6 +512,7 @@ pub fn run(loaded: &LoadedScenario, opts: RunOptions<'_>) -> Result<RunOutput, R
         }
         identified = Some(Identified { model, ..res });
     }
+    let steps = axis_steps(&cols, sc.metrics.window);
     let wall_s = start.elapsed().as_secs_f64();
     let output = RunOutput {
         name: sc.name.clone(),
@@ -470,6 +524,7 @@ pub fn run(loaded: &LoadedScenario, opts: RunOptions<'_>) -> Result<RunOutput, R
         identified,
         wall_s,
         link: None,
+        steps,
     };
     if let Some(d) = &out {
         write_outputs(loaded, &output, d)?;
@@ -479,7 +534,8 @@ pub fn run(loaded: &LoadedScenario, opts: RunOptions<'_>) -> Result<RunOutput, R
 
 /// `metrics.json`: the document written beside each trace (schema `rig-metrics/1`). A run
 /// against a serial rig adds `link`: its link statistics as numbers ([`LinkSummary`], names of
-/// docs/design.md §11's timing vocabulary).
+/// docs/design.md §11's timing vocabulary). A run whose reference has steps adds `steps`: per
+/// mass (`m1`, `m2`), each step's response ([`StepResponse`], docs/design.md §10).
 #[derive(Serialize)]
 struct MetricsDoc<'a> {
     schema: &'static str,
@@ -492,6 +548,8 @@ struct MetricsDoc<'a> {
     wall_time_s: f64,
     #[serde(skip_serializing_if = "Option::is_none")]
     link: Option<&'a LinkSummary>,
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    steps: BTreeMap<String, &'a [StepResponse]>,
 }
 
 fn write_outputs(loaded: &LoadedScenario, o: &RunOutput, dir: &Path) -> Result<(), RunError> {
@@ -506,6 +564,13 @@ fn write_outputs(loaded: &LoadedScenario, o: &RunOutput, dir: &Path) -> Result<(
         metrics: &o.metrics,
         wall_time_s: o.wall_s,
         link: o.link.as_ref(),
+        steps: o
+            .steps
+            .iter()
+            .enumerate()
+            .filter(|(_, s)| !s.is_empty())
+            .map(|(i, s)| (format!("m{}", i + 1), s.as_slice()))
+            .collect(),
     };
     let p = dir.join("metrics.json");
     let text = serde_json::to_string_pretty(&doc).map_err(|e| RunError::Output {

@@ -120,6 +120,12 @@ pub fn better(name: &str) -> Better {
         || n == "saturation_fraction"
         || n == "amplitude_m"
         || n == "amplitude_deficit_m"
+        || n == "overshoot_percent"
+        || n == "rise_time_s"
+        || n == "settling_time_s"
+        || n.starts_with("itae_")
+        || n.starts_with("iae_")
+        || n.starts_with("ise_")
     {
         Better::Lower
     } else if n == "suppression_ratio" || n == "fit_percent" {

@@ -9,6 +9,13 @@ use controller::metrics::fit_percent;
 use nalgebra::{Complex, DMatrix};
 use serde::Serialize;
 
+pub mod checks;
+pub mod into;
+pub mod orders;
+pub mod resid;
+pub mod rows;
+pub mod validate;
+
 /// Table 1's diagonal poles (docs/design.md §12): natural frequency [Hz] and |z|, for M1 and M2.
 pub const TABLE1_DIAGONAL_POLES: [(f64, f64); AXES] = [(4.35, 0.9842), (7.27, 0.9906)];
 
@@ -221,7 +228,7 @@ pub fn identify(
 /// The simulated fit per output [%] (MATLAB's `compare`): the model runs free on the recorded
 /// inputs from row `skip` ([`simulate_rows`]) and is compared with the measured outputs after
 /// the rows it took as initial conditions.
-fn simulated_fit(
+pub(crate) fn simulated_fit(
     model: &ArxModel,
     y_m: [&[f64]; AXES],
     u_applied_v: [&[f64]; AXES],
@@ -256,7 +263,7 @@ impl std::fmt::Display for OrNa {
 
 /// The fit [%] when there is one: `None` for a constant output or a diverged (non-finite)
 /// simulation, never NaN or −∞.
-fn finite_fit(y: &[f64], y_hat: &[f64]) -> Option<f64> {
+pub(crate) fn finite_fit(y: &[f64], y_hat: &[f64]) -> Option<f64> {
     fit_percent(y, y_hat).filter(|f| f.is_finite())
 }
 
@@ -344,7 +351,7 @@ pub fn simulate_rows(
 }
 
 /// The rig's tick of each row, when the trace has a `tick` column (every trace `rig` writes does).
-fn trace_ticks(trace: &TraceReader) -> Option<Vec<u64>> {
+pub(crate) fn trace_ticks(trace: &TraceReader) -> Option<Vec<u64>> {
     trace
         .column("tick")
         .map(|c| c.iter().map(|v| v.max(0.0) as u64).collect())

@@ -22,6 +22,7 @@
 //! * [`experiment`]: the headless runner, metrics, the uncontrolled baseline.
 //! * [`trace`]: the streaming CSV trace and its reader.
 //! * [`identify`]: offline least squares from recorded data.
+//! * [`export`]: traces as MCAP (Foxglove, PlotJuggler) and MAT v5 files, and the columns' units.
 //!
 //! All three plants implement [`controller::RigIo`] with the timing contract of
 //! [`controller::io`], so any law runs on any of them unchanged. Everything is deterministic:
@@ -38,6 +39,7 @@ pub mod assets;
 pub mod build;
 pub mod config;
 pub mod experiment;
+pub mod export;
 pub mod golden;
 pub mod identify;
 pub mod linear;
@@ -49,6 +51,7 @@ pub mod scenario;
 pub mod sensors;
 pub mod sweep;
 pub mod trace;
+pub mod transmissibility;
 
 pub use arx_plant::ArxPlant;
 pub use config::{

@@ -1,9 +1,36 @@
 //! Traces: every channel at every tick, streamed to CSV as the run goes (docs/design.md §10).
 //!
-//! Rows are flushed every [`FLUSH_EVERY_TICKS`] ticks and at the end, so a killed run leaves a
-//! readable file whose last complete row is at most a quarter second old; [`TraceReader`]
-//! tolerates a truncated last line. Beside `NAME.csv` the writer puts `NAME.units.json`, the
-//! units dictionary of that very file ([`TraceLayout::dictionary`]).
+//! Beside `NAME.csv` the writer puts `NAME.units.json`, the units dictionary of that very file
+//! ([`TraceLayout::dictionary`]).
+//!
+//! # What survives a kill
+//!
+//! The writer hands its rows to the operating system ([`TraceWriter::flush`]) whenever
+//! [`FLUSH_INTERVAL_S`] (50 ms) of wall clock have passed since it last did, checked after
+//! every row, and at least every [`FLUSH_EVERY_TICKS`] rows; it flushes at once after a run's
+//! end row ([`Recorder::end`]) and when it is dropped. A process killed outright (`kill -9`, a
+//! crash) therefore loses only rows it recorded during the last 50 ms of wall clock before its
+//! newest row (at 400 Hz: at most 20 rows, plus the one being written); the file's page-cache
+//! copy survives the process. [`TraceReader`] tolerates the truncated last line such a kill can
+//! leave. The check is one `Instant::now()` per row, taken after the loop's `RigIo::submit`
+//! (off the rig's deadline); simulated runs, which run much faster than real time, follow the
+//! same rule, so their rows change only in when they reach the file.
+//!
+//! # How a stopped run ends
+//!
+//! When the rig stops a run (a latched rig fault such as the watchdog or an e-stop, a stale
+//! link, a disconnect, an interrupted host), the loop hands the writer a
+//! [`controller::control_loop::RunEnd`] and the writer adds one **end row** to traces with link
+//! columns or an `event` column (rig traces, viewer recordings; a simulated `rig run` trace
+//! stays as it was): `tick` and `t_s` one tick after the last sample (the first tick the loop
+//! did not complete), `rig_fault_code` the end code (the rig's fault code, or a host-side code
+//! ≥ 256: 256 stale link, 257 disconnected, 258 interrupted, 259 invalid plant state, 260 other;
+//! [`controller::io::end_code`], docs/protocol.md §10), `link_state` and the host's counters as
+//! they were at the end, the rig's counters of its last sample, `event` `end=NAME`
+//! (`end=watchdog`, `end=link_stale`, …) where the layout has events, and every other cell empty
+//! (no sample was taken). So a trace agrees with its run's `metrics.json` about why it ended.
+//! [`TraceReader::end_row`] finds it and [`TraceReader::without_end_row`] drops it (for
+//! consumers that need a sample in every row, such as `rig identify`).
 //!
 //! # Units and names
 //!
@@ -39,7 +66,7 @@
 //! | `model_f{j}_hz`, `model_z{j}_abs` | Hz, 1 | the estimate's open-loop pole pairs, by frequency |
 //! | `law_compute_s` | s | the law's compute time, wall clock (only where measured: rig runs, viewer recordings) |
 //! | `event` | text | what changed before this tick's step, `;`-separated (`law=pid`, `zeta_m1=0.9`, `estop=on`, `reset=rig`); empty on most rows (viewer recordings only) |
-//! | `rig_missed_cmds`, `rig_late_ticks`, `rig_fault_code` | 1 | the rig's own counts of the commands it missed and of its late ticks, its fault code (rig traces) |
+//! | `rig_missed_cmds`, `rig_late_ticks`, `rig_fault_code` | 1 | the rig's own counts of the commands it missed and of its late ticks, its fault code; in an end row the end code (rig traces) |
 //! | link columns | s, 1 | [`LINK_COLUMNS`] (rig traces) |
 //! | `y{i}_twin_m`, `y{i}_residual_m` | m | the shadow twin's position and measured minus twin (rig traces) |
 //!
@@ -58,12 +85,13 @@
 //! it read as before.
 
 use controller::arx::{OutputUnit, pole_frequency_hz};
-use controller::control_loop::{RecordError, Recorder, TickRecord};
-use controller::io::AXES;
+use controller::control_loop::{RecordError, Recorder, RunEnd, TickRecord};
+use controller::io::{AXES, RigStatus};
 use serde::Serialize;
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
+use std::time::Instant;
 
 /// The link columns of a rig trace: state (0 disconnected, 1 handshaking, 2 up, 3 stale), the
 /// rig-measured round trip [s] (empty on ticks that started no command), arrival jitter [s], and
@@ -101,8 +129,13 @@ pub const LEGACY_COLUMNS: [(&str, &str, f64); 10] = [
 /// numeric [`TraceReader::column`] is all NaN).
 pub const TEXT_COLUMNS: [&str; 1] = ["event"];
 
-/// Rows between flushes: 100 ticks = 0.25 s at 400 Hz.
+/// Rows between flushes at most: 100 ticks = 0.25 s at 400 Hz (an upper bound beside
+/// [`FLUSH_INTERVAL_S`], which decides on a rig running in real time).
 pub const FLUSH_EVERY_TICKS: u64 = 100;
+
+/// Wall clock between flushes at most [s]: a row is handed to the operating system by the first
+/// row recorded 50 ms or more after the last flush (module docs, "What survives a kill").
+pub const FLUSH_INTERVAL_S: f64 = 0.050;
 
 /// Unit names of the dictionary and the name suffix each one asks for (`"1"`: a pure number, no
 /// suffix).
@@ -417,7 +450,8 @@ impl TraceLayout {
                     if is_b { b_unit } else { "1" },
                     format!(
                         "θ estimate {short} (row {row}, {} coefficient; paper layout, model in {} \
-                         and V)",
+                         and V): θ(k), the model row k's command was designed from (θ(0) until \
+                         the first update, at tick max(na, nb))",
                         if is_b { "B" } else { "A" },
                         a.unit.symbol()
                     ),
@@ -548,14 +582,18 @@ impl TraceLayout {
                 &mut c,
                 "rig_fault_code",
                 "1",
-                "the rig's latched fault code (0 = none; docs/protocol.md)",
+                "the rig's latched fault code (0 = none; docs/protocol.md §10); in a stopped run's \
+                 end row (its last, with empty sample cells) the end code: the rig's fault code \
+                 (1 watchdog, 2 e-stop, …) or the host's (256 stale link, 257 disconnected, 258 \
+                 interrupted, 259 invalid plant state, 260 other)",
                 AT_SAMPLE,
             );
             let link: [(&str, &'static str, &str, &'static str); 7] = [
                 (
                     "link_state",
                     "1",
-                    "link state code: 0 disconnected, 1 handshaking, 2 up, 3 stale",
+                    "link state code: 0 disconnected, 1 handshaking, 2 up, 3 stale (in an end \
+                     row: the state the run ended in)",
                     AT_SAMPLE,
                 ),
                 (
@@ -775,6 +813,11 @@ pub struct TraceWriter {
     per_m: f64,
     /// The `event` text of the next row.
     event: String,
+    /// The last row's sample: tick, rig time [s] and the rig's counters (for the end row).
+    last: Option<(u64, f64, RigStatus)>,
+    /// Rows since the last flush, and when it was.
+    unflushed: u64,
+    flushed_at: Instant,
 }
 
 fn fmt(v: f64) -> String {
@@ -825,6 +868,9 @@ impl TraceWriter {
             rows: 0,
             row: Vec::with_capacity(cols.len()),
             event: String::new(),
+            last: None,
+            unflushed: 0,
+            flushed_at: Instant::now(),
         })
     }
 
@@ -864,10 +910,70 @@ impl TraceWriter {
 
     /// Flushes everything written so far to the file.
     pub fn flush(&mut self) -> Result<(), TraceError> {
+        self.unflushed = 0;
+        self.flushed_at = Instant::now();
         self.out.flush().map_err(|e| TraceError::Io {
             path: self.path.display().to_string(),
             message: e.to_string(),
         })
+    }
+
+    /// Flushes when [`FLUSH_INTERVAL_S`] of wall clock or [`FLUSH_EVERY_TICKS`] rows have passed
+    /// since the last flush (called after every row).
+    fn flush_if_due(&mut self) -> Result<(), TraceError> {
+        if self.unflushed >= FLUSH_EVERY_TICKS
+            || self.flushed_at.elapsed().as_secs_f64() >= FLUSH_INTERVAL_S
+        {
+            self.flush()
+        } else {
+            Ok(())
+        }
+    }
+
+    fn write_row(&mut self) -> Result<(), TraceError> {
+        self.out
+            .write_record(&self.row)
+            .map_err(|e| TraceError::Io {
+                path: self.path.display().to_string(),
+                message: e.to_string(),
+            })?;
+        self.rows += 1;
+        self.unflushed += 1;
+        Ok(())
+    }
+
+    /// Fills the end row of a stopped run (module docs, "How a stopped run ends").
+    fn fill_end_row(&mut self, end: &RunEnd<'_>) {
+        let names = self.layout.columns();
+        let mut r = vec![String::new(); names.len()];
+        let mut put = |name: &str, v: String| {
+            if let Some(i) = names.iter().position(|n| n == name) {
+                r[i] = v;
+            }
+        };
+        let (tick, t_s) = match self.last {
+            Some((k, t, _)) => (k + 1, t + self.layout.dt_s),
+            None => (0, 0.0),
+        };
+        put("tick", tick.to_string());
+        put("t_s", fmt(t_s));
+        if let Some((_, _, st)) = &self.last {
+            put("rig_missed_cmds", st.missed_cmds.to_string());
+            put("rig_late_ticks", st.late_ticks.to_string());
+        }
+        put("rig_fault_code", end.code.to_string());
+        if let Some(k) = &end.link {
+            put("link_state", k.health.code().to_string());
+            put("frame_errors", k.frame_errors.to_string());
+            put("link_lost_samples", k.link_lost_samples.to_string());
+            put("reconnects", k.reconnects.to_string());
+            put("host_late_ticks", k.host_late_ticks.to_string());
+        }
+        if self.layout.events {
+            self.note_event(&end.event());
+            put("event", std::mem::take(&mut self.event));
+        }
+        self.row = r;
     }
 
     fn fill_row(&mut self, rec: &TickRecord<'_>) {
@@ -995,17 +1101,20 @@ impl Recorder for TraceWriter {
     /// Fails with a [`TraceError`] when the row cannot be written.
     fn record(&mut self, rec: &TickRecord<'_>) -> Result<(), RecordError> {
         self.fill_row(rec);
-        self.out.write_record(&self.row).map_err(|e| {
-            RecordError::new(TraceError::Io {
-                path: self.path.display().to_string(),
-                message: e.to_string(),
-            })
-        })?;
-        self.rows += 1;
-        if self.rows % FLUSH_EVERY_TICKS == 0 {
-            self.flush().map_err(RecordError::new)?;
+        self.write_row().map_err(RecordError::new)?;
+        let st = rec.sample;
+        self.last = Some((st.tick, st.t_s, st.status));
+        self.flush_if_due().map_err(RecordError::new)
+    }
+
+    /// Writes the end row (module docs, "How a stopped run ends") to traces with link or event
+    /// columns, and flushes.
+    fn end(&mut self, end: &RunEnd<'_>) -> Result<(), RecordError> {
+        if self.layout.link || self.layout.events {
+            self.fill_end_row(end);
+            self.write_row().map_err(RecordError::new)?;
         }
-        Ok(())
+        self.flush().map_err(RecordError::new)
     }
 }
 
@@ -1187,6 +1296,30 @@ impl TraceReader {
         self.len() == 0
     }
 
+    /// The index of a stopped run's end row (module docs, "How a stopped run ends"): the last
+    /// row, when it has no sample (`y1_m` empty). `None` for a run that ended normally or was
+    /// killed, and for traces without `y1_m`.
+    pub fn end_row(&self) -> Option<usize> {
+        let y = self.column("y1_m")?;
+        let last = y.len().checked_sub(1)?;
+        y[last].is_nan().then_some(last)
+    }
+
+    /// The trace without its end row ([`TraceReader::end_row`]), for consumers that need a
+    /// sample in every row (an identification, a replay).
+    #[must_use]
+    pub fn without_end_row(mut self) -> Self {
+        if let Some(n) = self.end_row() {
+            for c in &mut self.columns {
+                c.truncate(n);
+            }
+            for (_, t) in &mut self.texts {
+                t.truncate(n);
+            }
+        }
+        self
+    }
+
     /// Whether the last line was incomplete (the writer was killed) and dropped.
     pub fn truncated(&self) -> bool {
         self.truncated
@@ -1203,7 +1336,7 @@ mod tests {
     use super::*;
     use controller::arx::ArxModel;
     use controller::design::DesignSpec;
-    use controller::io::{Command, Sample};
+    use controller::io::{Command, LinkHealth, LinkInfo, RigIoError, Sample};
     use controller::law::{ControlLaw, FixedRst};
 
     const TABLE1: &str = include_str!("../../assets/models/table1.toml");
@@ -1540,5 +1673,145 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("n.csv:2") && e.contains("`t_s`"), "{e}");
+    }
+
+    /// Records `n` ticks of a fixed RST law with a link `state` and the rig's counters.
+    fn record_rig_rows(w: &mut TraceWriter, law: &FixedRst, n: u64, link: Option<LinkInfo>) {
+        for k in 0..n {
+            let s = Sample {
+                tick: 10 + 2 * k,
+                t_s: (10 + 2 * k) as f64 * 0.0025,
+                y_m: [1e-4, -1e-4],
+                applied_v: [0.5, -0.5],
+                status: RigStatus {
+                    missed_cmds: 3,
+                    late_ticks: 4,
+                    armed: true,
+                    ..Default::default()
+                },
+            };
+            w.record(&TickRecord {
+                sample: &s,
+                reference_m: [0.0, 0.0],
+                command: Command { volts: [1.0, 0.0] },
+                diagnostics: law.diagnostics(),
+                truth: None,
+                compute_s: 1e-5,
+                law,
+                link,
+                shadow_m: Some([0.0, 0.0]),
+            })
+            .unwrap();
+        }
+    }
+
+    #[test]
+    fn a_stopped_run_ends_with_a_row_of_its_end_code_and_link_state() {
+        let model = ArxModel::from_toml_str(TABLE1, "t").unwrap();
+        let law = FixedRst::new(model, DesignSpec::default()).unwrap();
+        let up = LinkInfo {
+            health: LinkHealth::Up,
+            link_lost_samples: 5,
+            ..Default::default()
+        };
+        let stale = LinkInfo {
+            health: LinkHealth::Stale,
+            link_lost_samples: 9,
+            host_late_ticks: 2,
+            ..Default::default()
+        };
+        let error = RigIoError::LinkStale {
+            elapsed_ms: 20.1,
+            limit_ms: 20.0,
+        };
+        let end = RunEnd {
+            tick: 3,
+            error: &error,
+            code: error.end_code(),
+            link: Some(stale),
+        };
+        // A rig trace, and a viewer recording (events) of the same rig.
+        for events in [false, true] {
+            let path = tmp(&format!("end{events}"));
+            let mut layout = TraceLayout::for_arx(2, 2, 2, 0.0025)
+                .without_estimator()
+                .with_rig_columns()
+                .with_compute_time();
+            if events {
+                layout = layout.with_events();
+            }
+            let mut w = TraceWriter::create(&path, layout).unwrap();
+            record_rig_rows(&mut w, &law, 3, Some(up));
+            w.end(&end).unwrap();
+            // Flushed at once: read while the writer is still open.
+            let r = TraceReader::open(&path).unwrap();
+            assert_eq!(r.len(), 4);
+            assert_eq!(r.end_row(), Some(3));
+            let at = |name: &str| r.column(name).unwrap()[3];
+            // One tick after the last sample (tick 14, t = 35 ms), no sample cells.
+            assert_eq!(at("tick"), 15.0);
+            assert!((at("t_s") - 15.0 * 0.0025).abs() < 1e-12, "{}", at("t_s"));
+            for c in [
+                "y1_m",
+                "r2_m",
+                "u1_v",
+                "u1_applied_v",
+                "a11",
+                "y1_twin_m",
+                "rtt_s",
+            ] {
+                assert!(at(c).is_nan(), "{c}");
+            }
+            assert_eq!(at("rig_fault_code"), 256.0);
+            assert_eq!(at("link_state"), 3.0);
+            assert_eq!(at("link_lost_samples"), 9.0);
+            assert_eq!(at("host_late_ticks"), 2.0);
+            assert_eq!((at("rig_missed_cmds"), at("rig_late_ticks")), (3.0, 4.0));
+            // The rows before it are untouched.
+            assert_eq!(r.column("rig_fault_code").unwrap()[2], 0.0);
+            assert_eq!(r.column("link_state").unwrap()[2], 2.0);
+            match r.text_column("event") {
+                Some(ev) => {
+                    assert!(events);
+                    assert_eq!(ev[3], "end=link_stale");
+                }
+                None => assert!(!events),
+            }
+            let kept = r.without_end_row();
+            assert_eq!(kept.len(), 3);
+            assert_eq!(kept.end_row(), None);
+            assert!(kept.column("y1_m").unwrap().iter().all(|v| v.is_finite()));
+        }
+        // A simulated trace (no link, no event column) is left as it was.
+        let path = tmp("end-sim");
+        let mut w = TraceWriter::create(&path, TraceLayout::for_arx(2, 2, 2, 0.0025)).unwrap();
+        record_rig_rows(&mut w, &law, 3, None);
+        w.end(&end).unwrap();
+        let r = TraceReader::open(&path).unwrap();
+        assert_eq!((r.len(), r.end_row()), (3, None));
+    }
+
+    #[test]
+    fn rows_reach_the_file_once_50_ms_of_wall_clock_passed() {
+        let model = ArxModel::from_toml_str(TABLE1, "t").unwrap();
+        let law = FixedRst::new(model, DesignSpec::default()).unwrap();
+        let path = tmp("flush");
+        let layout = TraceLayout::for_arx(2, 2, 2, 0.0025).with_rig_columns();
+        let mut w = TraceWriter::create(&path, layout).unwrap();
+        let on_disk = || TraceReader::open(&path).unwrap().len();
+        record_rig_rows(&mut w, &law, 1, None);
+        // (Within 50 ms of the header's flush the row may still be buffered; a stall of this
+        // machine may have flushed it. Only the rule's consequence is asserted.)
+        std::thread::sleep(std::time::Duration::from_secs_f64(FLUSH_INTERVAL_S + 0.005));
+        record_rig_rows(&mut w, &law, 1, None);
+        // Far fewer rows than FLUSH_EVERY_TICKS, but the wall clock said flush.
+        assert_eq!(on_disk(), 2);
+        // The row bound holds as well, whatever the clock: 100 rows without a pause are flushed
+        // by the 100th.
+        let before = on_disk();
+        record_rig_rows(&mut w, &law, FLUSH_EVERY_TICKS, None);
+        assert!(on_disk() >= before + FLUSH_EVERY_TICKS as usize - 1);
+        drop(w);
+        assert_eq!(on_disk(), 2 + FLUSH_EVERY_TICKS as usize);
     }
 }

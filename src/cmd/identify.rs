@@ -2,7 +2,9 @@
 
 use anyhow::{Context, Result};
 use clap::Args;
-use sim::identify::{TABLE1_DIAGONAL_POLES, identify_trace};
+use sim::identify::TABLE1_DIAGONAL_POLES;
+use sim::identify::resid::MAX_LAG;
+use sim::identify::validate::{Analysis, Options, analyse_trace};
 use sim::trace::TraceReader;
 use std::path::PathBuf;
 
@@ -28,6 +30,19 @@ pub struct IdentifyArgs {
     /// the extension `.png`).
     #[arg(long)]
     pub no_plot: bool,
+    /// Validate on this trace (the simulated and one-step-ahead fit on data the model never saw).
+    #[arg(long, value_name = "TRACE.csv", conflicts_with = "holdout")]
+    pub validate: Option<PathBuf>,
+    /// Hold out the last FRACTION of the trace (after --skip-s) for validation, e.g. 0.3.
+    #[arg(long, value_name = "FRACTION")]
+    pub holdout: Option<f64>,
+    /// Write the model beside this scenario and point its `[law] model` at it (relative path,
+    /// the rest of the file kept).
+    #[arg(long, value_name = "SCENARIO.toml", conflicts_with = "out")]
+    pub into: Option<PathBuf>,
+    /// With --into: overwrite the model file if it exists.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// Runs `rig identify`.
@@ -39,17 +54,33 @@ pub fn run(args: &IdentifyArgs) -> Result<()> {
             args.nb
         );
     }
-    let trace = TraceReader::open(&args.data)?;
+    // A stopped run's end row has no sample: the identification ends with the last one.
+    let trace = TraceReader::open(&args.data)?.without_end_row();
     if trace.truncated() {
         eprintln!(
             "warning: {}: the last line was incomplete (a killed run?) and was ignored",
             args.data.display()
         );
     }
-    let id = identify_trace(&trace, args.na, args.nb, args.skip_s)
-        .with_context(|| format!("identifying from {}", args.data.display()))?;
-    for w in &id.warnings {
-        eprintln!("warning: {}: {w}", args.data.display());
+    let vtrace = match &args.validate {
+        Some(p) => Some(TraceReader::open(p)?),
+        None => None,
+    };
+    let analysis = analyse_trace(
+        &trace,
+        &Options {
+            na: args.na,
+            nb: args.nb,
+            skip_s: args.skip_s,
+            holdout: args.holdout,
+            validate: vtrace.as_ref().zip(args.validate.as_deref()),
+            orders: true,
+        },
+    )
+    .with_context(|| format!("identifying from {}", args.data.display()))?;
+    let id = &analysis.id;
+    for w in &analysis.warnings {
+        eprintln!("warning: {}: {}", args.data.display(), w.text);
     }
     let out = args.out.clone().unwrap_or_else(|| {
         args.data
@@ -62,17 +93,39 @@ pub fn run(args: &IdentifyArgs) -> Result<()> {
         .clone()
         .with_name("identified")
         .with_description(format!(
-            "Identified by `rig identify` from {} ({} samples, offline LS, ARX({}, {}))",
+            "Identified by `rig identify` from {} ({} samples, offline LS, ARX({}, {})){}",
             args.data.display(),
             id.samples,
             args.na,
-            args.nb
+            args.nb,
+            validation_note(&analysis)
         ));
+    let out = match &args.into {
+        Some(scenario) => {
+            let path = sim::identify::into::into_scenario(
+                scenario,
+                &args.data,
+                &model.to_toml_string(),
+                args.force,
+            )?;
+            println!(
+                "{}: [law] model now points at {}",
+                scenario.display(),
+                path.file_name()
+                    .map(|f| f.to_string_lossy())
+                    .unwrap_or_default()
+            );
+            path
+        }
+        None => out,
+    };
     if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir)
             .with_context(|| format!("creating the folder {}", dir.display()))?;
     }
-    model.write_toml_file(&out)?;
+    if args.into.is_none() {
+        model.write_toml_file(&out)?;
+    }
     println!(
         "Identified a 2x2 ARX({}, {}) from {} samples of {}",
         args.na,
@@ -87,6 +140,28 @@ pub fn run(args: &IdentifyArgs) -> Result<()> {
         );
     }
     println!("Model written to {}", out.display());
+    let json = out.with_extension("json");
+    std::fs::write(&json, report_json(&analysis, args).to_string() + "\n")
+        .with_context(|| format!("writing {}", json.display()))?;
+    println!("Report written to {}", json.display());
+    if !args.no_plot {
+        let png = out.with_file_name(format!(
+            "{}-resid.png",
+            out.file_stem()
+                .map(|s| s.to_string_lossy())
+                .unwrap_or_default()
+        ));
+        render::resid_plot::resid_plot(
+            &analysis.residuals,
+            &png,
+            &format!(
+                "Residuals of ARX({}, {}) on {}",
+                args.na, args.nb, analysis.residuals_on
+            ),
+        )
+        .with_context(|| format!("writing {}", png.display()))?;
+        println!("Residual plot written to {}", png.display());
+    }
     if !args.no_plot {
         let png = out.with_extension("png");
         let y_hat = sim::identify::simulate_on_trace(&model, &trace)
@@ -104,7 +179,68 @@ pub fn run(args: &IdentifyArgs) -> Result<()> {
         .with_context(|| format!("writing {}", png.display()))?;
         println!("Plot written to {}", png.display());
     }
-    println!("\n{}", fit_report(&id));
+    println!("\n{}", fit_report(id));
+    if let Some(v) = &analysis.validation {
+        println!(
+            "Validation on {} ({} rows):\n  simulated fit:      y1 {}, y2 {}\n  one-step-ahead fit: y1 {}, y2 {}",
+            v.source,
+            v.rows,
+            pct(v.fit_percent[0]),
+            pct(v.fit_percent[1]),
+            pct(v.prediction_fit_percent[0]),
+            pct(v.prediction_fit_percent[1])
+        );
+    }
+    let r = &analysis.residuals;
+    println!(
+        "\nResidual test on {} (N = {}, 99 % band ±{:.4}; pass: at most 1 of the {MAX_LAG} \
+         auto-correlation lags and 1 of the {} cross-correlation lags τ = 0…{MAX_LAG} per input \
+         outside):",
+        analysis.residuals_on,
+        r.samples,
+        r.band,
+        MAX_LAG + 1
+    );
+    for i in 0..2 {
+        println!("  {}", r.summary(i));
+    }
+    if let Some(t) = &analysis.orders {
+        println!(
+            "\nOrders and delays ({} common equations; V = det of the residual covariance [mm⁴], \
+             FPE = V(1+p/N)/(1−p/N), AIC = N ln V + 2p, p = 4(na+nb)):",
+            t.samples
+        );
+        println!(
+            "  {:>2} {:>2} {:>2} {:>3} {:>12} {:>12} {:>12}",
+            "na", "nb", "d", "p", "V", "FPE", "AIC"
+        );
+        let chosen = t.find(args.na, args.nb, 2);
+        for (k, row) in t.rows.iter().enumerate() {
+            let mut mark = Vec::new();
+            if Some(k) == chosen {
+                mark.push("<- chosen");
+            }
+            if k == t.best_aic {
+                mark.push("<- AIC best");
+            }
+            println!(
+                "  {:>2} {:>2} {:>2} {:>3} {:>12.4e} {:>12.4e} {:>12.1}  {}",
+                row.na,
+                row.nb,
+                row.d,
+                row.params,
+                row.loss,
+                row.fpe,
+                row.aic,
+                mark.join(" ")
+            );
+        }
+        let b = t.rows[t.best_aic];
+        println!(
+            "  AIC best: na = {}, nb = {}, d = {} (the model file's d is 2: B₀ = 0 on the applied voltage)",
+            b.na, b.nb, b.d
+        );
+    }
     println!("\nDiagonal poles vs the paper's Table 1:");
     println!(
         "  {:<6} {:>12} {:>12} {:>12} {:>12}",
@@ -133,6 +269,53 @@ pub fn run(args: &IdentifyArgs) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// A fit [%] for a report, or `n/a`.
+fn pct(f: Option<f64>) -> String {
+    f.map_or_else(|| "n/a".to_string(), |f| format!("{f:.2} %"))
+}
+
+/// The validation fits for the model's description (its metadata).
+fn validation_note(a: &Analysis) -> String {
+    a.validation.as_ref().map_or_else(String::new, |v| {
+        format!(
+            "; validated on {}: simulated fit y1 {}, y2 {}; one-step-ahead y1 {}, y2 {}",
+            v.source,
+            pct(v.fit_percent[0]),
+            pct(v.fit_percent[1]),
+            pct(v.prediction_fit_percent[0]),
+            pct(v.prediction_fit_percent[1])
+        )
+    })
+}
+
+/// The JSON report beside the model: fits, validation, residual test, order table, warnings.
+fn report_json(a: &Analysis, args: &IdentifyArgs) -> serde_json::Value {
+    let r = &a.residuals;
+    serde_json::json!({
+        "data": args.data.display().to_string(),
+        "na": args.na,
+        "nb": args.nb,
+        "samples": a.id.samples,
+        "estimation_rows": [a.estimation_rows.0, a.estimation_rows.1],
+        "fit_percent": a.id.fit_percent,
+        "prediction_fit_percent": a.id.prediction_fit_percent,
+        "max_pole_abs": a.id.max_pole_abs,
+        "validation": a.validation,
+        "residual_test": {
+            "on": a.residuals_on,
+            "samples": r.samples,
+            "band": r.band,
+            "pass": [r.passes(0), r.passes(1)],
+            "auto_outside": r.auto_outside,
+            "cross_outside": r.cross_outside,
+            "feedback_outside": r.feedback_outside,
+        },
+        "condition_number": a.condition_number,
+        "orders": a.orders,
+        "warnings": a.warnings,
+    })
 }
 
 /// The fit lines: the simulated fit (MATLAB `compare`), the one-step-ahead fit, and, for an

@@ -3,13 +3,16 @@
 pub mod assets;
 pub mod bench;
 pub mod commission;
+pub mod compare;
 pub mod design;
 pub mod emulate;
+pub mod export;
 pub mod identify;
 pub mod paper;
 pub mod regress;
 pub mod run;
 pub mod sweep;
+pub mod transmissibility;
 pub mod view;
 
 /// The bridge's settings from a scenario's `[serial]` section (the other settings keep the

@@ -2,6 +2,7 @@
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
+use controller::io::{Axes, Command, LinkInfo, LinkSummary, RigIo, RigIoError, Sample, TrueState};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use sim::experiment::{self, Metrics, RunOptions, RunOutput};
 use sim::scenario::LoadedScenario;
@@ -27,6 +28,43 @@ pub struct RunArgs {
     /// With `[serial]`: clear a latched rig fault (watchdog, soft limit, e-stop) before arming.
     #[arg(long)]
     pub clear_fault: bool,
+}
+
+/// A rig whose next exchange fails with [`RigIoError::Interrupted`] once Ctrl-C or SIGTERM came
+/// (`commission::interrupt`); everything else goes to the rig.
+struct Interruptible<R>(R);
+
+impl<R: RigIo> RigIo for Interruptible<R> {
+    fn dt_s(&self) -> f64 {
+        self.0.dt_s()
+    }
+    fn exchange(&mut self, command: &Command) -> Result<Sample, RigIoError> {
+        if super::commission::interrupt::interrupted() {
+            return Err(RigIoError::Interrupted("Ctrl-C or SIGTERM".into()));
+        }
+        self.0.exchange(command)
+    }
+    fn submit(&mut self, command: &Command) -> Result<(), RigIoError> {
+        self.0.submit(command)
+    }
+    fn true_state(&self) -> Option<TrueState> {
+        self.0.true_state()
+    }
+    fn link(&self) -> Option<LinkInfo> {
+        self.0.link()
+    }
+    fn link_summary(&self) -> Option<LinkSummary> {
+        self.0.link_summary()
+    }
+    fn shadow_m(&self) -> Option<Axes> {
+        self.0.shadow_m()
+    }
+    fn recover(&mut self) -> Result<(), RigIoError> {
+        self.0.recover()
+    }
+    fn is_clock_master(&self) -> bool {
+        self.0.is_clock_master()
+    }
 }
 
 /// Arguments of `rig check`.
@@ -83,7 +121,10 @@ pub fn run_one(
                 controller::realtime::DEFAULT_PRIORITY,
             );
             let mut rig = super::connect_rig(serial, clear_fault)?;
-            let out = experiment::run_with_rig(loaded, &mut rig, opts);
+            // From here on Ctrl-C or SIGTERM ends the run in order: the loop stops at the next
+            // tick, the trace gets its end row (code 258, interrupted), the rig is disarmed.
+            super::commission::interrupt::install()?;
+            let out = experiment::run_with_rig(loaded, &mut Interruptible(&mut rig), opts);
             drop(rt);
             // Leave the rig disarmed at 0 V whatever happened.
             let _ = rig.disarm();
@@ -209,6 +250,11 @@ pub fn run(args: &RunArgs) -> Result<()> {
         };
         for w in &loaded.warnings {
             eprintln!("warning: {w}");
+        }
+        if loaded.scenario.serial.is_some() && super::commission::interrupt::interrupted() {
+            eprintln!("interrupted: {} not run", path.display());
+            failures += 1;
+            continue;
         }
         let dir = args.out.join(&loaded.scenario.name);
         match run_one(&loaded, &dir, args.no_plots, args.quiet, args.clear_fault) {

@@ -26,9 +26,14 @@ pub struct SweepArgs {
     /// lambda, c1, c2, a_bar, delta, c_bar, p0, kp1, ki1, kd1, kp2, seed.
     #[arg(long)]
     pub grid: Option<String>,
-    /// The metric for the heatmap (default m1.rms_error_m).
-    #[arg(long, default_value = "m1.rms_error_m")]
-    pub metric: String,
+    /// The metric(s) to plot (default m1.rms_error_m), comma-separated or repeated: over one
+    /// parameter, one line each on one plot; over two, one heatmap each.
+    #[arg(long, default_value = "m1.rms_error_m", value_delimiter = ',', num_args = 1..)]
+    pub metric: Vec<String>,
+    /// A logarithmic x axis on a line plot (the default when the grid's values are evenly spaced
+    /// in log, e.g. 'lambda=0.9|0.99|0.999' is not but 'delta=1e-5|1e-4|1e-3' is).
+    #[arg(long)]
+    pub log_x: bool,
     /// Output directory (sweep.csv, or sweep-shard-I-of-N.csv, and the heatmap).
     #[arg(long, default_value = "out/sweep")]
     pub out: PathBuf,
@@ -415,56 +420,126 @@ pub fn run(args: &SweepArgs) -> Result<()> {
         p.display()
     );
     // The plot needs the whole grid.
-    if shard.is_none() && grid.axes.len() <= 2 {
-        let values: Vec<f64> = results
-            .iter()
-            .map(|r| r.metrics.get(&args.metric).copied().unwrap_or(f64::NAN))
-            .collect();
-        if values.iter().all(|v| v.is_nan()) {
-            eprintln!("warning: no grid point produced `{}`; no plot", args.metric);
+    if shard.is_none() {
+        for (kind, p) in plot(&grid, &results, &args.metric, args.log_x, &args.out)? {
+            println!("{kind} -> {}", p.display());
+        }
+    }
+    Ok(())
+}
+
+/// The best value of `metric` over `results`, in the metric's sense ([`sim::golden::better`]):
+/// `(its point, its value, "lowest (best)" / "highest (best)" / "lowest")`.
+fn best<'a>(
+    results: &'a [sim::sweep::PointResult],
+    metric: &str,
+) -> Option<(&'a sim::sweep::PointResult, f64, &'static str)> {
+    let finite = results
+        .iter()
+        .filter_map(|r| r.metrics.get(metric).map(|v| (r, *v)))
+        .filter(|(_, v)| v.is_finite());
+    match sim::golden::better(metric) {
+        sim::golden::Better::Higher => finite
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|(r, v)| (r, v, "highest (best)")),
+        sim::golden::Better::Lower => finite
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|(r, v)| (r, v, "lowest (best)")),
+        sim::golden::Better::Neither => finite
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|(r, v)| (r, v, "lowest")),
+    }
+}
+
+/// Draws the sweep's plots into `out` and prints each metric's best point: over one parameter
+/// (axes with a single value do not count) one line plot of all `metrics`,
+/// `sweep-{metric}.png` (metrics joined by `+`); over two, one heatmap per metric with the values
+/// in its cells; over none or more than two, no plot. Returns the files written, each with its
+/// kind (`line plot`, `heatmap`).
+fn plot(
+    grid: &Grid,
+    results: &[sim::sweep::PointResult],
+    metrics: &[String],
+    log_x: bool,
+    out: &Path,
+) -> Result<Vec<(&'static str, PathBuf)>> {
+    let label = |a: &sim::sweep::Axis| {
+        if a.name == a.path {
+            a.name.clone()
         } else {
-            let plot = args.out.join(format!("sweep-{}.png", args.metric));
-            let label = |a: &sim::sweep::Axis| {
-                if a.name == a.path {
-                    a.name.clone()
-                } else {
-                    format!("{} ({})", a.name, a.path)
-                }
-            };
-            let ax = &grid.axes[0];
-            let y_label = grid.axes.get(1).map(label);
-            let y = grid
-                .axes
-                .get(1)
-                .zip(y_label.as_deref())
-                .map(|(a, l)| (l, a.values.as_slice()));
-            render::report::sweep_plot(&label(ax), &ax.values, y, &values, &args.metric, &plot)?;
-            println!("plot -> {}", plot.display());
-            let sense = sim::golden::better(&args.metric);
-            let finite = results.iter().zip(&values).filter(|(_, v)| v.is_finite());
-            let (best, word) = match sense {
-                sim::golden::Better::Higher => {
-                    (finite.max_by(|a, b| a.1.total_cmp(b.1)), "highest (best)")
-                }
-                sim::golden::Better::Lower => {
-                    (finite.min_by(|a, b| a.1.total_cmp(b.1)), "lowest (best)")
-                }
-                sim::golden::Better::Neither => {
-                    (finite.min_by(|a, b| a.1.total_cmp(b.1)), "lowest")
-                }
-            };
-            if let Some((r, v)) = best {
+            format!("{} ({})", a.name, a.path)
+        }
+    };
+    // Results are in row-major order over all axes; leaving out the single-valued ones keeps
+    // that order over the rest.
+    let varied: Vec<&sim::sweep::Axis> = grid.axes.iter().filter(|a| a.values.len() > 1).collect();
+    let column = |m: &str| -> Vec<f64> {
+        results
+            .iter()
+            .map(|r| r.metrics.get(m).copied().unwrap_or(f64::NAN))
+            .collect()
+    };
+    let mut present = Vec::new();
+    for m in metrics {
+        match best(results, m) {
+            None => eprintln!("warning: no grid point produced `{m}`; not plotted"),
+            Some((r, v, word)) => {
                 let at: Vec<String> = grid
                     .axes
                     .iter()
                     .zip(&r.values)
                     .map(|(a, x)| format!("{}={x}", a.name))
                     .collect();
-                println!("{word} {} = {v:.4e} at {}", args.metric, at.join(", "));
+                println!("{word} {m} = {v:.4e} at {}", at.join(", "));
+                present.push(m.as_str());
             }
         }
     }
-    Ok(())
+    if present.is_empty() {
+        return Ok(Vec::new());
+    }
+    let mut files = Vec::new();
+    match varied.as_slice() {
+        [x] => {
+            let lines: Vec<render::report::SweepLine> = present
+                .iter()
+                .map(|m| render::report::SweepLine {
+                    metric: m.to_string(),
+                    values: column(m),
+                    lower_is_better: match sim::golden::better(m) {
+                        sim::golden::Better::Lower => Some(true),
+                        sim::golden::Better::Higher => Some(false),
+                        sim::golden::Better::Neither => None,
+                    },
+                })
+                .collect();
+            let p = out.join(format!("sweep-{}.png", present.join("+")));
+            let log = log_x || render::report::is_log_spaced(&x.values);
+            render::report::sweep_lines(&label(x), &x.values, &lines, log, &p)?;
+            files.push(("line plot", p));
+        }
+        [x, y] => {
+            for m in &present {
+                let p = out.join(format!("sweep-{m}.png"));
+                let y_label = label(y);
+                render::report::sweep_plot(
+                    &label(x),
+                    &x.values,
+                    Some((y_label.as_str(), y.values.as_slice())),
+                    &column(m),
+                    m,
+                    &p,
+                )?;
+                files.push(("heatmap", p));
+            }
+        }
+        [] => eprintln!("note: a sweep of one point; no plot"),
+        _ => eprintln!(
+            "note: {} parameters vary; plots are drawn over one (a line) or two (a heatmap)",
+            varied.len()
+        ),
+    }
+    Ok(files)
 }
 
 #[cfg(test)]

@@ -59,6 +59,10 @@ pub struct ViewArgs {
     /// The assets directory (the default scenario, the fallback model, models a scenario names).
     #[command(flatten)]
     pub assets: AssetsArg,
+    /// Draw this recorded trace (a `rig run` or `rig view` CSV) faint on the plots as a reference:
+    /// its y1, y2, voltages and prediction errors at their own t_s.
+    #[arg(long, value_name = "TRACE.csv", conflicts_with = "headless")]
+    pub ghost: Option<PathBuf>,
     /// Ignore the saved layout and settings for this run.
     #[arg(long)]
     pub reset_settings: bool,
@@ -136,6 +140,7 @@ pub fn run(a: &ViewArgs) -> Result<()> {
         reset_settings: a.reset_settings,
         persistence_path: None,
         metrics: a.metrics.clone(),
+        ghost: a.ghost.clone(),
     };
     if let Some(trace) = &a.replay {
         if a.headless {

@@ -5,7 +5,9 @@ use super::tunable::{Param, ParamKey, ParamValue, PolePlacementParams, Tunable, 
 use super::{ControlLaw, DEFAULT_U_MAX_V, DesignStatus, LawDiagnostics, RstController, saturate};
 use crate::arx::{ArxModel, Regressor};
 use crate::design::{self, DesignError, DesignReport, DesignSpec, Designer, RstCoefficients};
-use crate::estimator::{Estimator, EstimatorConfig, EstimatorDiagnostics, EstimatorError};
+use crate::estimator::{
+    Estimator, EstimatorConfig, EstimatorDiagnostics, EstimatorError, RowLayout,
+};
 use crate::io::{AXES, Axes, Command, Sample};
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
@@ -26,6 +28,14 @@ pub struct SelfTuningConfig {
     /// files.
     #[serde(rename = "state_limit")]
     pub state_limit_mm: f64,
+    /// The fixed factor (1 + q⁻¹) in S̃: a controller zero at Nyquist (ours; default off, the
+    /// paper's design). See [`Designer::with_roll_off`].
+    #[serde(default)]
+    pub roll_off: bool,
+    /// Two auxiliary closed-loop poles at z = p per axis in place of two at the origin
+    /// (ours; default 0, the paper's design). See [`Designer::with_aux_pole`].
+    #[serde(default)]
+    pub aux_pole: f64,
 }
 
 impl SelfTuningConfig {
@@ -59,6 +69,8 @@ impl Default for SelfTuningConfig {
             u_max_v: DEFAULT_U_MAX_V,
             conditioning: false,
             state_limit_mm: DEFAULT_STATE_LIMIT_MM,
+            roll_off: false,
+            aux_pole: 0.0,
         }
     }
 }
@@ -133,11 +145,24 @@ impl SelfTuning {
                 rule: "must be positive",
             });
         }
+        if !(0.0..1.0).contains(&config.aux_pole) {
+            return Err(SelfTuningError::Parameter {
+                name: "aux_pole",
+                value: config.aux_pole,
+                rule: "must be in [0, 1)",
+            });
+        }
         let m = model0.outputs();
         let estimators = (0..m)
-            .map(|i| config.estimator.build(&model0.theta_row(i)))
+            .map(|i| {
+                config
+                    .estimator
+                    .build_row(&model0.theta_row(i), Some(row_layout(&model0, i)))
+            })
             .collect::<Result<Vec<_>, _>>()?;
-        let mut designer = Designer::for_model(&model0, config.design.clone())?;
+        let mut designer = Designer::for_model(&model0, config.design.clone())?
+            .with_roll_off(config.roll_off)
+            .with_aux_pole(config.aux_pole);
         let rst = designer.solve(&model0)?;
         let controller = RstController::new(&rst, config.state_limit_mm, config.conditioning);
         let diag = initial_diagnostics(&model0, &config, &rst);
@@ -197,7 +222,7 @@ impl SelfTuning {
     /// Switches the estimator (type or parameters), restarting it from θ(0).
     pub fn set_estimator(&mut self, cfg: EstimatorConfig) -> Result<(), SelfTuningError> {
         let estimators = (0..self.model0.outputs())
-            .map(|i| cfg.build(&self.model0.theta_row(i)))
+            .map(|i| cfg.build_row(&self.model0.theta_row(i), Some(row_layout(&self.model0, i))))
             .collect::<Result<Vec<_>, _>>()?;
         self.estimators = estimators;
         self.config.estimator = cfg;
@@ -211,7 +236,7 @@ impl SelfTuning {
     /// restarts the estimators from θ(0) and P(0). Invalid parameters change nothing.
     pub fn retune_estimator(&mut self, cfg: EstimatorConfig) -> Result<(), SelfTuningError> {
         // Check every parameter before touching any estimator.
-        cfg.build(&self.model0.theta_row(0))?;
+        cfg.build_row(&self.model0.theta_row(0), Some(row_layout(&self.model0, 0)))?;
         let mut in_place = true;
         for e in &mut self.estimators {
             in_place &= e.retune(&cfg)?;
@@ -257,7 +282,9 @@ impl SelfTuning {
 
     /// Changes the desired poles or delay; takes effect at the next tick.
     pub fn set_design(&mut self, spec: DesignSpec) -> Result<(), SelfTuningError> {
-        let mut designer = Designer::for_model(&self.model0, spec.clone())?;
+        let mut designer = Designer::for_model(&self.model0, spec.clone())?
+            .with_roll_off(self.config.roll_off)
+            .with_aux_pole(self.config.aux_pole);
         // If the current estimate cannot be designed for, keep the old controller; the next
         // successful solve takes over.
         if let Ok(rst) = designer.solve_theta(&self.theta) {
@@ -320,6 +347,16 @@ impl Tunable for SelfTuning {
     }
 }
 
+/// Row i's place in the model, for the estimator's projection box.
+fn row_layout(model: &ArxModel, row: usize) -> RowLayout {
+    RowLayout {
+        outputs: model.outputs(),
+        na: model.na(),
+        nb: model.nb(),
+        row,
+    }
+}
+
 /// The diagnostics before the first tick: θ(0), P(0), the initial design.
 fn initial_diagnostics(
     model0: &ArxModel,
@@ -363,9 +400,11 @@ impl ControlLaw for SelfTuning {
             for (i, est) in self.estimators.iter_mut().enumerate().take(m) {
                 let d = est.update(psi, y[i]);
                 est_diag[i] = d;
-                if !d.dead_zone_active && !d.guarded {
+                // An update outside the dead zone, or leakage moving a frozen θ.
+                let th = est.theta();
+                let moved = (0..th.len()).any(|j| self.theta[(i, j)] != th[j]);
+                if (!d.dead_zone_active && !d.excitation_gated || moved) && !d.guarded {
                     changed = true;
-                    let th = est.theta();
                     for j in 0..th.len() {
                         self.theta[(i, j)] = th[j];
                     }

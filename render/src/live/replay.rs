@@ -346,7 +346,7 @@ impl Replay {
         let held = at(&self.held, row) > 0.5;
         let mut z = match &self.spec {
             Some(spec) => match controller::design::design(&model, spec) {
-                Ok(r) => ZPlaneData::from_report(t_s, &r, None),
+                Ok(r) => ZPlaneData::from_report(t_s, &r, None).with_theta(theta),
                 Err(e) => ZPlaneData {
                     t_s,
                     model_poles: model.poles(),

@@ -4,7 +4,7 @@
 use super::command::Speed;
 use super::tuning::Tuning;
 use crate::rig::RigPose;
-use controller::design::DesignReport;
+use controller::design::{DesignReport, RstCoefficients};
 use controller::law::DesignStatus;
 use nalgebra::Complex;
 use std::sync::Arc;
@@ -86,6 +86,11 @@ pub struct ZPlaneData {
     pub held_ticks: u64,
     /// Why the last redesign failed.
     pub error: Option<String>,
+    /// The controller in use (R, S̃): what the frequency panel analyses. `None` without a design.
+    pub rst: Option<RstCoefficients>,
+    /// The model θ the controller was designed on, row after row (the layout of
+    /// `controller::law::LawDiagnostics::theta`: m rows of m·(na + nb)); empty when unknown.
+    pub theta: Vec<f64>,
 }
 
 impl ZPlaneData {
@@ -102,7 +107,16 @@ impl ZPlaneData {
             held: status.is_some_and(|s| s.held),
             held_ticks: status.map_or(0, |s| s.held_ticks),
             error: status.and_then(|s| s.error.as_ref().map(|e| e.to_string())),
+            rst: Some(r.rst.clone()),
+            theta: Vec::new(),
         }
+    }
+
+    /// With the model θ the design was made on, row after row ([`ZPlaneData::theta`]).
+    #[must_use]
+    pub fn with_theta(mut self, theta: Vec<f64>) -> Self {
+        self.theta = theta;
+        self
     }
 }
 

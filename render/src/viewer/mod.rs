@@ -5,6 +5,7 @@
 //! | [`rig_panel::RigPanel`] | `rig_panel.rs` | the rig in 3D, lamps, exaggeration, camera |
 //! | [`traces::TracesPanel`] | `traces.rs` | the live plots (through the min/max decimation) |
 //! | [`zplane::ZPlanePanel`] | `zplane.rs` | poles, zeros, condition number, held flag |
+//! | [`freq_panel::FreqPanel`] | `freq_panel.rs` | σ(S), σ(T) of the design, modulus and loop margins |
 //! | [`tuning::TuningPanel`] | `tuning.rs` | law and parameters, references, disturbances |
 //! | [`run_controls::RunControls`] | `run_controls.rs` | run / pause / step / speed / reset / e-stop / record / save |
 //! | [`status::StatusLine`] | `status.rs` | real-time factor, tick time, late ticks, frame rate, link |
@@ -19,6 +20,8 @@
 //! each frame, plot statistics, messages).
 
 pub mod frames;
+pub mod freq_panel;
+pub mod ghost;
 pub mod headless;
 pub mod rig_panel;
 pub mod run_controls;
@@ -34,8 +37,11 @@ pub mod zplane;
 use crate::live::{LinkStatus, LiveSnapshot, LoopEvent, LoopHandle, Replay, Speed, ZPlaneData};
 use crate::plots::PlotView;
 use crate::rig::RenderError;
+use controller::arx::ArxModel;
+use controller::io::TICK_S;
 use eframe::egui::{self, Color32, Ui};
 use frames::FrameStats;
+use freq_panel::{FreqPanel, LoopDesign};
 use rig_panel::{RigPanel, RigPanelSettings, geometry_from_params};
 use run_controls::{RunControls, RunPaths};
 use scrubber::Scrubber;
@@ -57,6 +63,10 @@ pub const FRAME_CAP_HZ: f64 = 60.0;
 
 /// Most frames per second while a physical rig (or the emulator) is connected [Hz].
 pub const PHYSICAL_FRAME_CAP_HZ: f64 = 30.0;
+
+/// Below this height of the left column [points], with the frequency panel on, the left column's
+/// panels take turns as tabs instead of stacking (an 800 × 500 window).
+pub const COMPACT_LEFT_PT: f32 = 600.0;
 
 /// Errors of the viewer commands.
 #[derive(Debug, thiserror::Error)]
@@ -116,6 +126,8 @@ pub struct ViewerSettings {
     pub show_rig: bool,
     /// The z-plane panel is shown.
     pub show_zplane: bool,
+    /// The frequency panel is shown. Default off.
+    pub show_freq: bool,
     /// The tuning panel is shown.
     pub show_tuning: bool,
 }
@@ -131,8 +143,45 @@ impl Default for ViewerSettings {
             paths: RunPaths::default(),
             show_rig: true,
             show_zplane: true,
+            show_freq: false,
             show_tuning: true,
         }
+    }
+}
+
+/// What the frequency panel needs besides the z-plane picture: the law's model structure and
+/// θ(0) (the scenario's model, else the fallback), and the desired design on it.
+#[derive(Debug, Default)]
+struct FreqSource {
+    base: Option<ArxModel>,
+    /// The delay of a replayed trace's design (live: the running law's, from its settings).
+    replay_d: Option<usize>,
+}
+
+impl FreqSource {
+    /// The base model, the desired design and its label for a scenario.
+    fn of(loaded: &LoadedScenario, fallback_model: &str) -> (Self, Option<LoopDesign>, String) {
+        let base = loaded
+            .model
+            .clone()
+            .or_else(|| loaded.load_model(fallback_model).ok());
+        let spec = loaded.scenario.law.design_spec(TICK_S).unwrap_or_default();
+        let desired = base
+            .as_ref()
+            .and_then(|m| LoopDesign::designed(m, &spec).ok());
+        let p = spec.axis(0);
+        let label = format!(
+            "the design on θ(0) with the scenario's ζ {} ωn {} rad/s d {}",
+            p.zeta, p.wn_rad_per_s, spec.d
+        );
+        (
+            FreqSource {
+                base,
+                replay_d: Some(spec.d),
+            },
+            desired,
+            label,
+        )
     }
 }
 
@@ -165,10 +214,16 @@ pub struct ViewerApp {
     pub traces: TracesPanel,
     /// The z-plane.
     pub zplane: ZPlanePanel,
+    /// The frequency panel.
+    pub freq: FreqPanel,
+    freq_source: FreqSource,
     /// The status line.
     pub status: StatusLine,
     show_rig: bool,
     show_zplane: bool,
+    show_freq: bool,
+    /// In a short left column, the tab shown: 0 rig, 1 z-plane, 2 frequency (the default).
+    left_tab: usize,
     show_tuning: bool,
     ui_ms: f64,
     /// Frames drawn (wall clock between `ui` calls).
@@ -259,9 +314,13 @@ impl ViewerApp {
                 options: settings.zplane,
                 ..Default::default()
             },
+            freq: FreqPanel::default(),
+            freq_source: FreqSource::default(),
             status: StatusLine::new(),
             show_rig: settings.show_rig,
             show_zplane: settings.show_zplane,
+            show_freq: settings.show_freq,
+            left_tab: 2,
             show_tuning: settings.show_tuning,
             ui_ms: 0.0,
             frames: FrameStats::default(),
@@ -293,6 +352,7 @@ impl ViewerApp {
             .unwrap_or_else(|| crate::live::Tuning::from_scenario(&loaded.scenario));
         let sc = &loaded.scenario;
         let run = RunControls::new(commands.clone(), sc.name.clone(), settings.paths.clone());
+        let (freq_source, desired, label) = FreqSource::of(loaded, &fallback_model);
         let mut tuning = TuningPanel::new(tuning, Some(commands), fallback_model);
         tuning.physical = matches!(snap.link, LinkStatus::Serial { .. });
         let stores = handle.stores().clone();
@@ -301,14 +361,17 @@ impl ViewerApp {
             run,
             tuning,
         }));
-        Self::with_mode(
+        let mut app = Self::with_mode(
             mode,
             stores,
             geometry_from_params(&loaded.params),
             settings,
             sc.name.clone(),
             sc.description.clone(),
-        )
+        );
+        app.freq.set_desired(desired.as_ref(), label);
+        app.freq_source = freq_source;
+        app
     }
 
     /// The viewer of a recorded trace, with a time scrubber.
@@ -322,13 +385,25 @@ impl ViewerApp {
             Some(p) => format!("scenario {}", p.display()),
             None => "no scenario beside the trace: model poles only in the z-plane".into(),
         };
-        let geometry = replay
+        let loaded = replay
             .scenario
             .as_ref()
-            .and_then(|p| LoadedScenario::load(p).ok())
+            .and_then(|p| LoadedScenario::load(p).ok());
+        let geometry = loaded
+            .as_ref()
             .map_or_else(crate::rig::RigGeometry::default, |l| {
                 geometry_from_params(&l.params)
             });
+        // The replay's z-plane redesigns θ(t) with the recorded scenario's specification, on its
+        // model (else Table 1's): the frequency panel analyses the same.
+        let freq = loaded.as_ref().map(|l| {
+            let (mut src, desired, label) = FreqSource::of(l, sim::scenario::BUILTIN_TABLE1);
+            if src.base.is_none() || l.model.is_none() {
+                src.base =
+                    ArxModel::from_toml_str(sim::scenario::TABLE1_TOML, "builtin:table1").ok();
+            }
+            (src, desired, label)
+        });
         let mut scrub = Scrubber::new(replay.span_s);
         scrub.events = replay.events.clone();
         let caps = traces::PlotCaps {
@@ -351,6 +426,10 @@ impl ViewerApp {
         );
         app.show_tuning = false;
         app.traces.caps = caps;
+        if let Some((src, desired, label)) = freq {
+            app.freq.set_desired(desired.as_ref(), label);
+            app.freq_source = src;
+        }
         app
     }
 
@@ -373,6 +452,7 @@ impl ViewerApp {
             paths,
             show_rig: self.show_rig,
             show_zplane: self.show_zplane,
+            show_freq: self.show_freq,
             show_tuning,
         }
     }
@@ -471,6 +551,14 @@ impl ViewerApp {
                         .map_or("current", |t| LawKind::of(&t.law).label())
                 ));
                 self.zplane.data = snap.zplane.clone();
+                self.freq.no_design_reason = self.zplane.no_design_reason.clone();
+                let d = snap
+                    .tuning
+                    .as_deref()
+                    .and_then(|t| t.law.design_spec(TICK_S))
+                    .map_or(2, |s| s.d);
+                self.freq
+                    .follow(snap.zplane.as_ref(), self.freq_source.base.as_ref(), d);
                 // The plots follow the law: no empty θ or estimator plots under a PID.
                 if let Some(t) = &snap.tuning {
                     self.traces.caps = traces::PlotCaps::of_law(LawKind::of(&t.law));
@@ -490,6 +578,14 @@ impl ViewerApp {
                     self.zplane.data = r.replay.zplane_at(t).map(Arc::new);
                     self.zplane.no_design_reason = Some("the trace has no θ at this time".into());
                 }
+                self.freq.no_design_reason = Some(if self.freq_source.base.is_some() {
+                    "no design: the trace has no θ at this time".into()
+                } else {
+                    "no design: no scenario beside the trace".into()
+                });
+                let d = self.freq_source.replay_d.unwrap_or(2);
+                self.freq
+                    .follow(self.zplane.data.as_ref(), self.freq_source.base.as_ref(), d);
                 self.traces.plots.cursor_s = Some(t);
                 self.status.replay = Some((t, r.replay.span_s.1));
                 let rows = r.replay.stores.signals.read().len();
@@ -507,6 +603,10 @@ impl ViewerApp {
                 };
             }
         }
+        // The analysis only while the panel shows, at most every 0.25 s, only for a new design.
+        if self.show_freq {
+            self.freq.update(Instant::now());
+        }
         self.rig.pose = self.snapshot.pose;
         self.traces.set_rail_v(self.snapshot.rail_v);
         self.status.snapshot = self.snapshot.clone();
@@ -521,6 +621,8 @@ impl ViewerApp {
             ui.menu_button("View", |ui| {
                 ui.checkbox(&mut self.show_rig, "Rig (3D)");
                 ui.checkbox(&mut self.show_zplane, "z-plane");
+                ui.checkbox(&mut self.show_freq, "Frequency")
+                    .on_hover_text("σ(S), σ(T) of the design beside the z-plane, with its margins");
                 if matches!(self.mode, Mode::Live(_)) {
                     ui.checkbox(&mut self.show_tuning, "Tuning");
                 }
@@ -533,6 +635,7 @@ impl ViewerApp {
                     let d = ViewerSettings::default();
                     self.show_rig = d.show_rig;
                     self.show_zplane = d.show_zplane;
+                    self.show_freq = d.show_freq;
                     self.show_tuning = matches!(self.mode, Mode::Live(_)) && d.show_tuning;
                     self.traces.shown = d.plots;
                     self.traces.plots.view = d.plot_view;
@@ -591,26 +694,17 @@ impl ViewerApp {
                 self.status.push(m, true);
             }
         }
-        if self.show_rig || self.show_zplane {
+        if self.show_rig || self.show_zplane || self.show_freq {
             egui::Panel::left("viewer left")
                 .resizable(true)
                 .default_size(sides.left_pt)
                 .size_range(SidePanels::MIN_PT..=sides.left_max_pt)
-                .show(ui, |ui| {
-                    if self.show_zplane && self.show_rig {
-                        egui::Panel::bottom("viewer zplane")
-                            .resizable(true)
-                            .default_size(300.0)
-                            .show(ui, |ui| self.zplane.ui(ui));
-                    } else if self.show_zplane {
-                        self.zplane.ui(ui);
-                    }
-                    if self.show_rig {
-                        self.rig.ui(ui);
-                    }
-                });
+                .show(ui, |ui| self.left_ui(ui));
         }
         egui::CentralPanel::default().show(ui, |ui| self.traces.ui(ui));
+        for (m, error) in self.traces.take_messages() {
+            self.status.push(m, error);
+        }
         let active = match &self.mode {
             Mode::Live(_) => !self.snapshot.paused,
             Mode::Replay(r) => r.scrub.playing,
@@ -641,6 +735,84 @@ impl ViewerApp {
             };
             self.status.ui_ms = Some(self.ui_ms);
         }
+    }
+
+    /// The left column: the rig on top, the z-plane and the frequency panel stacked below it
+    /// (each in a resizable bottom panel); without the rig, the last one shown fills the column.
+    fn left_ui(&mut self, ui: &mut Ui) {
+        let h = ui.available_height();
+        if self.show_freq && (self.show_rig || self.show_zplane) && h < COMPACT_LEFT_PT {
+            // Too short to stack: the panels shown take the whole column in turn, as tabs.
+            self.tabs_ui(ui);
+            return;
+        }
+        let fills_rest = if self.show_rig {
+            0
+        } else if self.show_zplane {
+            1
+        } else {
+            2
+        };
+        if self.show_freq && fills_rest != 2 {
+            let size = if self.show_rig { 0.36 * h } else { 0.5 * h };
+            egui::Panel::bottom("viewer freq")
+                .resizable(true)
+                .default_size(size.max(150.0))
+                .show(ui, |ui| self.freq.ui(ui));
+        }
+        if self.show_zplane && fills_rest != 1 {
+            let size = if self.show_freq { 0.3 * h } else { 300.0 };
+            egui::Panel::bottom("viewer zplane")
+                .resizable(true)
+                .default_size(size.max(150.0))
+                .show(ui, |ui| self.zplane.ui(ui));
+        }
+        match fills_rest {
+            0 => self.rig.ui(ui),
+            1 => self.zplane.ui(ui),
+            _ => self.freq.ui(ui),
+        }
+    }
+
+    /// The left column's panels as tabs (a short column): rig, z-plane, frequency, those shown.
+    fn tabs_ui(&mut self, ui: &mut Ui) {
+        let shown = [self.show_rig, self.show_zplane, self.show_freq];
+        if !shown[self.left_tab.min(2)] {
+            self.left_tab = shown.iter().position(|s| *s).unwrap_or(2);
+        }
+        ui.horizontal(|ui| {
+            for (k, name) in ["rig", "z-plane", "frequency"].into_iter().enumerate() {
+                if shown[k] {
+                    ui.selectable_value(&mut self.left_tab, k, name);
+                }
+            }
+        });
+        match self.left_tab {
+            0 => self.rig.ui(ui),
+            1 => self.zplane.ui(ui),
+            _ => self.freq.ui(ui),
+        }
+    }
+
+    /// Loads a recorded trace as the reference drawn faint on the plots (`rig view --ghost`); a
+    /// bad file is reported in the status line. True when it loaded.
+    pub fn load_ghost(&mut self, path: &std::path::Path) -> bool {
+        let ok = self.traces.load_ghost(path);
+        for (m, error) in self.traces.take_messages() {
+            self.status.push(m, error);
+        }
+        ok
+    }
+
+    /// The z-plane picture the frequency panel analysed last (tests).
+    #[cfg(test)]
+    fn freq_source_zplane(&self) -> Option<Arc<ZPlaneData>> {
+        self.freq.seen()
+    }
+
+    /// Shows or hides the frequency panel.
+    pub fn set_show_freq(&mut self, on: bool) {
+        self.show_freq = on;
     }
 
     /// The latest z-plane data shown.
@@ -912,6 +1084,41 @@ mod tests {
             "the plot column is {w} pt wide at 800 × 500"
         );
         h.snapshot("viewer_800x500");
+    }
+
+    #[test]
+    fn the_frequency_panel_analyses_the_running_design_beside_the_zplane() {
+        let mut h = live_harness();
+        h.state_mut().set_show_freq(true);
+        step(&mut h, 40);
+        let z = h.state().zplane_data().expect("a design");
+        assert!(!z.theta.is_empty(), "the loop publishes the design's θ");
+        assert!(h.state().freq.analyses() >= 1, "analysed");
+        assert!(
+            !h.state().freq.has_pending(),
+            "the design it shows is the latest"
+        );
+        // What the panel shows is the analysis of the z-plane's design (on the law's θ).
+        let base = paper_scenario().model.expect("θ(0)");
+        let z = h.state().freq_source_zplane().expect("followed");
+        let want = LoopDesign::from_zplane(&z, &base, 2)
+            .expect("design")
+            .analyse()
+            .expect("analysis");
+        let got = match &h.state().freq.current {
+            Some(Ok(c)) => c.clone(),
+            other => panic!("no curves: {other:?}"),
+        };
+        assert_eq!(got.modulus_margin, want.modulus_margin);
+        assert!(
+            h.state().freq.desired.is_some(),
+            "the desired design's curves"
+        );
+        h.run_steps(2);
+        h.snapshot("viewer_freq");
+        h.set_size(egui::vec2(800.0, 500.0));
+        h.run_steps(3);
+        h.snapshot("viewer_freq_800x500");
     }
 
     #[test]

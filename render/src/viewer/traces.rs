@@ -2,8 +2,9 @@
 //! tr P, prediction errors, dead-zone activity, loop timing and the disturbance forces, each a
 //! plot the user can show or hide, all on one linked time axis through the min/max decimation.
 
+use super::ghost::GhostTrace;
 use crate::live::ViewerStores;
-use crate::plots::{PlotSpec, PlotsPanel};
+use crate::plots::{PlotSpec, PlotsPanel, TraceSpec};
 use eframe::egui::{self, Color32, Ui};
 use serde::{Deserialize, Serialize};
 
@@ -17,6 +18,12 @@ pub const REF: Color32 = Color32::from_gray(170);
 pub const TWIN: Color32 = Color32::from_rgb(0xf5, 0xa6, 0x23);
 /// Colour of M2's shadow twin.
 pub const TWIN2: Color32 = Color32::from_rgb(0xe5, 0x48, 0x4d);
+
+/// How strongly a reference trace's line is drawn: its mass's colour at this opacity.
+pub const GHOST_ALPHA: f32 = 0.45;
+
+/// The store index of a reference trace in the panel's [`PlotsPanel`] (after signals, diagnostics).
+pub const GHOST_STORE: usize = 2;
 
 /// The plots on offer.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -162,6 +169,12 @@ pub struct TracesPanel {
     stores: ViewerStores,
     built: Vec<PlotGroup>,
     rail_v: f64,
+    /// The reference trace drawn faint on the plots (runtime only, not persisted).
+    ghost: Option<GhostTrace>,
+    /// The path typed in the Reference menu.
+    pub ghost_path: String,
+    /// Messages for the status line (text, is an error).
+    messages: Vec<(String, bool)>,
 }
 
 impl TracesPanel {
@@ -178,7 +191,79 @@ impl TracesPanel {
             stores,
             built: Vec::new(),
             rail_v: 9.0,
+            ghost: None,
+            ghost_path: String::new(),
+            messages: Vec::new(),
         }
+    }
+
+    /// The reference trace shown, if any.
+    pub fn ghost(&self) -> Option<&GhostTrace> {
+        self.ghost.as_ref()
+    }
+
+    /// Shows `ghost` as the reference (`None`: clears it). The plots keep their view.
+    pub fn set_ghost(&mut self, ghost: Option<GhostTrace>) {
+        let mut stores = vec![self.stores.signals.clone(), self.stores.diag.clone()];
+        if let Some(g) = &ghost {
+            stores.push(g.store.clone());
+        }
+        let mut plots = PlotsPanel::with_stores(stores, Vec::new());
+        plots.view = self.plots.view;
+        plots.cursor_s = self.plots.cursor_s;
+        self.plots = plots;
+        self.ghost = ghost;
+        self.built.clear();
+    }
+
+    /// Loads the trace at `path` as the reference: on success the status line gets a note (what
+    /// is drawn, which lines are absent); on failure an error naming the file and the fault, and
+    /// the reference shown before stays.
+    pub fn load_ghost(&mut self, path: &std::path::Path) -> bool {
+        match GhostTrace::open(path) {
+            Ok(g) => {
+                self.messages.push((g.note(), false));
+                self.ghost_path = path.display().to_string();
+                self.set_ghost(Some(g));
+                true
+            }
+            Err(e) => {
+                self.messages
+                    .push((format!("reference trace not loaded: {e}"), true));
+                false
+            }
+        }
+    }
+
+    /// The messages for the status line since the last call (text, is an error).
+    pub fn take_messages(&mut self) -> Vec<(String, bool)> {
+        std::mem::take(&mut self.messages)
+    }
+
+    /// The reference's lines on plot `g`: its channel per line and the mass's colour.
+    fn ghost_traces(&self, g: PlotGroup) -> Vec<TraceSpec> {
+        let Some(gh) = &self.ghost else {
+            return Vec::new();
+        };
+        let c = &gh.channels;
+        let lines: Vec<(Option<crate::store::ChannelId>, Color32)> = match g {
+            PlotGroup::M1 => vec![(c.y[0], M1)],
+            PlotGroup::M2 => vec![(c.y[1], M2)],
+            PlotGroup::Voltages => vec![(c.u[0], M1), (c.u[1], M2)],
+            PlotGroup::PredictionErrors => vec![(c.e[0], M1), (c.e[1], M2)],
+            _ => Vec::new(),
+        };
+        lines
+            .into_iter()
+            .filter_map(|(id, col)| {
+                id.map(|channel| TraceSpec {
+                    store: GHOST_STORE,
+                    channel,
+                    name: Some(gh.legend()),
+                    color: Some(col.gamma_multiply(GHOST_ALPHA)),
+                })
+            })
+            .collect()
     }
 
     /// Sets the rail drawn on the voltage plot [V].
@@ -190,6 +275,12 @@ impl TracesPanel {
     }
 
     fn spec(&self, g: PlotGroup) -> PlotSpec {
+        let mut p = self.own_spec(g);
+        p.traces.extend(self.ghost_traces(g));
+        p
+    }
+
+    fn own_spec(&self, g: PlotGroup) -> PlotSpec {
         let (s, d) = (&self.stores.sig, &self.stores.dia);
         let p = PlotSpec::new(g.title(), "");
         let two = |p: PlotSpec, store: usize, ids: [crate::store::ChannelId; 2]| {
@@ -318,11 +409,61 @@ impl TracesPanel {
         });
     }
 
+    /// The "Reference" menu: load a recorded trace as a faint reference on the plots, or clear it.
+    pub fn reference_menu_ui(&mut self, ui: &mut Ui) {
+        let title = if self.ghost.is_some() {
+            "Reference (on)"
+        } else {
+            "Reference"
+        };
+        ui.menu_button(title, |ui| {
+            ui.label("Load reference trace…");
+            let r = ui.add(
+                egui::TextEdit::singleline(&mut self.ghost_path)
+                    .hint_text("TRACE.csv")
+                    .desired_width(260.0),
+            );
+            let enter = r.lost_focus() && ui.input(|i| i.key_pressed(egui::Key::Enter));
+            ui.horizontal(|ui| {
+                let load = ui
+                    .add_enabled(
+                        !self.ghost_path.trim().is_empty(),
+                        egui::Button::new("Load"),
+                    )
+                    .on_hover_text(
+                        "y1, y2 (and u, e where shown) of a `rig run` or `rig view` trace, \
+                         drawn faint at its own t_s",
+                    )
+                    .clicked();
+                if (load || enter) && !self.ghost_path.trim().is_empty() {
+                    let p = std::path::PathBuf::from(self.ghost_path.trim());
+                    if self.load_ghost(&p) {
+                        ui.close();
+                    }
+                }
+                if ui
+                    .add_enabled(self.ghost.is_some(), egui::Button::new("Clear reference"))
+                    .clicked()
+                {
+                    self.set_ghost(None);
+                    self.messages.push(("reference cleared".into(), false));
+                    ui.close();
+                }
+            });
+            if let Some(g) = &self.ghost {
+                ui.weak(g.note());
+            }
+        });
+    }
+
     /// The plots, with their controls row.
     pub fn ui(&mut self, ui: &mut Ui) {
         self.rebuild();
         if self.plots.plots.is_empty() {
-            ui.horizontal(|ui| self.menu_ui(ui));
+            ui.horizontal(|ui| {
+                self.menu_ui(ui);
+                self.reference_menu_ui(ui);
+            });
             ui.weak(if self.shown.is_empty() {
                 "No plot selected: pick some in the Plots menu."
             } else {
@@ -334,6 +475,7 @@ impl TracesPanel {
         // column (which would then paint over the panel beside it).
         ui.horizontal_wrapped(|ui| {
             self.menu_ui(ui);
+            self.reference_menu_ui(ui);
             ui.separator();
             self.plots.controls_ui(ui);
         });
@@ -351,7 +493,114 @@ impl TracesPanel {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::store::TimeWindow;
+    use egui_kittest::Harness;
+    use egui_kittest::kittest::Queryable;
     use sim::scenario::LawKind;
+
+    /// Live stores with 3 s of a 1 Hz sine on y1, y2 [mm] and u1, u2 [V].
+    fn live_stores() -> ViewerStores {
+        let st = ViewerStores::new((2, 2, 2), 10.0, 10.0);
+        let (mut sig, _) = st.empty_rows();
+        let mut w = st.signals.write();
+        for k in 0..1200 {
+            let t = k as f64 * 0.0025;
+            let v = (std::f64::consts::TAU * t).sin();
+            for i in 0..2 {
+                sig[st.sig.y[i].0] = 2.0 * v;
+                sig[st.sig.r[i].0] = 2.0;
+                sig[st.sig.u[i].0] = 3.0 * v;
+            }
+            w.push(t, &sig).expect("row");
+        }
+        drop(w);
+        st
+    }
+
+    #[test]
+    fn a_reference_trace_is_drawn_at_its_own_times_on_the_plots_that_show_its_columns() {
+        let dir = std::env::temp_dir().join(format!("rig-traces-ghost-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("dir");
+        let path = dir.join("last-tuning.csv");
+        // 2.5 s of a slower, larger response; no prediction errors (a PID run).
+        let mut csv = String::from("t_s,y1_m,y2_m,u1_applied_v,u2_applied_v\n");
+        let truth = |t: f64| 0.003 * (std::f64::consts::TAU * 0.5 * t).sin();
+        for k in 0..1000 {
+            let t = k as f64 * 0.0025;
+            csv.push_str(&format!(
+                "{t},{},{},{},{}\n",
+                truth(t),
+                -truth(t),
+                1.0,
+                -1.0
+            ));
+        }
+        std::fs::write(&path, csv).expect("write");
+        let mut p = TracesPanel::new(live_stores(), default_groups());
+        assert!(p.load_ghost(&path));
+        let msgs = p.take_messages();
+        assert_eq!(msgs.len(), 1);
+        assert!(
+            !msgs[0].1 && msgs[0].0.contains("no e1_m, e2_m"),
+            "{msgs:?}"
+        );
+        p.rebuild();
+        let legend = "reference: last-tuning.csv";
+        let ghost_of = |p: &TracesPanel, g: PlotGroup| -> Vec<TraceSpec> {
+            let i = p.drawn().iter().position(|x| *x == g).expect("drawn");
+            p.plots.plots[i]
+                .traces
+                .iter()
+                .filter(|t| t.store == GHOST_STORE)
+                .cloned()
+                .collect()
+        };
+        let m1 = ghost_of(&p, PlotGroup::M1);
+        assert_eq!(m1.len(), 1);
+        assert_eq!(m1[0].name.as_deref(), Some(legend));
+        assert_eq!(ghost_of(&p, PlotGroup::Voltages).len(), 2);
+        // The trace has no e columns: that line is just absent.
+        assert!(ghost_of(&p, PlotGroup::PredictionErrors).is_empty());
+        // Drawn: the legend names it, and the plot's window holds its samples at their t_s.
+        let mut h = Harness::builder()
+            .with_size([760.0, 560.0])
+            .wgpu()
+            .build_ui_state(|ui, p: &mut TracesPanel| p.ui(ui), p);
+        h.run_steps(3);
+        // One legend entry per plot with its lines: M1, M2, the voltages.
+        assert_eq!(h.query_all_by_label(legend).count(), 3);
+        h.snapshot("traces_ghost");
+        let p = h.into_state();
+        let (t0, t1) = p.plots.frame_stats()[0].window.expect("a window");
+        assert!(t0 <= 0.0 && t1 >= 2.5, "{t0} {t1}");
+        let g = p.ghost().expect("a reference");
+        let pts = g
+            .store
+            .read()
+            .query(m1[0].channel, TimeWindow::new(t0, t1), 100_000)
+            .expect("query");
+        assert_eq!(pts.len(), 1000);
+        for (k, [t, y]) in pts.iter().enumerate() {
+            let tk = k as f64 * 0.0025;
+            assert!((t - tk).abs() < 1e-12, "{t} vs {tk}");
+            assert!((y - truth(tk) * 1e3).abs() < 1e-9, "{y} at {t}");
+        }
+        // Cleared: no reference lines left.
+        let mut p = p;
+        p.set_ghost(None);
+        p.rebuild();
+        assert!(
+            p.plots
+                .plots
+                .iter()
+                .all(|s| s.traces.iter().all(|t| t.store != GHOST_STORE))
+        );
+        // A bad file: an error naming it, and nothing else changes.
+        assert!(!p.load_ghost(&dir.join("missing.csv")));
+        let msgs = p.take_messages();
+        assert!(msgs[0].1 && msgs[0].0.contains("missing.csv"), "{msgs:?}");
+        assert!(p.ghost().is_none());
+    }
 
     #[test]
     fn a_pid_draws_no_theta_and_no_estimator_plots_but_keeps_the_choice() {

@@ -51,6 +51,8 @@ pub struct WindowOptions {
     /// Write the session's figures (frames, throttle, loop and link timing) here as JSON when
     /// the window closes ([`super::run_metrics::ViewerRunMetrics`]).
     pub metrics: Option<PathBuf>,
+    /// A recorded trace drawn faint on the plots as a reference (`rig view --ghost`).
+    pub ghost: Option<PathBuf>,
 }
 
 pub use crate::display::display_available;
@@ -211,6 +213,7 @@ pub fn run(content: WindowContent, opts: WindowOptions) -> Result<(), ViewerErro
     let resize = opts.size_pt.map(|[w, h]| (egui::vec2(w, h), RESIZE_TRIES));
     let metrics: Option<MetricsSlot> = opts.metrics.as_ref().map(|_| Arc::default());
     let metrics_slot = metrics.clone();
+    let ghost = opts.ghost.clone();
     eframe::run_native(
         "rig-view",
         options,
@@ -243,6 +246,10 @@ pub fn run(content: WindowContent, opts: WindowOptions) -> Result<(), ViewerErro
                 Some(WindowContent::Replay(r)) => ViewerApp::replay(*r, settings),
                 None => return Err("the viewer was already created".into()),
             };
+            let mut app = app;
+            if let Some(g) = &ghost {
+                app.load_ghost(g);
+            }
             Ok(Box::new(WindowApp {
                 app,
                 started: Instant::now(),

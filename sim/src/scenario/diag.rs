@@ -93,9 +93,9 @@ pub fn parse_error(file: &str, text: &str, e: &toml::de::Error) -> ScenarioError
     if raw.starts_with("duplicate key") {
         let key = text.get(span.clone()).unwrap_or("").trim();
         let mut path = enclosing_path(text, span.start);
-        let key = key.trim_matches('"').trim_matches('\'');
-        path.push(key.to_string());
-        let dotted = path.join(".");
+        let key = excerpt(key.trim_matches('"').trim_matches('\''));
+        path.push(key.clone());
+        let dotted = dotted(&path);
         return at(
             file,
             text,
@@ -110,7 +110,7 @@ pub fn parse_error(file: &str, text: &str, e: &toml::de::Error) -> ScenarioError
     // estimators) at the table: find the key inside it.
     if let Some((tpath, table)) = table_at(root, span.start, &mut Vec::new()) {
         let (offset, path) = relocate(text, &raw, &span, &tpath, table);
-        let dotted = path.join(".");
+        let dotted = dotted(&path);
         let msg = plain(&raw);
         let msg = if dotted.is_empty() {
             msg
@@ -134,7 +134,7 @@ pub fn parse_error(file: &str, text: &str, e: &toml::de::Error) -> ScenarioError
             |(p, _)| p,
         )
     };
-    let dotted = path.join(".");
+    let dotted = dotted(&path);
     let msg = plain(&raw);
     let msg = if dotted.is_empty() {
         msg
@@ -142,6 +142,25 @@ pub fn parse_error(file: &str, text: &str, e: &toml::de::Error) -> ScenarioError
         format!("{dotted}: {msg}")
     };
     at(file, text, span.start, msg)
+}
+
+/// The longest dotted key path put in a message [chars], each key in it cut to an excerpt
+/// ([`excerpt`]): keys come from the input, and a message stays short whatever it holds.
+const MAX_DOTTED_CHARS: usize = 160;
+
+/// `path` as `a.b.c` for a message: each key cut to an excerpt, the whole to
+/// [`MAX_DOTTED_CHARS`].
+fn dotted(path: &[String]) -> String {
+    let d = path
+        .iter()
+        .map(|k| excerpt(k))
+        .collect::<Vec<_>>()
+        .join(".");
+    if d.chars().count() <= MAX_DOTTED_CHARS {
+        return d;
+    }
+    let head: String = d.chars().take(MAX_DOTTED_CHARS).collect();
+    format!("{head}… ({} keys)", path.len())
 }
 
 /// The table path around `offset` from the headers (`[plant.disturbance]`) and an inline table
@@ -365,9 +384,9 @@ pub fn plain(raw: &str) -> String {
         let (key, tail) = rest.split_once('`').unwrap_or((rest, ""));
         let tail = tail.trim_start_matches(',').trim();
         return if tail.is_empty() {
-            format!("unknown key `{key}`")
+            format!("unknown key `{}`", excerpt(key))
         } else {
-            format!("unknown key `{key}`: {tail}")
+            format!("unknown key `{}`: {tail}", excerpt(key))
         };
     }
     if let Some(rest) = raw.strip_prefix("unknown variant `") {

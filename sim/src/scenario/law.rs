@@ -214,6 +214,8 @@ impl LawSection {
                 u_max_v,
                 conditioning,
                 state_limit_mm,
+                roll_off,
+                aux_pole,
                 ..
             } => Config::SelfTuning(SelfTuningConfig {
                 estimator: estimator.clone(),
@@ -221,6 +223,8 @@ impl LawSection {
                 u_max_v: *u_max_v,
                 conditioning: *conditioning,
                 state_limit_mm: *state_limit_mm,
+                roll_off: *roll_off,
+                aux_pole: *aux_pole,
             }),
         })
     }
@@ -264,10 +268,13 @@ impl LawSection {
                     conditioning,
                     state_limit_mm,
                     condition_limit,
+                    roll_off,
+                    aux_pole,
                     ..
                 },
                 Config::SelfTuning(c),
             ) => {
+                (*roll_off, *aux_pole) = (c.roll_off, c.aux_pole);
                 store_design(zeta, wn_rad_per_s, d, &c.design);
                 *condition_limit = c.design.condition_limit;
                 (*estimator, *u_max_v, *conditioning) = (c.estimator, c.u_max_v, c.conditioning);
@@ -441,6 +448,8 @@ impl LawKind {
                 conditioning,
                 state_limit_mm,
                 condition_limit,
+                roll_off: false,
+                aux_pole: 0.0,
             }
         };
         let same = LawKind::of(from) == self;

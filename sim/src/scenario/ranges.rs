@@ -445,6 +445,118 @@ pub static SCENARIO_KEYS: &[KeyRange] = &[
         usual_reason: "ΨᵀΨ is of order 10³ (mm and V): c̄ > 1 divides every update by a thousand",
         ..E
     },
+    KeyRange {
+        key: "law.estimator.dead_zone.quantisation_mm",
+        unit: "mm",
+        range: closed(Num(0.0), TravelMm(0.5)),
+        usual: closed(Num(0.0), Num(1.0)),
+        reason: "the output's quantisation step q of δ_eff = max(δ, k·√(q²/12 + σ²)): zero or \
+                 positive, and a zone beyond the travel freezes the estimator for good",
+        usual_reason: "the rig's encoder count is 0.039 mm; a step above 1 mm is no position \
+                       sensor of this rig",
+        ..E
+    },
+    KeyRange {
+        key: "law.estimator.dead_zone.noise_std_mm",
+        unit: "mm",
+        range: closed(Num(0.0), TravelMm(0.5)),
+        usual: closed(Num(0.0), Num(0.2)),
+        reason: "the output noise σ of δ_eff = max(δ, k·√(q²/12 + σ²)): a standard deviation, \
+                 zero or positive",
+        usual_reason: "match `plant.sensors.noise_std_m` (in mm); above 0.2 mm the zone hides \
+                       errors of a seventy-fifth of the paper's references",
+        ..E
+    },
+    KeyRange {
+        key: "law.estimator.dead_zone.k",
+        range: closed(Num(0.0), Num(100.0)),
+        usual: closed(Num(1.0), Num(10.0)),
+        reason: "the multiple of the measurement's σ in δ_eff = max(δ, k·σ_y): zero or positive",
+        usual_reason: "the prediction error carries about 2.4 σ_y of noise: k below 1 lets most \
+                       noise through, above 10 hides real errors",
+        ..E
+    },
+    KeyRange {
+        key: "law.estimator.projection.a_rel",
+        range: closed(Num(0.0), Num(10.0)),
+        usual: closed(Num(0.05), Num(1.0)),
+        reason: "the a-parameters stay within a_rel·|θ(0)| + a_abs of θ(0): a fraction, zero or \
+                 positive",
+        usual_reason: "the paper reports its a's within about 30 % of θ(0); above 100 % the box \
+                       admits a sign change of a₁",
+        ..E
+    },
+    KeyRange {
+        key: "law.estimator.projection.a_abs",
+        range: closed(Num(0.0), Num(10.0)),
+        usual: closed(Num(0.0), Num(0.1)),
+        reason: "an absolute addition to the a-parameters' half-width: zero or positive",
+        usual_reason: "the a's are of order 1 (own) and 0.01 (cross): 0.1 opens the cross terms \
+                       tenfold",
+        ..E
+    },
+    KeyRange {
+        key: "law.estimator.projection.b_min",
+        unit: "mm/V",
+        range: closed(Num(-1.0), Num(1.0)),
+        usual: closed(Num(-0.1), Num(0.0)),
+        reason: "the b's lower bound; |b| above 1 mm/V per tick is 400 mm/s per volt, beyond \
+                 this rig",
+        usual_reason: "the paper reports its b's within −0.02 … 0.04 mm/V",
+        ..E
+    },
+    KeyRange {
+        key: "law.estimator.projection.b_max",
+        unit: "mm/V",
+        range: closed(Num(-1.0), Num(1.0)),
+        usual: closed(Num(0.0), Num(0.1)),
+        reason: "the b's upper bound (at least b_min); |b| above 1 mm/V per tick is beyond this \
+                 rig",
+        usual_reason: "the paper reports its b's within −0.02 … 0.04 mm/V",
+        ..E
+    },
+    KeyRange {
+        key: "law.estimator.projection.own_b_min",
+        unit: "mm/V",
+        range: closed(Num(-1.0), Num(1.0)),
+        usual: closed(Num(0.0), Num(0.01)),
+        reason: "the lower bound of the leading own-input b, b(i,i)₁ (at most b_max)",
+        usual_reason: "a push moves its own mass forward: b(i,i)₁ > 0; θ(0)'s are 0.0025 and \
+                       0.012 mm/V",
+        ..E
+    },
+    KeyRange {
+        key: "law.estimator.excitation.window_ticks",
+        unit: "ticks",
+        range: closed(Num(1.0), Num(4e6)),
+        usual: closed(Num(40.0), Num(40000.0)),
+        reason: "the window N of F(k) = (1 − 1/N) F(k−1) + ΨΨᵀ: at least one tick; 4·10⁶ \
+                 ticks is almost three hours",
+        usual_reason: "below 40 ticks (0.1 s) the window is shorter than the slowest mode's \
+                       230 ms period; above 100 s it remembers excitation long gone",
+        ..E
+    },
+    KeyRange {
+        key: "law.estimator.excitation.lambda_min",
+        unit: "model units²",
+        range: closed(Num(0.0), Num(1e12)),
+        usual: closed(Num(0.0), Num(1e3)),
+        reason: "the threshold on λ_min(F): an eigenvalue of a positive semi-definite matrix, \
+                 zero (monitor only) or positive",
+        usual_reason: "at rest with encoder flicker λ_min(F) is about 10⁻⁶ (mm²) over 1 s; a \
+                       threshold above 10³ never opens",
+        ..E
+    },
+    KeyRange {
+        key: "law.estimator.leakage",
+        unit: "1/tick",
+        range: closed_open(Num(0.0), Num(1.0)),
+        usual: closed(Num(0.0), Num(1e-3)),
+        reason: "σ of θ(k) −= σ(θ(k−1) − θ(0)): a fraction per tick, below 1",
+        usual_reason: "σ = 10⁻³ pulls θ back to θ(0) within 1000 ticks (2.5 s): the estimator \
+                       cannot learn anything slower",
+        ..E
+    },
     // [law] pid: m1, m2
     KeyRange {
         key: "law.*.kp_v_per_m",

@@ -137,6 +137,13 @@ pub enum LawSection {
         /// Largest acceptable condition number of the Diophantine system.
         #[serde(default = "default_condition_limit")]
         condition_limit: f64,
+        /// The fixed factor (1 + q⁻¹) in the controller's numerator S̃ (ours; default off: the
+        /// paper's design). See `controller::design::Designer::with_roll_off`.
+        #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+        roll_off: bool,
+        /// Two auxiliary closed-loop poles at z = p per axis (ours; default 0, the paper's).
+        #[serde(default, skip_serializing_if = "is_zero_f64")]
+        aux_pole: f64,
     },
 }
 
@@ -381,4 +388,8 @@ pub struct Scenario {
     /// The serial rig, when driving hardware.
     #[serde(default)]
     pub serial: Option<SerialSection>,
+}
+
+fn is_zero_f64(v: &f64) -> bool {
+    *v == 0.0
 }

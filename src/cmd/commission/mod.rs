@@ -32,7 +32,7 @@ mod args;
 mod checks;
 mod driver;
 mod finding;
-mod interrupt;
+pub(crate) mod interrupt;
 mod measure;
 mod plan;
 mod rest;

@@ -2,7 +2,7 @@
 //! viewer's units: mm and V), the trace file when recording, and the pose's saturation flags.
 
 use crate::live::channels::{RunningShare, ViewerStores};
-use controller::control_loop::{RecordError, Recorder, TickRecord};
+use controller::control_loop::{RecordError, Recorder, RunEnd, TickRecord};
 use controller::io::{AXES, Command, Sample};
 use sim::trace::TraceWriter;
 
@@ -77,5 +77,14 @@ impl Recorder for LiveRecorder<'_> {
             })?;
         }
         Ok(())
+    }
+
+    /// The rig stopped the loop: the recording gets its end row (end code, link state and
+    /// `end=…` event) at the session tick that did not complete.
+    fn end(&mut self, end: &RunEnd<'_>) -> Result<(), RecordError> {
+        match self.trace.as_deref_mut() {
+            Some(t) => t.end(end),
+            None => Ok(()),
+        }
     }
 }

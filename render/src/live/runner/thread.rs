@@ -308,11 +308,10 @@ impl Runner {
         self.design_dirty = false;
         let t_s = self.tick as f64 * self.dt_s;
         self.zplane = self.law.design_report().map(|r| {
-            Arc::new(ZPlaneData::from_report(
-                t_s,
-                &r,
-                self.law.diagnostics().design.as_ref(),
-            ))
+            Arc::new(
+                ZPlaneData::from_report(t_s, &r, self.law.diagnostics().design.as_ref())
+                    .with_theta(self.law.diagnostics().theta.clone()),
+            )
         });
     }
 
