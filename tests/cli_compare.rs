@@ -177,7 +177,9 @@ fn the_table_names_the_runs_and_judges_the_rms_error() {
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let s = String::from_utf8_lossy(&o.stdout);
-    assert!(s.contains("A: paper-02-pid-tracking"), "{s}");
+    // Both folders are named after the scenario: the runs are told apart by their parents.
+    assert!(s.contains("A: a/paper-02-pid-tracking"), "{s}");
+    assert!(s.contains("B: b/paper-02-pid-tracking"), "{s}");
     let line = s
         .lines()
         .find(|l| l.trim_start().starts_with("m1.rms_error_m"))

@@ -206,7 +206,10 @@ fn self_tuning_closes_the_loop_on_the_emulated_rig_for_10_s() {
             let rows = trace.lines().count() - 1;
             let gaps = m["link"]["host_skipped_samples"].as_u64().unwrap()
                 + m["link"]["link_lost_samples"].as_u64().unwrap();
-            assert!(rows <= 4001 && rows as u64 + gaps >= 4001, "{rows} rows, {gaps} gaps");
+            assert!(
+                rows <= 4001 && rows as u64 + gaps >= 4001,
+                "{rows} rows, {gaps} gaps"
+            );
             let last = |c: &str| -> u64 {
                 column(&trace, c)
                     .last()

@@ -97,11 +97,8 @@ fn stream(bytes: &[u8], chunk: usize) {
     );
     // Each accepted frame against the run it came from.
     let runs: Vec<&[u8]> = bytes.split(|&b| b == 0).filter(|s| !s.is_empty()).collect();
-    let mut k = 0;
-    for r in &results {
-        // Results come one per non-empty terminated run, in order.
-        let seg = runs[k];
-        k += 1;
+    // Results come one per non-empty terminated run, in order.
+    for (r, seg) in results.iter().zip(runs) {
         if let Ok(f) = r {
             round_trips(f);
             let wire = encode_wire(f);

@@ -165,10 +165,8 @@ impl Model {
     fn on_frame(&mut self, rig: &RigSide, before: ArmState, f: Frame) {
         let after = rig.state();
         match f.msg {
-            Message::Cmd(c) => {
-                if after == ArmState::Armed && self.last_seq == Some(f.seq) {
-                    self.good_pending = Some(c.volts_mv);
-                }
+            Message::Cmd(c) if after == ArmState::Armed && self.last_seq == Some(f.seq) => {
+                self.good_pending = Some(c.volts_mv);
             }
             Message::Hello(_) | Message::Disarm | Message::Estop => self.zeroed(),
             Message::FaultClear if before == ArmState::Faulted => self.zeroed(),

@@ -48,6 +48,10 @@ impl Speed {
 }
 
 /// A command for the loop thread. Each is applied before the next tick.
+// A law section is large (280 bytes, with the estimator's robustness options) and the other
+// commands small; commands are sent a few times a second from the UI, so the copy costs nothing
+// and boxing would only add noise at every call site.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, PartialEq)]
 pub enum LoopCommand {
     /// Change one parameter of the running law, keeping its state (the law's

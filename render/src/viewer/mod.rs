@@ -753,19 +753,27 @@ impl ViewerApp {
         } else {
             2
         };
+        // With all three stacked, each bottom panel is capped so that the rig keeps its room.
+        let three = self.show_rig && self.show_zplane && self.show_freq;
         if self.show_freq && fills_rest != 2 {
             let size = if self.show_rig { 0.36 * h } else { 0.5 * h };
-            egui::Panel::bottom("viewer freq")
+            let mut p = egui::Panel::bottom("viewer freq")
                 .resizable(true)
-                .default_size(size.max(150.0))
-                .show(ui, |ui| self.freq.ui(ui));
+                .default_size(size.max(150.0));
+            if three {
+                p = p.size_range(150.0..=(0.4 * h).max(150.0));
+            }
+            p.show(ui, |ui| self.freq.ui(ui));
         }
         if self.show_zplane && fills_rest != 1 {
             let size = if self.show_freq { 0.3 * h } else { 300.0 };
-            egui::Panel::bottom("viewer zplane")
+            let mut p = egui::Panel::bottom("viewer zplane")
                 .resizable(true)
-                .default_size(size.max(150.0))
-                .show(ui, |ui| self.zplane.ui(ui));
+                .default_size(size.max(150.0));
+            if three {
+                p = p.size_range(120.0..=(0.32 * h).max(120.0));
+            }
+            p.show(ui, |ui| self.zplane.ui(ui));
         }
         match fills_rest {
             0 => self.rig.ui(ui),

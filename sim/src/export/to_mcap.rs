@@ -85,7 +85,9 @@ pub struct McapSummary {
 
 /// Log time [ns] of a sample at `t_s` [s] (rounded to the nanosecond).
 pub fn log_time_ns(t_s: f64) -> Option<u64> {
-    (0.0..1.8e10).contains(&t_s).then(|| (t_s * 1e9).round() as u64)
+    (0.0..1.8e10)
+        .contains(&t_s)
+        .then(|| (t_s * 1e9).round() as u64)
 }
 
 fn mcap_err(path: &Path) -> impl Fn(mcap::McapError) -> ExportError + '_ {
