@@ -10,11 +10,6 @@
 //! carries a position (line:column, 1-based) inside the input (at most one past the end of its
 //! line); and every message is at most [`MAX_MESSAGE_BYTES`] long, whatever the input's size
 //! (values are cut to a 40-character excerpt, `sim/src/scenario/diag.rs`).
-//!
-//! One known exception, [`is_file_not_found`]: a model or rig file the scenario names that is
-//! nowhere is reported with the name as written and every path tried, uncut (`sim/src/assets.rs`
-//! `NotFound`, `sim/src/scenario/law.rs`), so a 3000-character name gives a message of three times
-//! that. docs/fuzzing.md lists it as an open finding; the length check skips those messages.
 
 use sim::scenario::{LoadedScenario, ScenarioError, diag};
 use std::path::{Path, PathBuf};
@@ -28,16 +23,10 @@ pub fn scenario_path(assets: &Path) -> PathBuf {
     assets.join("scenarios/paper/fuzz-input.toml")
 }
 
-/// Whether `message` reports a file the scenario names as not found (the known exception to the
-/// length bound, see the module docs).
-pub fn is_file_not_found(message: &str) -> bool {
-    message.contains(" not found; tried ")
-}
-
 /// Checks that `e`, about `file`, points inside `data` and has a bounded message.
 pub fn check_error(e: &ScenarioError, file: &str, data: &[u8], what: &str) {
     assert!(
-        e.message.len() <= MAX_MESSAGE_BYTES || is_file_not_found(&e.message),
+        e.message.len() <= MAX_MESSAGE_BYTES,
         "{what}: a message of {} bytes (at most {MAX_MESSAGE_BYTES}): {e}",
         e.message.len()
     );

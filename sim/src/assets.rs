@@ -282,8 +282,28 @@ pub struct NotFound {
 
 impl std::fmt::Display for NotFound {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "`{}` not found; {}", self.written, self.tried_text())
+        write!(
+            f,
+            "`{}` not found; {}",
+            short_path(&self.written),
+            self.tried_text()
+        )
     }
+}
+
+/// The longest path a message prints whole [characters]; a longer one keeps its first 30 and
+/// last 50 characters around "…", so a 3,000-character name in a scenario gives a short message.
+pub const MESSAGE_PATH_CHARS: usize = 100;
+
+/// `path` cut to [`MESSAGE_PATH_CHARS`] (its start and its file name stay readable).
+pub fn short_path(path: &str) -> String {
+    let n = path.chars().count();
+    if n <= MESSAGE_PATH_CHARS {
+        return path.to_string();
+    }
+    let head: String = path.chars().take(30).collect();
+    let tail: String = path.chars().skip(n - 50).collect();
+    format!("{head}…{tail} ({n} characters)")
 }
 
 impl std::error::Error for NotFound {}
@@ -296,7 +316,7 @@ impl NotFound {
             if i > 0 {
                 s.push_str(", then ");
             }
-            s.push_str(&p.display().to_string());
+            s.push_str(&short_path(&p.display().to_string()));
             s.push_str(if i == 0 {
                 " (beside the scenario)"
             } else {
@@ -360,6 +380,21 @@ mod tests {
         let _ = std::fs::remove_dir_all(&d);
         std::fs::create_dir_all(&d).unwrap();
         d
+    }
+
+    #[test]
+    fn a_long_name_not_found_gives_a_short_message() {
+        let t = tmp("long-name");
+        let name = format!("{}.toml", "m".repeat(3000));
+        let e = find(&name, &t, Kind::Model, None).expect_err("nowhere");
+        let text = e.to_string();
+        assert!(text.len() < 600, "{} bytes: {text}", text.len());
+        assert!(
+            text.contains("(3005 characters)") && text.contains("mmm.toml"),
+            "{text}"
+        );
+        // A short name is printed whole.
+        assert_eq!(short_path("models/x.toml"), "models/x.toml");
     }
 
     #[test]

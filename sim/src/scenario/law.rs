@@ -57,7 +57,7 @@ pub fn find_model(
 ) -> Result<std::path::PathBuf, ModelError> {
     crate::assets::find(name, base_dir, crate::assets::Kind::Model, assets).map_err(|e| {
         ModelError::Io {
-            file: name.to_string(),
+            file: crate::assets::short_path(name),
             message: format!("not found; {}", e.tried_text()),
         }
     })

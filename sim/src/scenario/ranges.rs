@@ -354,6 +354,23 @@ pub static SCENARIO_KEYS: &[KeyRange] = &[
         ..E
     },
     KeyRange {
+        key: "law.aux_pole",
+        kinds: ST,
+        range: closed_open(Num(0.0), Num(1.0)),
+        usual: closed(Num(0.0), Num(0.9)),
+        reason: "two auxiliary poles per axis at z = aux_pole (docs/adaptation-over-hours.md): \
+                 inside the unit circle, 0 is the paper's design (no auxiliary poles)",
+        usual_reason: "above 0.9 the auxiliary poles are slower than 42 rad/s and dominate the \
+                       designed ωn = 200 rad/s",
+        ..E
+    },
+    KeyRange {
+        key: "law.roll_off",
+        kinds: ST,
+        values: "true or false",
+        ..E
+    },
+    KeyRange {
         key: "law.state_limit",
         kinds: ST,
         unit: "mm",
