@@ -128,6 +128,8 @@ pub struct Columns {
     pub r_m: [Vec<f64>; AXES],
     /// Applied voltages (over the interval ending at each sample) [V].
     pub u_applied_v: [Vec<f64>; AXES],
+    /// θ drift and supervisor figures ([`crate::adaptation_metrics`]).
+    pub adaptation: crate::adaptation_metrics::AdaptationStats,
 }
 
 impl Recorder for Columns {
@@ -139,6 +141,7 @@ impl Recorder for Columns {
             self.r_m[i].push(rec.reference_m[i]);
             self.u_applied_v[i].push(rec.sample.applied_v[i]);
         }
+        self.adaptation.record(rec.diagnostics);
         Ok(())
     }
 }
@@ -452,6 +455,11 @@ pub fn run(loaded: &LoadedScenario, opts: RunOptions<'_>) -> Result<RunOutput, R
     let dt = TICK_S;
     let rail = sc.law.u_max_v();
     let mut metrics = axis_metrics(&cols, sc.metrics.window, rail, dt);
+    metrics.extend(crate::adaptation_metrics::for_run(
+        loaded,
+        &cols.adaptation,
+        dt,
+    ));
     if let Some(b) = baseline {
         let (bcols, _, _) = b?;
         let bm = axis_metrics(&bcols, sc.metrics.window, rail, dt);

@@ -33,6 +33,7 @@
 // clearer than zipped iterators there.
 #![allow(clippy::needless_range_loop)]
 
+pub mod adaptation_metrics;
 pub mod analysis;
 pub mod arx_plant;
 pub mod assets;

@@ -60,6 +60,7 @@
 //! | `dz{i}` | 0/1 | the dead zone held the update |
 //! | `cond` | 1 | condition number of the last good Diophantine solve (pole-placement laws) |
 //! | `held` | 0/1 | the last redesign failed and the last good controller is held |
+//! | `supervisor_fallback` | 0/1 | the supervisor rejected the last redesign it judged and the last good controller is applied (self-tuning law with `supervisor`) |
 //! | `state_limited`, `conditioned` | 0/1 | RST state clipped / back-calculated |
 //! | `cl_pole_max_abs` | 1 | largest \|z\| of the achieved closed-loop poles (design vs current estimate) |
 //! | `ctrl_pole_max_abs` | 1 | largest \|z\| of the roots of det R (> 1: R⁻¹ unstable) |
@@ -220,7 +221,8 @@ pub struct TraceLayout {
     pub truth: bool,
     /// Estimator columns (`trP`, `e`, `dz`): self-tuning laws.
     pub estimator: bool,
-    /// Design columns (`cond`, `held`, `state_limited`, `conditioned`): pole-placement laws.
+    /// Design columns (`cond`, `held`, `supervisor_fallback`, `state_limited`, `conditioned`):
+    /// pole-placement laws.
     pub design: bool,
     /// The per-tick z-plane analysis (`cl_pole_max_abs`, `ctrl_pole_max_abs`, `model_f…`; about
     /// 10 µs a tick for the paper's law): pole-placement laws, unless the scenario turns it off.
@@ -500,6 +502,14 @@ impl TraceLayout {
                 "held",
                 "1",
                 "flag: the last redesign failed and the last good controller is held",
+                AFTER_STEP,
+            );
+            col(
+                &mut c,
+                "supervisor_fallback",
+                "1",
+                "flag: the supervisor rejected the last redesign it judged and the last good \
+                 controller is applied (self-tuning law with `supervisor`)",
                 AFTER_STEP,
             );
             col(
@@ -1024,8 +1034,9 @@ impl TraceWriter {
                 Some(ds) => {
                     r.push(ds.condition.map_or(String::new(), fmt));
                     r.push(flag(ds.held));
+                    r.push(flag(ds.supervisor_fallback));
                 }
-                None => r.extend([String::new(), String::new()]),
+                None => r.extend([String::new(), String::new(), String::new()]),
             }
             r.push(flag(d.state_limited));
             r.push(flag(d.conditioned));

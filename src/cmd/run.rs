@@ -225,7 +225,14 @@ pub fn print_metrics_table(metrics: &Metrics) {
             metrics
                 .get(&format!("{a}.{n}"))
                 .or_else(|| metrics.get(&format!("{b}.{n}")))
-                .map_or("-".to_string(), |v| fmt_metric(*v))
+                .map_or("-".to_string(), |v| {
+                    // Counts (`step_count`, `settled_step_count`) are whole numbers.
+                    if n.ends_with("_count") && v.fract() == 0.0 {
+                        format!("{v:.0}")
+                    } else {
+                        fmt_metric(*v)
+                    }
+                })
         };
         println!(
             "  {:<28} {:>14} {:>14}",

@@ -13,12 +13,14 @@ mod open_loop;
 mod pid;
 mod rst;
 mod self_tuning;
+mod supervisor;
 pub mod tunable;
 
 pub use open_loop::{OpenLoop, OpenLoopConfig, OpenLoopError};
 pub use pid::{GainError, Pid, PidAxis, PidConfig, PidError, PidGains};
 pub use rst::{DEFAULT_STATE_LIMIT_MM, FixedRst, FixedRstConfig, RstController, RstStep};
 pub use self_tuning::{SelfTuning, SelfTuningConfig, SelfTuningError};
+pub use supervisor::{SupervisorConfig, Verdict};
 pub use tunable::{Edit, Param, ParamGroup, ParamKey, ParamValue, Tunable, TuneError};
 
 use crate::design::DesignError;
@@ -39,6 +41,13 @@ pub struct DesignStatus {
     pub error: Option<DesignError>,
     /// Number of ticks on which the redesign failed since the start.
     pub held_ticks: u64,
+    /// The supervisor rejected the last redesign it judged and the law applies the last good
+    /// controller (self-tuning law with `supervisor`; see [`SupervisorConfig`]).
+    pub supervisor_fallback: bool,
+    /// The modulus margin ΔM of the last design the supervisor judged (on its coarse grid).
+    pub modulus_margin: Option<f64>,
+    /// The largest |z| of det R's roots of the last design the supervisor judged.
+    pub max_r_root: Option<f64>,
 }
 
 /// What a law reports each tick. Fields a law does not use stay at their defaults.

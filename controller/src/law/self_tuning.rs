@@ -1,6 +1,7 @@
 //! The paper's pole-placement self-tuning controller (Section 3, Fig. 3).
 
 use super::rst::DEFAULT_STATE_LIMIT_MM;
+use super::supervisor::SupervisorConfig;
 use super::tunable::{Param, ParamKey, ParamValue, PolePlacementParams, Tunable, TuneError};
 use super::{ControlLaw, DEFAULT_U_MAX_V, DesignStatus, LawDiagnostics, RstController, saturate};
 use crate::arx::{ArxModel, Regressor};
@@ -36,6 +37,11 @@ pub struct SelfTuningConfig {
     /// (ours; default 0, the paper's design). See [`Designer::with_aux_pole`].
     #[serde(default)]
     pub aux_pole: f64,
+    /// The supervisor (ours; default none, the paper's law): a redesign is applied only when its
+    /// modulus margin and det R's roots pass [`SupervisorConfig`]'s thresholds, else the last
+    /// good controller stays.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub supervisor: Option<SupervisorConfig>,
 }
 
 impl SelfTuningConfig {
@@ -71,6 +77,7 @@ impl Default for SelfTuningConfig {
             state_limit_mm: DEFAULT_STATE_LIMIT_MM,
             roll_off: false,
             aux_pole: 0.0,
+            supervisor: None,
         }
     }
 }
@@ -126,6 +133,12 @@ pub struct SelfTuning {
     ticks: u64,
     per_metre: f64,
     diag: LawDiagnostics,
+    /// The supervisor's coarse grid [Hz] (empty without a supervisor).
+    grid: Vec<f64>,
+    /// The newest design, waiting for the supervisor's verdict.
+    pending: Option<RstCoefficients>,
+    /// The supervisor judges again from this tick on.
+    next_check_tick: u64,
 }
 
 impl SelfTuning {
@@ -152,6 +165,10 @@ impl SelfTuning {
                 rule: "must be in [0, 1)",
             });
         }
+        if let Some(sup) = &config.supervisor {
+            sup.validate()
+                .map_err(|(name, value, rule)| SelfTuningError::Parameter { name, value, rule })?;
+        }
         let m = model0.outputs();
         let estimators = (0..m)
             .map(|i| {
@@ -166,6 +183,10 @@ impl SelfTuning {
         let rst = designer.solve(&model0)?;
         let controller = RstController::new(&rst, config.state_limit_mm, config.conditioning);
         let diag = initial_diagnostics(&model0, &config, &rst);
+        let grid = config
+            .supervisor
+            .as_ref()
+            .map_or_else(Vec::new, |s| s.grid(model0.sample_rate_hz()));
         Ok(SelfTuning {
             per_metre: model0.output_unit().per_metre(),
             regressor: Regressor::new(m, model0.na(), model0.nb()),
@@ -178,6 +199,9 @@ impl SelfTuning {
             controller,
             ticks: 0,
             diag,
+            grid,
+            pending: None,
+            next_check_tick: 0,
             config,
         })
     }
@@ -347,6 +371,33 @@ impl Tunable for SelfTuning {
     }
 }
 
+impl SelfTuning {
+    /// The supervisor's step: judges the pending design when one waits and the rate allows, and
+    /// applies it when good; a bad one leaves the last good controller in place, flagged.
+    fn supervise(&mut self) {
+        let Some(sup) = &self.config.supervisor else {
+            return;
+        };
+        if self.ticks < self.next_check_tick {
+            return;
+        }
+        let Some(rst) = self.pending.take() else {
+            return;
+        };
+        self.next_check_tick = self.ticks + sup.every_ticks;
+        let verdict = sup.judge(&self.model(), &rst, self.config.design.d, &self.grid);
+        let status = self.diag.design.get_or_insert_with(DesignStatus::default);
+        status.modulus_margin = Some(verdict.modulus_margin);
+        status.max_r_root = Some(verdict.max_r_root);
+        status.supervisor_fallback = !verdict.good;
+        if verdict.good {
+            self.controller.set_coefficients(&rst);
+            status.condition = Some(rst.condition);
+            self.rst = rst;
+        }
+    }
+}
+
 /// Row i's place in the model, for the estimator's projection box.
 fn row_layout(model: &ArxModel, row: usize) -> RowLayout {
     RowLayout {
@@ -415,6 +466,11 @@ impl ControlLaw for SelfTuning {
         if changed || self.redesign {
             self.redesign = false;
             match self.designer.solve_theta(&self.theta) {
+                Ok(rst) if self.config.supervisor.is_some() => {
+                    status.held = false;
+                    status.error = None;
+                    self.pending = Some(rst);
+                }
                 Ok(rst) => {
                     self.controller.set_coefficients(&rst);
                     status.condition = Some(rst.condition);
@@ -431,6 +487,7 @@ impl ControlLaw for SelfTuning {
         } else if status.held {
             status.held_ticks += 1;
         }
+        self.supervise();
         let mut e = DVector::zeros(self.model0.outputs());
         for i in 0..m {
             e[i] = reference_m[i] * self.per_metre - y[i];
@@ -467,6 +524,8 @@ impl ControlLaw for SelfTuning {
         self.controller.reset();
         self.regressor.clear();
         self.ticks = 0;
+        self.pending = None;
+        self.next_check_tick = 0;
         if let Ok(rst) = self.designer.solve(&self.model0) {
             self.controller.set_coefficients(&rst);
             self.rst = rst;

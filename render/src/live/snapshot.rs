@@ -80,7 +80,8 @@ pub struct ZPlaneData {
     pub model_zeros: Vec<Complex<f64>>,
     /// The 1-norm condition number of the last good Diophantine solve.
     pub condition: Option<f64>,
-    /// The last redesign failed and the last good controller is held.
+    /// The last redesign failed, or the supervisor rejected it, and the last good controller is
+    /// held.
     pub held: bool,
     /// Ticks on which the redesign failed since the law started.
     pub held_ticks: u64,
@@ -104,7 +105,7 @@ impl ZPlaneData {
             model_poles: r.model_poles.clone(),
             model_zeros: r.model_zeros.clone(),
             condition: status.and_then(|s| s.condition).or(Some(r.rst.condition)),
-            held: status.is_some_and(|s| s.held),
+            held: status.is_some_and(|s| s.held || s.supervisor_fallback),
             held_ticks: status.map_or(0, |s| s.held_ticks),
             error: status.and_then(|s| s.error.as_ref().map(|e| e.to_string())),
             rst: Some(r.rst.clone()),

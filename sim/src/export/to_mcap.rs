@@ -35,7 +35,8 @@ pub const TOPICS: [&str; 8] = [
 /// - voltages: `u{i}_v`, `u{i}_applied_v`, `u{i}_unsat_v`, `sat{i}`;
 /// - plant: `v{i}_true_m_per_s`, `wheel{i}_rad`, `fd{i}_n`, `end_stop{i}`;
 /// - estimator: θ, `trP{i}`, `e{i}_m`, `dz{i}`;
-/// - design: `cond`, `held`, `state_limited`, `conditioned`, the z-plane columns;
+/// - design: `cond`, `held`, `supervisor_fallback`, `state_limited`, `conditioned`, the z-plane
+///   columns;
 /// - link: `law_compute_s`, the rig's counters, the link columns;
 /// - events: `event`; other: anything else.
 pub fn group_of(name: &str) -> Option<&'static str> {
@@ -57,7 +58,12 @@ pub fn group_of(name: &str) -> Option<&'static str> {
     Some(match name {
         "tick" | "t_s" => return None,
         "event" => TOPICS[6],
-        "cond" | "held" | "state_limited" | "conditioned" | "cl_pole_max_abs"
+        "cond"
+        | "held"
+        | "supervisor_fallback"
+        | "state_limited"
+        | "conditioned"
+        | "cl_pole_max_abs"
         | "ctrl_pole_max_abs" => TOPICS[4],
         _ if starts("model_f") || starts("model_z") => TOPICS[4],
         _ if theta || digit_after("trP") || digit_after("dz") => TOPICS[3],

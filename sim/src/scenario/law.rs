@@ -216,6 +216,7 @@ impl LawSection {
                 state_limit_mm,
                 roll_off,
                 aux_pole,
+                supervisor,
                 ..
             } => Config::SelfTuning(SelfTuningConfig {
                 estimator: estimator.clone(),
@@ -225,6 +226,7 @@ impl LawSection {
                 state_limit_mm: *state_limit_mm,
                 roll_off: *roll_off,
                 aux_pole: *aux_pole,
+                supervisor: supervisor.as_deref().cloned(),
             }),
         })
     }
@@ -270,11 +272,13 @@ impl LawSection {
                     condition_limit,
                     roll_off,
                     aux_pole,
+                    supervisor,
                     ..
                 },
                 Config::SelfTuning(c),
             ) => {
                 (*roll_off, *aux_pole) = (c.roll_off, c.aux_pole);
+                *supervisor = c.supervisor.map(Box::new);
                 store_design(zeta, wn_rad_per_s, d, &c.design);
                 *condition_limit = c.design.condition_limit;
                 (*estimator, *u_max_v, *conditioning) = (c.estimator, c.u_max_v, c.conditioning);
@@ -450,6 +454,7 @@ impl LawKind {
                 condition_limit,
                 roll_off: false,
                 aux_pole: 0.0,
+                supervisor: None,
             }
         };
         let same = LawKind::of(from) == self;

@@ -371,6 +371,54 @@ pub static SCENARIO_KEYS: &[KeyRange] = &[
         ..E
     },
     KeyRange {
+        key: "law.supervisor.modulus_margin_min",
+        kinds: ST,
+        range: closed(Num(0.0), Num(1.0)),
+        usual: closed(Num(0.1), Num(0.5)),
+        reason: "the supervisor applies a redesign only while its modulus margin \
+                 ΔM = 1/max σ_max(S) on the estimate is at least this; the sensitivity peaks at 1 \
+                 or above (Bode's integral), so ΔM ≤ 1; 0 turns the check off \
+                 (docs/adaptation-over-hours.md)",
+        usual_reason: "the paper-rig model's designs have ΔM ≈ 0.42–0.49; Landau & Zito's usual \
+                       target is 0.5, and below 0.1 the check catches only a loop at the edge \
+                       of instability",
+        ..E
+    },
+    KeyRange {
+        key: "law.supervisor.max_r_root",
+        kinds: ST,
+        range: open_closed(Num(0.0), Num(1e6)),
+        usual: closed(Num(0.9), Num(1.0)),
+        reason: "the largest |z| of det R's roots a redesign may have: positive; large values turn \
+                 the check off",
+        usual_reason: "the paper-rig model's designs have roots up to 0.64–0.68; above 1 the \
+                       controller itself is unstable (Table 1's own design has 1.95)",
+        ..E
+    },
+    KeyRange {
+        key: "law.supervisor.every_ticks",
+        kinds: ST,
+        unit: "ticks",
+        range: closed(Num(1.0), Num(4e6)),
+        usual: closed(Num(1.0), Num(400.0)),
+        reason: "the fewest ticks between two of the supervisor's verdicts (default 40 = 0.1 s): \
+                 at least one",
+        usual_reason: "a redesign waits up to this long before it is applied: above 1 s the law \
+                       adapts late",
+        ..E
+    },
+    KeyRange {
+        key: "law.supervisor.grid_points",
+        kinds: ST,
+        range: closed(Num(2.0), Num(10000.0)),
+        usual: closed(Num(20.0), Num(100.0)),
+        reason: "points of the supervisor's log grid from 0.1 Hz to Nyquist (default 31): at \
+                 least the two ends",
+        usual_reason: "31 points find the fine grid's ΔM within 1 % on the paper-rig model; more \
+                       cost time every verdict",
+        ..E
+    },
+    KeyRange {
         key: "law.state_limit",
         kinds: ST,
         unit: "mm",

@@ -144,6 +144,10 @@ pub enum LawSection {
         /// Two auxiliary closed-loop poles at z = p per axis (ours; default 0, the paper's).
         #[serde(default, skip_serializing_if = "is_zero_f64")]
         aux_pole: f64,
+        /// The supervisor (ours; default none: the paper's law). See
+        /// `controller::law::SupervisorConfig` (boxed: the variant stays small).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        supervisor: Option<Box<controller::law::SupervisorConfig>>,
     },
 }
 
