@@ -80,6 +80,8 @@ struct Ran {
     stopped: String,
     link: serde_json::Value,
     ok: bool,
+    /// `rig run`'s standard output (the summary; empty with `--quiet`).
+    stdout: String,
 }
 
 fn read_run(out: &Path, ok: bool) -> Ran {
@@ -94,17 +96,26 @@ fn read_run(out: &Path, ok: bool) -> Ran {
         stopped: m["stopped"].as_str().unwrap_or_default().to_string(),
         link: m["link"].clone(),
         ok,
+        stdout: String::new(),
     }
 }
 
 fn run_scenario(sc: &Path, out: &Path) -> Ran {
+    run_scenario_with(sc, out, &["--quiet"])
+}
+
+fn run_scenario_with(sc: &Path, out: &Path, extra: &[&str]) -> Ran {
     let o = rig()
-        .args(["run", "--quiet", "--no-plots", "--out"])
+        .args(["run", "--no-plots"])
+        .args(extra)
+        .arg("--out")
         .arg(out)
         .arg(sc)
         .output()
         .unwrap();
-    read_run(out, o.status.success())
+    let mut r = read_run(out, o.status.success());
+    r.stdout = String::from_utf8_lossy(&o.stdout).into_owned();
+    r
 }
 
 fn last(trace: &sim::trace::TraceReader, name: &str) -> f64 {
@@ -330,7 +341,7 @@ fn duration_is_rig_time_under_32_percent_lost_samples() {
             &t.join("rig"),
         );
         let sc = serial_scenario(&t, &path, 3.0, "stale_ms = 100");
-        let r = run_scenario(&sc, &t.join("o"));
+        let r = run_scenario_with(&sc, &t.join("o"), &[]);
         let ts = r.trace.require("t_s").unwrap();
         let end_t = *ts.last().unwrap();
         let lost = r.link["link_lost_samples"].as_f64().unwrap_or(0.0);
@@ -359,6 +370,12 @@ fn duration_is_rig_time_under_32_percent_lost_samples() {
         let rows = r.trace.len() as f64;
         assert!(rows < 1201.0 * 0.8, "{rows} rows");
         assert!(last(&r.trace, "tick") >= 1200.0);
+        // The summary line says the rig's time, not rows × T (which would be about 2 s here).
+        assert!(
+            r.stdout.contains(&format!("({end_t:.2} s of rig time)")),
+            "{}",
+            r.stdout
+        );
         return;
     }
     panic!("three attempts failed");

@@ -47,8 +47,10 @@ pub struct RunOutput {
     pub name: String,
     /// The metrics.
     pub metrics: Metrics,
-    /// Ticks run.
+    /// Ticks run (rows of the trace: a rig's lost samples are not counted).
     pub ticks: u64,
+    /// The time of the last sample [s]: the rig's time, lost samples included (0 without samples).
+    pub last_t_s: f64,
     /// Why the run stopped early, if it did.
     pub stopped: Option<String>,
     /// The trace file, when written.
@@ -407,6 +409,7 @@ pub fn run_with_rig(
         name: sc.name.clone(),
         metrics,
         ticks,
+        last_t_s: cols.t_s.last().copied().unwrap_or(0.0),
         stopped,
         trace: trace_path,
         baseline_trace: None,
@@ -526,6 +529,7 @@ pub fn run(loaded: &LoadedScenario, opts: RunOptions<'_>) -> Result<RunOutput, R
         name: sc.name.clone(),
         metrics,
         ticks,
+        last_t_s: cols.t_s.last().copied().unwrap_or(0.0),
         stopped,
         trace: trace_path,
         baseline_trace: base_path,

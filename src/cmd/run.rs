@@ -198,10 +198,15 @@ pub fn fmt_metric(v: f64) -> String {
 /// Prints a run's metrics as a table: one row per metric, one column per mass.
 pub fn print_summary(out: &RunOutput, dir: &Path) {
     println!(
-        "\n{}: {} ticks ({:.2} s simulated) in {:.2} s wall -> {}",
+        "\n{}: {} ticks ({:.2} s {}) in {:.2} s wall -> {}",
         out.name,
         out.ticks,
-        out.ticks.saturating_sub(1) as f64 * sim::TICK_S,
+        out.last_t_s,
+        if out.link.is_some() {
+            "of rig time"
+        } else {
+            "simulated"
+        },
         out.wall_s,
         dir.display()
     );
