@@ -7,9 +7,7 @@
 mod common;
 use common::{assets, rig};
 
-use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Stdio};
 
 fn tmp(name: &str) -> PathBuf {
     common::tmp("emu", name)
@@ -18,30 +16,7 @@ fn tmp(name: &str) -> PathBuf {
 /// The wall-clock tests run one at a time: two rigs at 400 Hz on two cores starve each other.
 static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
-struct Emulator(Child);
-
-impl Drop for Emulator {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
-/// Starts `rig emulate` and returns it with the path it printed.
-fn emulate(extra: &[&str], link: &Path) -> (Emulator, String) {
-    let mut child = rig()
-        .args(["emulate", "--quiet", "--link"])
-        .arg(link)
-        .args(extra)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::inherit())
-        .spawn()
-        .unwrap();
-    let out = child.stdout.take().unwrap();
-    let mut line = String::new();
-    BufReader::new(out).read_line(&mut line).unwrap();
-    (Emulator(child), line.trim().to_string())
-}
+use common::emulate;
 
 fn serial_scenario(dir: &Path, port: &str, duration_s: f64) -> PathBuf {
     let text =

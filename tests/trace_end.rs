@@ -15,9 +15,7 @@ use common::{assets, rig};
 
 use controller::arx::ArxModel;
 use controller::bridge::{ArmState, ArxPlant, EmulatorConfig, PtyEmulator, RigConfig};
-use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Stdio};
 use std::time::{Duration, Instant};
 
 /// The wall-clock tests run one at a time: two rigs at 400 Hz on two cores starve each other.
@@ -34,30 +32,7 @@ fn tmp(name: &str) -> PathBuf {
 /// One tick of the rig [s].
 const TICK_S: f64 = 0.0025;
 
-struct Emulator(Child);
-
-impl Drop for Emulator {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
-/// Starts `rig emulate` and returns it with the path it printed.
-fn emulate(extra: &[&str], link: &Path) -> (Emulator, String) {
-    let mut child = rig()
-        .args(["emulate", "--quiet", "--link"])
-        .arg(link)
-        .args(extra)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::inherit())
-        .spawn()
-        .unwrap();
-    let out = child.stdout.take().unwrap();
-    let mut line = String::new();
-    BufReader::new(out).read_line(&mut line).unwrap();
-    (Emulator(child), line.trim().to_string())
-}
+use common::emulate;
 
 /// The short fixed-RST scenario (`common::short_linear_scenario_text`) named `serial`, against
 /// the rig on `port`, with `serial_extra` lines added to its `[serial]` table.

@@ -39,6 +39,8 @@ pub mod arx_plant;
 pub mod assets;
 pub mod build;
 pub mod config;
+#[cfg(test)]
+mod doc_sync;
 pub mod experiment;
 pub mod export;
 pub mod golden;

@@ -48,3 +48,30 @@ window = {{ start_s = 0.5 }}
         model.display()
     )
 }
+
+/// A `rig emulate` process, killed when dropped.
+pub struct Emulator(pub std::process::Child);
+
+impl Drop for Emulator {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// Starts `rig emulate --quiet --link LINK EXTRA...` and returns it with the pty path it printed.
+pub fn emulate(extra: &[&str], link: &Path) -> (Emulator, String) {
+    use std::io::{BufRead, BufReader};
+    let mut child = rig()
+        .args(["emulate", "--quiet", "--link"])
+        .arg(link)
+        .args(extra)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::inherit())
+        .spawn()
+        .unwrap();
+    let out = child.stdout.take().unwrap();
+    let mut line = String::new();
+    BufReader::new(out).read_line(&mut line).unwrap();
+    (Emulator(child), line.trim().to_string())
+}

@@ -1694,33 +1694,11 @@ mod tests {
 
     #[test]
     fn the_table_is_the_documentation() {
-        let doc_path = concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/scenario-ranges.md");
-        let doc = std::fs::read_to_string(doc_path).unwrap_or_default();
-        let want = markdown();
-        let (begin, end) = ("<!-- ranges:begin -->\n", "<!-- ranges:end -->");
-        let inside = doc
-            .split_once(begin)
-            .and_then(|(_, rest)| rest.split_once(end))
-            .map(|(mid, _)| mid.to_string());
-        if inside.as_deref() != Some(want.as_str()) && std::env::var_os("RIG_UPDATE_DOCS").is_some()
-        {
-            let (head, tail) = match doc.split_once(begin) {
-                Some((h, rest)) => (
-                    h.to_string(),
-                    rest.split_once(end)
-                        .map_or(String::new(), |(_, t)| t.to_string()),
-                ),
-                None => (doc.clone(), "\n".to_string()),
-            };
-            let new = format!("{head}{begin}{want}{end}{tail}");
-            std::fs::write(doc_path, new).expect("writing docs/scenario-ranges.md");
-            return;
-        }
-        assert_eq!(
-            inside.as_deref(),
-            Some(want.as_str()),
-            "docs/scenario-ranges.md is out of date: RIG_UPDATE_DOCS=1 cargo test -p sim --lib \
-             the_table_is_the_documentation"
+        crate::doc_sync::check_generated_section(
+            "scenario-ranges.md",
+            "ranges",
+            &markdown(),
+            "the_table_is_the_documentation",
         );
     }
 }
