@@ -91,3 +91,49 @@ fn the_markers_are_found_once_each_and_in_order() {
         ["| # | claim |", "|---|---|", "| 1 | x |"]
     );
 }
+
+/// The cells of a Markdown table row, with `\|` inside a cell kept as text.
+fn cells(row: &str) -> Vec<String> {
+    let inner = row.trim().trim_start_matches('|').trim_end_matches('|');
+    inner
+        .replace("\\|", "\u{1}")
+        .split('|')
+        .map(|c| c.trim().replace('\u{1}', "|"))
+        .collect()
+}
+
+/// Issue 15's target: with our robust options the paper's six claims still hold. The table is
+/// `rig paper --set improved`'s, and `scripts/check-docs` (in scripts/test) fails when
+/// docs/paper/improved.md is not what a fresh run writes, so this reads a current verdict.
+#[test]
+fn the_improved_set_keeps_every_claim_of_the_paper() {
+    let text = read("docs/paper/improved.md");
+    let table = results_claims(&text);
+    let header = cells(table.first().expect("docs/paper/improved.md has no claims table"));
+    let col = |name: &str| {
+        header
+            .iter()
+            .position(|h| h == name)
+            .unwrap_or_else(|| panic!("no column `{name}` in {header:?}"))
+    };
+    let robust = col("our robust options");
+    // The verdict is the column right of each set's figure.
+    let (paper_ok, robust_ok) = (col("the paper's parameters") + 1, robust + 1);
+    assert_eq!(header[robust_ok], "reproduced");
+    let rows: Vec<Vec<String>> = table.iter().skip(2).map(|r| cells(r)).collect();
+    assert_eq!(rows.len(), 6, "six claims, got {rows:?}");
+    for r in &rows {
+        assert_eq!(r.len(), header.len(), "row {r:?}");
+        assert_eq!(
+            r[robust_ok], "yes",
+            "claim {} does not hold with the robust options: {}",
+            r[0], r[robust]
+        );
+        assert_eq!(r[paper_ok], "yes", "claim {} with the paper's parameters", r[0]);
+    }
+}
+
+#[test]
+fn table_cells_keep_escaped_bars() {
+    assert_eq!(cells("| 1 | \\|z\\| 0.98 | yes |"), ["1", "|z| 0.98", "yes"]);
+}

@@ -15,6 +15,10 @@
 //!    both masses and at most a fifth of LS-λ's rail flips.
 //! 5. *The vibration amplitude falls to about one sixth*: suppression ratio ≥ 4 on both masses.
 //! 6. *Random excitation is also well suppressed*: suppression ratio ≥ 2 on both masses.
+//!
+//! `--set improved` runs the same six experiments from `assets/scenarios/improved/` (our robust
+//! options of issue 15, docs/adaptation-over-hours.md) beside the paper's six, judges both with
+//! the same criteria, and writes one table with the two sets' figures side by side.
 
 use super::assets::AssetsArg;
 use super::run::{fmt_metric, plots};
@@ -37,13 +41,37 @@ pub const PAPER_SCENARIOS: [&str; 6] = [
     "06-random-excitation.toml",
 ];
 
+/// Which six scenarios `rig paper` runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum ScenarioSet {
+    /// `scenarios/paper/`: the paper's parameters.
+    Paper,
+    /// `scenarios/improved/`: the same experiments with our robust options, run beside the
+    /// paper's set; the claims table puts the two side by side.
+    Improved,
+}
+
+impl ScenarioSet {
+    /// The set's folder under `assets/scenarios/` (also the default output folder under `out/`).
+    pub fn dir_name(self) -> &'static str {
+        match self {
+            ScenarioSet::Paper => "paper",
+            ScenarioSet::Improved => "improved",
+        }
+    }
+}
+
 /// Arguments of `rig paper`.
 #[derive(Args, Debug)]
 pub struct PaperArgs {
-    /// Output directory for the runs (DIR/<scenario>/) and `results.md`.
-    #[arg(long, default_value = "out/paper")]
-    pub out: PathBuf,
-    /// The assets directory holding scenarios/paper/ and models/.
+    /// Output directory for the runs (DIR/<scenario>/) and `results.md` [default: out/SET].
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// The scenario set: `paper` (the paper's parameters) or `improved` (our robust options,
+    /// judged beside the paper's set).
+    #[arg(long, value_enum, default_value_t = ScenarioSet::Paper)]
+    pub set: ScenarioSet,
+    /// The assets directory holding scenarios/paper/, scenarios/improved/ and models/.
     #[command(flatten)]
     pub assets: AssetsArg,
     /// Skip the PNG plots.
@@ -219,6 +247,31 @@ pub fn judge(runs: &[Metrics]) -> Vec<Claim> {
     out
 }
 
+/// The claims of two sets side by side as Markdown: the paper's parameters and our robust options,
+/// row by row (both from [`judge`], so the criteria are the same).
+pub fn claims_side_by_side_markdown(paper: &[Claim], improved: &[Claim]) -> String {
+    let mut s = String::from(
+        "| # | the paper's claim | the paper's parameters | reproduced | our robust options | reproduced | judged by |\n\
+         |---|---|---|---|---|---|---|\n",
+    );
+    let esc = |t: &str| t.replace('|', "\\|");
+    let yes = |c: &Claim| if c.reproduced { "yes" } else { "**no**" };
+    for (i, (p, r)) in paper.iter().zip(improved).enumerate() {
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {} | {} | {} |",
+            i + 1,
+            esc(p.claim),
+            esc(&p.ours),
+            yes(p),
+            esc(&r.ours),
+            yes(r),
+            p.criterion
+        );
+    }
+    s
+}
+
 /// The claims table as Markdown.
 pub fn claims_markdown(claims: &[Claim]) -> String {
     let mut s = String::from(
@@ -239,12 +292,12 @@ pub fn claims_markdown(claims: &[Claim]) -> String {
     s
 }
 
-/// Loads the six scenarios from `assets`.
-pub fn load_all(assets: &Path) -> Result<Vec<LoadedScenario>> {
+/// Loads the six scenarios of `set` from `assets`.
+pub fn load_all(assets: &Path, set: ScenarioSet) -> Result<Vec<LoadedScenario>> {
     PAPER_SCENARIOS
         .iter()
         .map(|f| {
-            let p = assets.join("scenarios/paper").join(f);
+            let p = assets.join("scenarios").join(set.dir_name()).join(f);
             LoadedScenario::load(&p).map_err(anyhow::Error::from)
         })
         .collect()
@@ -270,19 +323,34 @@ pub fn run_all(scenarios: &[LoadedScenario], out: &Path) -> Result<Vec<RunOutput
 /// Runs `rig paper`.
 pub fn run(args: &PaperArgs) -> Result<()> {
     let assets = args.assets.resolve()?;
-    let scenarios = load_all(&assets)?;
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| Path::new("out").join(args.set.dir_name()));
+    if args.update_model && args.set != ScenarioSet::Paper {
+        bail!(
+            "--update-model takes θ(0) from the paper set's identification: use it with --set paper"
+        );
+    }
+    // The improved set is judged beside the paper's: both sets run, into the same folder (their
+    // scenario names differ).
+    let mut scenarios = load_all(&assets, ScenarioSet::Paper)?;
+    if args.set == ScenarioSet::Improved {
+        scenarios.extend(load_all(&assets, ScenarioSet::Improved)?);
+    }
     eprintln!(
-        "running the paper's {} experiments into {} ...",
+        "running {} experiments ({} set) into {} ...",
         scenarios.len(),
-        args.out.display()
+        args.set.dir_name(),
+        out.display()
     );
-    let runs = run_all(&scenarios, &args.out)?;
+    let runs = run_all(&scenarios, &out)?;
     for (l, r) in scenarios.iter().zip(&runs) {
         if let Some(s) = &r.stopped {
             bail!("{} stopped early: {s}", l.scenario.name);
         }
         if !args.no_plots {
-            plots(l, r, &args.out.join(&l.scenario.name))?;
+            plots(l, r, &out.join(&l.scenario.name))?;
         }
     }
     if args.update_model {
@@ -300,16 +368,42 @@ pub fn run(args: &PaperArgs) -> Result<()> {
         eprintln!("wrote {}", p.display());
     }
     let metrics: Vec<Metrics> = runs.iter().map(|r| r.metrics.clone()).collect();
-    let claims = judge(&metrics);
-    let table = claims_markdown(&claims);
+    let (paper_metrics, improved_metrics) =
+        metrics.split_at(PAPER_SCENARIOS.len().min(metrics.len()));
+    let paper_claims = judge(paper_metrics);
+    let (claims, table, mut doc, shown) = match args.set {
+        ScenarioSet::Paper => {
+            let table = claims_markdown(&paper_claims);
+            let doc = String::from(
+                "# The paper's experiments, reproduced\n\nWritten by `rig paper`. Each experiment runs with the paper's parameters on our rig \
+                 (assets/rigs/paper.toml, spring and friction nonlinearities on); θ(0) is our own identification.\n\n",
+            );
+            (paper_claims, table, doc, 0..PAPER_SCENARIOS.len())
+        }
+        ScenarioSet::Improved => {
+            let improved_claims = judge(improved_metrics);
+            let table = claims_side_by_side_markdown(&paper_claims, &improved_claims);
+            let doc = String::from(
+                "# The paper's experiments with our robust options\n\nWritten by `rig paper --set improved`. The six experiments of \
+                 `assets/scenarios/paper/` (the paper's parameters) and of `assets/scenarios/improved/` (the same experiments with \
+                 our robust options of issue 15: for every self-tuning law the (1 + q⁻¹) roll-off in S̃; for the modified least \
+                 squares also the dead zone sized from the encoder, the projection onto the paper's parameter ranges and leakage \
+                 toward θ(0); see docs/adaptation-over-hours.md) run on the same rig and are judged by the same criteria. Runs 1 \
+                 and 2 (identification, PID) do not adapt and are the same in both sets; run 3 keeps the paper's least squares \
+                 with forgetting, whose bursting is claim 3.\n\n",
+            );
+            (
+                improved_claims,
+                table,
+                doc,
+                PAPER_SCENARIOS.len()..scenarios.len(),
+            )
+        }
+    };
     println!("\n{table}");
-    let mut doc = String::from(
-        "# The paper's experiments, reproduced\n\nWritten by `rig paper`. Each experiment runs with the paper's parameters on our rig \
-         (assets/rigs/paper.toml, spring and friction nonlinearities on); θ(0) is our own identification.\n\n",
-    );
     doc.push_str(&table);
     doc.push_str("\n## Metrics per run\n\n");
-    for (l, r) in scenarios.iter().zip(&runs) {
+    for (l, r) in scenarios[shown.clone()].iter().zip(&runs[shown]) {
         let _ = writeln!(
             doc,
             "### {}\n\n{}\n\n| metric | value |\n|---|---|",
@@ -320,7 +414,7 @@ pub fn run(args: &PaperArgs) -> Result<()> {
         }
         doc.push('\n');
     }
-    let p = args.out.join("results.md");
+    let p = out.join("results.md");
     std::fs::write(&p, doc).with_context(|| format!("writing {}", p.display()))?;
     eprintln!("wrote {}", p.display());
     let failed = claims.iter().filter(|c| !c.reproduced).count();
