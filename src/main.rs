@@ -39,6 +39,8 @@ enum Command {
     Compare(cmd::compare::CompareArgs),
     /// Export a trace to MCAP (Foxglove, PlotJuggler) and/or MATLAB MAT v5, with units.
     Export(cmd::export::ExportArgs),
+    /// Offline analysis of a self-tuning run's adaptation: θ drift, tr P, dead zone, information.
+    Adaptation(cmd::adaptation::AdaptationArgs),
     /// Print the performance figures (end-to-end scenario time, sweep speed-up).
     Bench(cmd::bench::BenchArgs),
     /// Bring up a physical rig: check its constants, jog each motor, measure dead band and static
@@ -64,6 +66,7 @@ fn main() -> ExitCode {
         Command::Transmissibility(a) => cmd::transmissibility::run(&a),
         Command::Compare(a) => cmd::compare::run(&a),
         Command::Export(a) => cmd::export::run(&a),
+        Command::Adaptation(a) => cmd::adaptation::run(&a),
         Command::Bench(a) => cmd::bench::run(&a),
         Command::Commission(a) => cmd::commission::run(&a),
         Command::Emulate(a) => cmd::emulate::run(&a),

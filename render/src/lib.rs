@@ -10,6 +10,7 @@
 //! - [`demo`]: a demo app shell with synthetic signals (`cargo run -p render --example demo`).
 //! - [`display`]: whether a window can open here.
 
+pub mod adaptation_plot;
 pub mod compare;
 pub mod demo;
 pub mod display;

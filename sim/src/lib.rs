@@ -33,6 +33,7 @@
 // clearer than zipped iterators there.
 #![allow(clippy::needless_range_loop)]
 
+pub mod adaptation_analysis;
 pub mod adaptation_metrics;
 pub mod analysis;
 pub mod arx_plant;
@@ -54,6 +55,7 @@ pub mod scenario;
 pub mod sensors;
 pub mod sweep;
 pub mod trace;
+pub mod trace_stream;
 pub mod transmissibility;
 
 pub use arx_plant::ArxPlant;

@@ -1,5 +1,6 @@
 //! One module per subcommand.
 
+pub mod adaptation;
 pub mod assets;
 pub mod bench;
 pub mod commission;
