@@ -117,7 +117,16 @@ fn qemu(name: &str) -> Option<Qemu> {
     let dir = tmp(name);
     let link = dir.join("rig");
     let monitor = dir.join("monitor.sock");
+    // QEMU at SCHED_FIFO 10 (below the host loop's 20; where refused, the script says so and
+    // runs it at normal priority). Its USART takes one byte per round trip between its I/O and
+    // vCPU threads, about 24 wake-ups per CMD, and at normal priority on this loaded 2-core
+    // machine each of them waits behind other work: measured at load 3-4, `rig commission` on
+    // the firmware completed 0 of 10 times at normal priority (nice 0 or -10) against 6 of 7 with
+    // `--rt`, and a 3 s `rig run` 0 of 3 against 3 of 3, the host answering every sample in time
+    // (host_late_ticks 0-1). `RIG_QEMU_NO_RT=1` runs it at normal priority.
+    let rt = std::env::var("RIG_QEMU_NO_RT").map_or(true, |v| v != "1");
     let mut child = std::process::Command::new(&script)
+        .args(rt.then_some("--rt"))
         .arg("--link")
         .arg(&link)
         .arg("--monitor")
@@ -239,6 +248,76 @@ fn handshake_arming_and_a_closed_loop_second_on_the_firmware() {
         "firmware rig_late_ticks {} (since boot), rig_missed_cmds {}",
         st.rig_late_ticks, st.rig_missed_cmds
     );
+}
+
+#[test]
+fn arming_at_the_loops_first_exchange_leaves_the_firmwares_watchdog_no_gap() {
+    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let Some(q) = qemu("arm-gap") else { return };
+    // A start slower than the firmware's 10 ms watchdog: what a host may do between connecting
+    // and its loop's first tick (build a law, a twin, a window) on a loaded machine.
+    let slow_start = Duration::from_millis(100);
+    let cfg = SerialConfig {
+        arm_on_connect: false,
+        ..SerialConfig::default()
+    };
+    let mut rig = connect(&q.path, cfg).expect("handshake, disarmed");
+    // The order `rig run` and `rig view` use (`connect_rig`): the fault is read from the disarmed
+    // stream, and ARM waits for the loop's first exchange. A stall of this shared machine in the
+    // few ticks of that exchange can still trip the watchdog (QEMU's USART takes about 1 ms per
+    // CMD): such an attempt is cleared and repeated, at most twice.
+    let mut stalls = 0;
+    let first = loop {
+        if rig.latched_fault().expect("a disarmed sample") != fault::NONE {
+            rig.fault_clear().expect("FAULT_CLEAR");
+        }
+        rig.arm_at_next_exchange();
+        std::thread::sleep(slow_start);
+        match rig.exchange(&Command::default()) {
+            Ok(s) => break s,
+            Err(RigIoError::Fault {
+                code: fault::WATCHDOG,
+                ..
+            }) if stalls < 2 => {
+                stalls += 1;
+                eprintln!(
+                    "scheduling stall at the first exchange; {}",
+                    rig.link_stats()
+                );
+            }
+            Err(e) => panic!("the first exchange after a {slow_start:?} start: {e}"),
+        }
+    };
+    assert!(first.status.armed, "{first:?}");
+    assert_eq!(first.status.fault_code, fault::NONE);
+    println!(
+        "deferred ARM after a {slow_start:?} start: armed, no fault ({stalls} stalls); \
+         rig_missed_cmds {} since boot",
+        first.status.missed_cmds
+    );
+    // The order before it, for contrast: ARM at once, then the same start. Nothing answers the
+    // armed firmware meanwhile, and its watchdog latches fault 1.
+    rig.disarm().expect("DISARM");
+    rig.arm().expect("ARM");
+    std::thread::sleep(slow_start);
+    let mut code = None;
+    for _ in 0..50 {
+        match rig.exchange(&Command::default()) {
+            Err(RigIoError::Fault { code: c, .. }) => code = Some(c),
+            Ok(s) if s.status.fault_code != fault::NONE => code = Some(s.status.fault_code),
+            Ok(_) | Err(RigIoError::LinkStale { .. }) => {}
+            Err(e) => panic!("{e}"),
+        }
+        if code.is_some() {
+            break;
+        }
+    }
+    assert_eq!(
+        code,
+        Some(fault::WATCHDOG),
+        "ARM, then {slow_start:?} of silence"
+    );
+    rig.fault_clear().expect("FAULT_CLEAR");
 }
 
 #[test]

@@ -757,3 +757,62 @@ fn the_emulator_refuses_a_watchdog_over_50_ms_and_reports_a_shorter_one() {
     let info = rig.link().unwrap();
     assert_eq!((info.watchdog_us, info.stale_us), (5_000, 20_000));
 }
+
+#[test]
+fn a_deferred_arm_waits_for_the_first_exchange_and_a_disconnect_cancels_it() {
+    let _g = lock();
+    let emu = emulator("deferred-arm", None);
+    let cfg = SerialConfig {
+        arm_on_connect: false,
+        ..SerialConfig::default()
+    };
+    let mut rig = SerialRig::connect(emu.path().display().to_string(), cfg).unwrap();
+    assert_eq!(rig.latched_fault().unwrap(), fault::NONE);
+    rig.arm_at_next_exchange();
+    assert!(rig.arm_is_pending());
+    // Ten watchdogs of nothing: the rig is still disarmed, so nothing was missed.
+    std::thread::sleep(Duration::from_millis(100));
+    let st = emu.status();
+    assert_eq!(
+        (st.state, st.fault),
+        (ArmState::Disarmed, fault::NONE),
+        "{st:?}"
+    );
+    assert_eq!(st.rig.missed_cmds, 0);
+    // The exchange arms, and its sample is the first armed one.
+    let s = rig.exchange(&Command::ZERO).unwrap();
+    assert!(
+        s.status.armed && s.status.fault_code == fault::NONE,
+        "{s:?}"
+    );
+    assert!(!rig.arm_is_pending());
+    assert_eq!(emu.status().state, ArmState::Armed);
+    // A deferred ARM belongs to its connection: after an unplug the reconnected rig stays
+    // disarmed (the automatic policy never arms).
+    rig.disarm().unwrap();
+    rig.arm_at_next_exchange();
+    emu.disconnect(Duration::from_millis(300));
+    let unplugged = Instant::now() + Duration::from_secs(1);
+    while emu.status().connected {
+        assert!(Instant::now() < unplugged, "the emulator never unplugged");
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    let deadline = Instant::now() + Duration::from_secs(3);
+    let s = loop {
+        assert!(Instant::now() < deadline, "no sample after the reconnect");
+        if let Ok(s) = rig.exchange(&Command::ZERO) {
+            break s;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    };
+    assert!(!s.status.armed, "{s:?}");
+    assert!(!rig.arm_is_pending());
+    assert_eq!(emu.status().state, ArmState::Disarmed);
+    // A fault latched at the rig shows in the disarmed stream, without arming.
+    emu.trip(fault::ESTOP_BUTTON);
+    let deadline = Instant::now() + Duration::from_secs(1);
+    while rig.latched_fault().unwrap() != fault::ESTOP_BUTTON {
+        assert!(Instant::now() < deadline, "the latched fault never showed");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}

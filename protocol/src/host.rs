@@ -16,7 +16,10 @@
 //!   waits. ARM is resent with the same seq every [`HostConfig::arm_retry_us`]; the rig is taken as
 //!   armed on its ACK, or, when the ACK was lost, on the first SAMPLE whose status says ARMED
 //!   ([`HostEvent::Armed`]). The 0 V answers go on until the loop attaches (its first
-//!   [`HostSession::take_sample`]), so a slow start of the loop never trips the watchdog either.
+//!   [`HostSession::take_sample`]), but only while the adapter keeps feeding the session bytes: an
+//!   adapter that reads the port only inside the loop's calls (the host's `SerialRig`) answers
+//!   nothing between ARM's ACK and the loop's first exchange, so the loop should send ARM itself,
+//!   at the start of that exchange (`docs/protocol.md` §11).
 //! * **One SAMPLE, one CMD.** Every SAMPLE is accounted on arrival (sequence gaps, jitter, the
 //!   rig's RTT and misses); the loop takes the newest ([`HostSession::take_sample`]: older ones
 //!   waiting are counted as skipped, the host was late) and answers it
@@ -358,6 +361,8 @@ pub struct HostSession {
     ever_up: bool,
     need_delimiter: bool,
     last_attempt_us: Option<u64>,
+    /// The fault code in the newest SAMPLE of this connection (`None` before its first).
+    rig_fault: Option<u8>,
     tx: heapless::Deque<TxFrame, TX_FRAMES>,
     events: heapless::Deque<HostEvent, EVENTS>,
 }
@@ -391,6 +396,7 @@ impl HostSession {
             ever_up: false,
             need_delimiter: true,
             last_attempt_us: None,
+            rig_fault: None,
             tx: heapless::Deque::new(),
             events: heapless::Deque::new(),
         }
@@ -425,6 +431,13 @@ impl HostSession {
     /// Whether the host has armed the rig (and has not seen it disarm since).
     pub fn host_armed(&self) -> bool {
         self.host_armed
+    }
+
+    /// The fault code (0: none) the rig reported in the newest SAMPLE of this connection, as it
+    /// arrived, whether or not the loop has taken it; `None` before the first. A host can see
+    /// a latched fault this way without arming (and so before anything has to answer the rig).
+    pub fn rig_fault(&self) -> Option<u8> {
+        self.rig_fault
     }
 
     /// Whether an ARM is in flight.
@@ -499,6 +512,7 @@ impl HostSession {
         self.last_hello_us = now_us;
         self.hello_wait_us = self.cfg.hello_retry_us;
         self.last_attempt_us = Some(now_us);
+        self.rig_fault = None;
         self.hello_seq = self.next_seq();
         let seq = self.hello_seq;
         self.queue(seq, Message::Hello(self.hello()));
@@ -682,6 +696,7 @@ impl HostSession {
         }
         self.stats.rig_missed_cmds = u64::from(msg.missed_cmds);
         self.stats.rig_late_ticks = u64::from(msg.late_ticks);
+        self.rig_fault = Some(msg.fault);
         self.stats.samples += 1;
         self.stats.last = lt;
         self.last = Some((tick, t_us, now_us));

@@ -5,6 +5,8 @@ pub mod assets;
 pub mod bench;
 pub mod commission;
 pub mod compare;
+#[cfg(test)]
+mod connect_tests;
 pub mod design;
 pub mod emulate;
 pub mod export;
@@ -26,20 +28,27 @@ pub fn serial_config(s: &sim::scenario::SerialSection) -> controller::bridge::Se
     }
 }
 
-/// Opens the rig of a `[serial]` section: handshake, then ARM. With `clear_fault`, a latched
-/// fault is cleared first (FAULT_CLEAR, then ARM), the user's explicit way back after a watchdog
-/// or soft-limit trip. A refused ARM because of a latched fault says how to clear it.
+/// Opens the rig of a `[serial]` section: handshake, a look at the rig's fault, and ARM deferred
+/// to the loop's first exchange ([`SerialRig::arm_at_next_exchange`]): the loop arms the rig on
+/// its own thread immediately before its first tick, so building the law, the twin, the recorder
+/// or the viewer's window in between cannot trip the rig's watchdog (docs/protocol.md §11). A
+/// latched fault is refused here, before anything starts, unless `clear_fault`: then it is
+/// cleared (FAULT_CLEAR; the loop then arms), the user's explicit way back after a watchdog or
+/// soft-limit trip. The refusal says how to clear it.
+///
+/// [`SerialRig::arm_at_next_exchange`]: controller::bridge::SerialRig::arm_at_next_exchange
 pub fn connect_rig(
     s: &sim::scenario::SerialSection,
     clear_fault: bool,
 ) -> anyhow::Result<controller::bridge::SerialRig> {
     use controller::bridge::{BridgeError, SerialRig, SessionError};
     let mut cfg = serial_config(s);
-    cfg.arm_on_connect = !clear_fault;
+    cfg.arm_on_connect = false;
     let hint = |e: BridgeError| -> anyhow::Error {
         let latched = matches!(
             e.session(),
-            Some(SessionError::Refused { fault, .. }) if *fault != 0
+            Some(SessionError::Refused { fault, .. } | SessionError::Fault { code: fault })
+                if *fault != 0
         );
         let e = anyhow::Error::new(e).context(format!("connecting to the rig on {}", s.port));
         if latched {
@@ -52,8 +61,15 @@ pub fn connect_rig(
         }
     };
     let mut rig = SerialRig::connect(s.port.clone(), cfg).map_err(hint)?;
+    let code = rig.latched_fault().map_err(hint)?;
     if clear_fault {
-        rig.rearm().map_err(hint)?;
+        rig.fault_clear().map_err(hint)?;
+    } else if code != 0 {
+        return Err(hint(BridgeError::Session {
+            path: s.port.clone(),
+            error: SessionError::Fault { code },
+        }));
     }
+    rig.arm_at_next_exchange();
     Ok(rig)
 }

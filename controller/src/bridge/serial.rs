@@ -22,6 +22,13 @@
 //!   host direction died), [`RigIoError::LinkStale`];
 //! * a hang-up or an I/O error → [`RigIoError::Disconnected`].
 //!
+//! # Arming
+//! [`SerialRig::arm`] arms at once; [`SerialRig::arm_at_next_exchange`] arms at the start of the
+//! next [`RigIo::exchange`], on the loop's own thread. `rig run`, `rig view` and `rig commission`
+//! arm the second way (or, commissioning, right before the first exchange): an armed rig's
+//! watchdog counts from its first SAMPLE after ARM, and nothing answers it between `arm`'s return
+//! and the loop's first call. [`SerialRig::latched_fault`] reads a latched fault without arming.
+//!
 //! # Reconnect policy
 //! * [`SerialRig::reconnect`] (explicit, blocking up to the handshake timeout): reopen by path,
 //!   re-handshake, and arm when [`SerialConfig::arm_on_connect`] is set.
@@ -234,6 +241,8 @@ pub struct SerialRig {
     /// Decode counters of closed connections.
     decode_base: DecodeStats,
     last_error: Option<String>,
+    /// ARM at the start of the next [`RigIo::exchange`] ([`SerialRig::arm_at_next_exchange`]).
+    arm_pending: bool,
     buf: Box<[u8; 4096]>,
 }
 
@@ -258,6 +267,7 @@ impl SerialRig {
             epoch: Instant::now(),
             decode_base: DecodeStats::default(),
             last_error: None,
+            arm_pending: false,
             buf: Box::new([0; 4096]),
         }
     }
@@ -359,6 +369,8 @@ impl SerialRig {
             self.decode_base += self.session.decode_stats();
         }
         self.reader = None;
+        // A deferred ARM belongs to this connection: a reconnect never arms by itself.
+        self.arm_pending = false;
         if let Ok(mut w) = self.writer.lock() {
             *w = None;
         }
@@ -560,6 +572,50 @@ impl SerialRig {
             }
             let now = self.now_us();
             self.wait_until(now + 5_000);
+        }
+    }
+
+    /// Arms the rig at the start of the next [`RigIo::exchange`], on the thread that calls it,
+    /// instead of now. An armed rig needs an answer every tick from then on (its watchdog trips
+    /// after `watchdog_ticks` missed commands, 10 ms by default), and only a thread inside this
+    /// object's calls can answer: [`SerialRig::arm`] answers 0 V while it waits for the ACK, but
+    /// between its return and the loop's first `exchange` nobody reads the port. Deferred, ARM,
+    /// its 0 V answers and the loop's first sample follow each other inside one call, so however
+    /// long the caller takes to build its law, twin, recorder or window, and on whichever thread
+    /// it built them, nothing can outlast the watchdog before the loop runs. A refused ARM (a
+    /// latched fault) is that exchange's error. Cleared when the connection closes.
+    pub fn arm_at_next_exchange(&mut self) {
+        self.arm_pending = true;
+    }
+
+    /// Whether ARM waits for the next exchange ([`SerialRig::arm_at_next_exchange`]).
+    pub fn arm_is_pending(&self) -> bool {
+        self.arm_pending
+    }
+
+    /// The fault code (0: none) in the rig's newest SAMPLE, waiting up to the stale time for one
+    /// on this connection if none has arrived yet. Arms nothing and answers nothing: the way to
+    /// see a latched fault before deciding whether to clear it.
+    pub fn latched_fault(&mut self) -> Result<u8, BridgeError> {
+        let start = self.now_us();
+        let limit = self.session.config().stale_after_us;
+        loop {
+            self.pump();
+            if let Some(code) = self.session.rig_fault() {
+                return Ok(code);
+            }
+            if self.reader.is_none() {
+                return Err(self.session_error(SessionError::NotConnected));
+            }
+            let now = self.now_us();
+            let waited = now.saturating_sub(start);
+            if waited >= limit {
+                return Err(self.session_error(SessionError::Stale {
+                    elapsed_us: waited,
+                    limit_us: limit,
+                }));
+            }
+            self.wait_until(start + limit);
         }
     }
 
@@ -783,6 +839,12 @@ impl RigIo for SerialRig {
                 self.session.restart_stale_clock(now);
             }
             LinkState::Up => {}
+        }
+        if self.arm_pending {
+            // Deferred ARM: from its ACK to the sample returned below, this call answers every
+            // sample (0 V), so the loop's first tick follows without a gap.
+            self.arm_pending = false;
+            self.arm().map_err(RigIoError::from)?;
         }
         let now = self.now_us();
         if self.session.answer(now, command.volts) {
