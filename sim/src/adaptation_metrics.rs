@@ -10,6 +10,8 @@
 //! | `supervisor.fallback_s` | s | time spent on the last good controller after a rejection |
 //! | `supervisor.min_modulus_margin` | 1 | the smallest modulus margin of the designs it judged |
 //! | `supervisor.max_r_root` | 1 | the largest \|z\| of det R's roots of the designs it judged |
+//! | `supervisor.prediction_error_trips` | 1 | times the prediction-error criterion tripped (with `prediction_error_ratio_max`) |
+//! | `supervisor.prediction_error_fallback_s` | s | time on the prediction-error fallback (with `prediction_error_ratio_max`) |
 //!
 //! The θ metrics need the model's shape and appear for laws that report θ and change it (the
 //! self-tuning law); the supervisor's only when the law has one. A row's parameters are
@@ -20,16 +22,25 @@
 
 use crate::experiment::Metrics;
 use crate::scenario::{LawSection, LoadedScenario};
-use controller::law::LawDiagnostics;
+use controller::law::{FallbackReason, LawDiagnostics};
 
 /// The adaptation metrics of a run of `loaded` (self-tuning laws only; none otherwise).
 pub fn for_run(loaded: &LoadedScenario, stats: &AdaptationStats, dt_s: f64) -> Metrics {
     match (&loaded.scenario.law, &loaded.model) {
-        (LawSection::SelfTuning { supervisor, .. }, Some(m)) => stats.metrics(
-            Some((m.outputs(), m.na(), m.nb())),
-            supervisor.is_some(),
-            dt_s,
-        ),
+        (LawSection::SelfTuning { supervisor, .. }, Some(m)) => {
+            let mut out = stats.metrics(
+                Some((m.outputs(), m.na(), m.nb())),
+                supervisor.is_some(),
+                dt_s,
+            );
+            if supervisor
+                .as_ref()
+                .is_some_and(|s| s.prediction_error_ratio_max.is_some())
+            {
+                out.extend(stats.prediction_error_metrics(dt_s));
+            }
+            out
+        }
         _ => Metrics::new(),
     }
 }
@@ -44,6 +55,8 @@ pub struct AdaptationStats {
     in_fallback: bool,
     min_modulus_margin: Option<f64>,
     max_r_root: Option<f64>,
+    prediction_error_trips: u64,
+    prediction_error_ticks: u64,
 }
 
 impl AdaptationStats {
@@ -68,6 +81,10 @@ impl AdaptationStats {
             if let Some(v) = s.max_r_root {
                 self.max_r_root = Some(self.max_r_root.map_or(v, |m| m.max(v)));
             }
+            self.prediction_error_trips = self.prediction_error_trips.max(s.prediction_error_trips);
+            if s.supervisor_reason == Some(FallbackReason::PredictionError) {
+                self.prediction_error_ticks += 1;
+            }
         }
         let fb = d.design.as_ref().is_some_and(|s| s.supervisor_fallback);
         if fb {
@@ -77,6 +94,20 @@ impl AdaptationStats {
             }
         }
         self.in_fallback = fb;
+    }
+
+    /// The prediction-error criterion's metrics, at tick period `dt_s` [s].
+    pub fn prediction_error_metrics(&self, dt_s: f64) -> Metrics {
+        let mut out = Metrics::new();
+        out.insert(
+            "supervisor.prediction_error_trips".into(),
+            self.prediction_error_trips as f64,
+        );
+        out.insert(
+            "supervisor.prediction_error_fallback_s".into(),
+            self.prediction_error_ticks as f64 * dt_s,
+        );
+        out
     }
 
     /// The metrics for an m-output ARX(na, nb) model (`shape`; no θ metrics without it), with the
@@ -171,5 +202,24 @@ mod tests {
         assert_eq!(m["supervisor.min_modulus_margin"], 0.1);
         assert_eq!(m["supervisor.max_r_root"], 1.2);
         assert!(!m.contains_key("theta.max_rel_drift_b"));
+    }
+
+    #[test]
+    fn prediction_error_trips_and_their_time_are_counted() {
+        let mut s = AdaptationStats::default();
+        for (trips, pe) in [(0, false), (1, true), (1, true), (1, false), (2, true)] {
+            s.record(&LawDiagnostics {
+                design: Some(DesignStatus {
+                    supervisor_fallback: pe,
+                    supervisor_reason: pe.then_some(FallbackReason::PredictionError),
+                    prediction_error_trips: trips,
+                    ..Default::default()
+                }),
+                ..Default::default()
+            });
+        }
+        let m = s.prediction_error_metrics(0.0025);
+        assert_eq!(m["supervisor.prediction_error_trips"], 2.0);
+        assert!((m["supervisor.prediction_error_fallback_s"] - 3.0 * 0.0025).abs() < 1e-15);
     }
 }

@@ -60,7 +60,8 @@
 //! | `dz{i}` | 0/1 | the dead zone held the update |
 //! | `cond` | 1 | condition number of the last good Diophantine solve (pole-placement laws) |
 //! | `held` | 0/1 | the last redesign failed and the last good controller is held |
-//! | `supervisor_fallback` | 0/1 | the supervisor rejected the last redesign it judged and the last good controller is applied (self-tuning law with `supervisor`) |
+//! | `supervisor_fallback` | 0/1 | the supervisor rejected the last redesign it judged and the last good controller is applied, or its prediction-error criterion tripped and the law applies its fallback (self-tuning law with `supervisor`) |
+//! | `supervisor_reason` | 1 | why `supervisor_fallback`: 0 none, 1 modulus margin, 2 det R root, 3 prediction error |
 //! | `state_limited`, `conditioned` | 0/1 | RST state clipped / back-calculated |
 //! | `cl_pole_max_abs` | 1 | largest \|z\| of the achieved closed-loop poles (design vs current estimate) |
 //! | `ctrl_pole_max_abs` | 1 | largest \|z\| of the roots of det R (> 1: R⁻¹ unstable) |
@@ -221,7 +222,8 @@ pub struct TraceLayout {
     pub truth: bool,
     /// Estimator columns (`trP`, `e`, `dz`): self-tuning laws.
     pub estimator: bool,
-    /// Design columns (`cond`, `held`, `supervisor_fallback`, `state_limited`, `conditioned`):
+    /// Design columns (`cond`, `held`, `supervisor_fallback`, `supervisor_reason`,
+    /// `state_limited`, `conditioned`):
     /// pole-placement laws.
     pub design: bool,
     /// The per-tick z-plane analysis (`cl_pole_max_abs`, `ctrl_pole_max_abs`, `model_f…`; about
@@ -509,7 +511,17 @@ impl TraceLayout {
                 "supervisor_fallback",
                 "1",
                 "flag: the supervisor rejected the last redesign it judged and the last good \
-                 controller is applied (self-tuning law with `supervisor`)",
+                 controller is applied, or its prediction-error criterion tripped and the law \
+                 applies its fallback (self-tuning law with `supervisor`)",
+                AFTER_STEP,
+            );
+            col(
+                &mut c,
+                "supervisor_reason",
+                "1",
+                "code: why supervisor_fallback is 1: 0 none, 1 modulus margin below \
+                 modulus_margin_min, 2 a root of det R beyond max_r_root, 3 the prediction error's \
+                 windowed RMS above its bound (controller::law::FallbackReason)",
                 AFTER_STEP,
             );
             col(
@@ -1035,8 +1047,9 @@ impl TraceWriter {
                     r.push(ds.condition.map_or(String::new(), fmt));
                     r.push(flag(ds.held));
                     r.push(flag(ds.supervisor_fallback));
+                    r.push(ds.supervisor_reason.map_or(0, |c| c.code()).to_string());
                 }
-                None => r.extend([String::new(), String::new(), String::new()]),
+                None => r.extend(std::iter::repeat_n(String::new(), 4)),
             }
             r.push(flag(d.state_limited));
             r.push(flag(d.conditioned));

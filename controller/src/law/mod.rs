@@ -20,7 +20,10 @@ pub use open_loop::{OpenLoop, OpenLoopConfig, OpenLoopError};
 pub use pid::{GainError, Pid, PidAxis, PidConfig, PidError, PidGains};
 pub use rst::{DEFAULT_STATE_LIMIT_MM, FixedRst, FixedRstConfig, RstController, RstStep};
 pub use self_tuning::{SelfTuning, SelfTuningConfig, SelfTuningError};
-pub use supervisor::{SupervisorConfig, Verdict};
+pub use supervisor::{
+    FallbackReason, MonitorEvent, PredictionErrorFallback, PredictionErrorMonitor,
+    SupervisorConfig, Verdict,
+};
 pub use tunable::{Edit, Param, ParamGroup, ParamKey, ParamValue, Tunable, TuneError};
 
 use crate::design::DesignError;
@@ -42,8 +45,13 @@ pub struct DesignStatus {
     /// Number of ticks on which the redesign failed since the start.
     pub held_ticks: u64,
     /// The supervisor rejected the last redesign it judged and the law applies the last good
-    /// controller (self-tuning law with `supervisor`; see [`SupervisorConfig`]).
+    /// controller, or its prediction-error criterion tripped and the law applies its fallback
+    /// (self-tuning law with `supervisor`; see [`SupervisorConfig`]).
     pub supervisor_fallback: bool,
+    /// Why, while `supervisor_fallback` (the prediction error wins when both hold).
+    pub supervisor_reason: Option<FallbackReason>,
+    /// Times the prediction-error criterion tripped since the start.
+    pub prediction_error_trips: u64,
     /// The modulus margin ΔM of the last design the supervisor judged (on its coarse grid).
     pub modulus_margin: Option<f64>,
     /// The largest |z| of det R's roots of the last design the supervisor judged.

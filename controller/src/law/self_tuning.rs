@@ -1,7 +1,9 @@
 //! The paper's pole-placement self-tuning controller (Section 3, Fig. 3).
 
 use super::rst::DEFAULT_STATE_LIMIT_MM;
-use super::supervisor::SupervisorConfig;
+use super::supervisor::{
+    FallbackReason, MonitorEvent, PredictionErrorFallback, PredictionErrorMonitor, SupervisorConfig,
+};
 use super::tunable::{Param, ParamKey, ParamValue, PolePlacementParams, Tunable, TuneError};
 use super::{ControlLaw, DEFAULT_U_MAX_V, DesignStatus, LawDiagnostics, RstController, saturate};
 use crate::arx::{ArxModel, Regressor};
@@ -39,9 +41,11 @@ pub struct SelfTuningConfig {
     pub aux_pole: f64,
     /// The supervisor (ours; default none, the paper's law): a redesign is applied only when its
     /// modulus margin and det R's roots pass [`SupervisorConfig`]'s thresholds, else the last
-    /// good controller stays.
+    /// good controller stays; with `prediction_error_ratio_max`, a growing prediction error makes
+    /// the law fall back to θ(0)'s controller or the last good one. Boxed, because the
+    /// configuration is held in enums beside much smaller laws' ones.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub supervisor: Option<SupervisorConfig>,
+    pub supervisor: Option<Box<SupervisorConfig>>,
 }
 
 impl SelfTuningConfig {
@@ -139,6 +143,17 @@ pub struct SelfTuning {
     pending: Option<RstCoefficients>,
     /// The supervisor judges again from this tick on.
     next_check_tick: u64,
+    /// Why the margin checks rejected the last candidate they judged (`None`: it passed).
+    margin_reason: Option<FallbackReason>,
+    /// The prediction-error criterion (with `prediction_error_ratio_max` only).
+    monitor: Option<PredictionErrorMonitor>,
+    /// The prediction-error criterion tripped and the law applies its fallback.
+    pe_fallback: bool,
+    /// The law's first controller (θ(0) with the design it was built with; a later
+    /// [`Self::set_design`] does not change it), the `initial` fallback.
+    rst0: RstCoefficients,
+    /// The controller applied at the end of the last healthy window, the `last_good` fallback.
+    last_good: RstCoefficients,
 }
 
 impl SelfTuning {
@@ -187,6 +202,11 @@ impl SelfTuning {
             .supervisor
             .as_ref()
             .map_or_else(Vec::new, |s| s.grid(model0.sample_rate_hz()));
+        let monitor = config.supervisor.as_ref().and_then(|s| {
+            s.prediction_error_ratio_max.map(|ratio| {
+                PredictionErrorMonitor::new(s, ratio, m, model0.output_unit().per_metre())
+            })
+        });
         Ok(SelfTuning {
             per_metre: model0.output_unit().per_metre(),
             regressor: Regressor::new(m, model0.na(), model0.nb()),
@@ -195,6 +215,8 @@ impl SelfTuning {
             model0,
             estimators,
             designer,
+            rst0: rst.clone(),
+            last_good: rst.clone(),
             rst,
             controller,
             ticks: 0,
@@ -202,6 +224,9 @@ impl SelfTuning {
             grid,
             pending: None,
             next_check_tick: 0,
+            margin_reason: None,
+            monitor,
+            pe_fallback: false,
             config,
         })
     }
@@ -304,7 +329,11 @@ impl SelfTuning {
         self.controller.state()
     }
 
-    /// Changes the desired poles or delay; takes effect at the next tick.
+    /// Changes the desired poles or delay. Without a supervisor the new design applies from the
+    /// next tick; with one it becomes the pending candidate and is judged like any redesign, at
+    /// the next tick the supervisor's rate allows (and, while the prediction-error criterion holds
+    /// its fallback, after it recovers): a refused design leaves the applied controller and sets
+    /// `supervisor_fallback`. Later redesigns use the new poles either way.
     pub fn set_design(&mut self, spec: DesignSpec) -> Result<(), SelfTuningError> {
         let mut designer = Designer::for_model(&self.model0, spec.clone())?
             .with_roll_off(self.config.roll_off)
@@ -312,9 +341,13 @@ impl SelfTuning {
         // If the current estimate cannot be designed for, keep the old controller; the next
         // successful solve takes over.
         if let Ok(rst) = designer.solve_theta(&self.theta) {
-            // The history depth follows R's degree.
-            self.controller.set_coefficients(&rst);
-            self.rst = rst;
+            if self.config.supervisor.is_some() {
+                self.pending = Some(rst);
+            } else {
+                // The history depth follows R's degree.
+                self.controller.set_coefficients(&rst);
+                self.rst = rst;
+            }
         }
         self.designer = designer;
         self.config.design = spec;
@@ -373,27 +406,102 @@ impl Tunable for SelfTuning {
 
 impl SelfTuning {
     /// The supervisor's step: judges the pending design when one waits and the rate allows, and
-    /// applies it when good; a bad one leaves the last good controller in place, flagged.
+    /// applies it when good; a bad one leaves the last good controller in place, flagged. While
+    /// the prediction-error fallback holds, nothing is judged.
     fn supervise(&mut self) {
         let Some(sup) = &self.config.supervisor else {
             return;
         };
-        if self.ticks < self.next_check_tick {
+        if self.pe_fallback || self.ticks < self.next_check_tick {
+            self.publish_supervisor_status();
             return;
         }
         let Some(rst) = self.pending.take() else {
+            self.publish_supervisor_status();
             return;
         };
         self.next_check_tick = self.ticks + sup.every_ticks;
         let verdict = sup.judge(&self.model(), &rst, self.config.design.d, &self.grid);
+        self.margin_reason = if verdict.good {
+            None
+        } else if verdict.modulus_margin < sup.modulus_margin_min {
+            Some(FallbackReason::ModulusMargin)
+        } else {
+            Some(FallbackReason::RRoot)
+        };
         let status = self.diag.design.get_or_insert_with(DesignStatus::default);
         status.modulus_margin = Some(verdict.modulus_margin);
         status.max_r_root = Some(verdict.max_r_root);
-        status.supervisor_fallback = !verdict.good;
         if verdict.good {
             self.controller.set_coefficients(&rst);
             status.condition = Some(rst.condition);
             self.rst = rst;
+            if let Some(mon) = &mut self.monitor {
+                mon.accept();
+            }
+        }
+        self.publish_supervisor_status();
+    }
+
+    /// Writes the fallback flag and its reason (the prediction error's first) to the diagnostics.
+    fn publish_supervisor_status(&mut self) {
+        let status = self.diag.design.get_or_insert_with(DesignStatus::default);
+        status.supervisor_reason = if self.pe_fallback {
+            Some(FallbackReason::PredictionError)
+        } else {
+            self.margin_reason
+        };
+        status.supervisor_fallback = status.supervisor_reason.is_some();
+    }
+
+    /// The prediction-error criterion's step on this tick's a-priori errors `e` (model unit):
+    /// enters the fallback on a trip, leaves it after a whole healthy window, and keeps the
+    /// `last_good` controller up to date. Returns true when it restarted the estimators (θ changed).
+    fn monitor_prediction_error(&mut self, e: &[f64]) -> bool {
+        let Some(mon) = &mut self.monitor else {
+            return false;
+        };
+        let mode = self
+            .config
+            .supervisor
+            .as_ref()
+            .map_or(PredictionErrorFallback::Initial, |s| {
+                s.prediction_error_fallback
+            });
+        match mon.push(e) {
+            MonitorEvent::Running => false,
+            MonitorEvent::Healthy => {
+                if self.pe_fallback {
+                    // Recovered: the next redesign is judged as usual.
+                    self.pe_fallback = false;
+                    self.redesign = true;
+                } else if mode == PredictionErrorFallback::LastGood && self.last_good != self.rst {
+                    self.last_good.clone_from(&self.rst);
+                }
+                false
+            }
+            MonitorEvent::Tripped if self.pe_fallback => false,
+            MonitorEvent::Tripped => {
+                self.pe_fallback = true;
+                self.pending = None;
+                // The margin checks' verdict was on a candidate that is now void.
+                self.margin_reason = None;
+                let status = self.diag.design.get_or_insert_with(DesignStatus::default);
+                status.prediction_error_trips += 1;
+                let fallback = match mode {
+                    PredictionErrorFallback::Initial => self.rst0.clone(),
+                    PredictionErrorFallback::LastGood => self.last_good.clone(),
+                };
+                self.controller.set_coefficients(&fallback);
+                status.condition = Some(fallback.condition);
+                self.rst = fallback;
+                if mode == PredictionErrorFallback::Initial {
+                    self.reset_estimator();
+                    true
+                } else {
+                    false
+                }
+            }
         }
     }
 }
@@ -461,6 +569,13 @@ impl ControlLaw for SelfTuning {
                     }
                 }
             }
+            if self.monitor.is_some() {
+                let mut e = [0.0; AXES];
+                for (ei, d) in e.iter_mut().zip(est_diag.iter()).take(m) {
+                    *ei = d.prediction_error;
+                }
+                changed |= self.monitor_prediction_error(&e[..m]);
+            }
         }
         let status = self.diag.design.get_or_insert_with(DesignStatus::default);
         if changed || self.redesign {
@@ -526,10 +641,16 @@ impl ControlLaw for SelfTuning {
         self.ticks = 0;
         self.pending = None;
         self.next_check_tick = 0;
+        self.margin_reason = None;
+        self.pe_fallback = false;
+        if let Some(mon) = &mut self.monitor {
+            mon.reset();
+        }
         if let Ok(rst) = self.designer.solve(&self.model0) {
             self.controller.set_coefficients(&rst);
             self.rst = rst;
         }
+        self.last_good.clone_from(&self.rst);
         self.diag = initial_diagnostics(&self.model0, &self.config, &self.rst);
     }
 

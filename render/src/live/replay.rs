@@ -160,7 +160,13 @@ impl Replay {
             })
             .collect();
         let cond = col(&r, "cond");
-        let held = col(&r, "held");
+        // The supervisor's fallback shows as held, as in a live run (snapshot.rs).
+        let fallback = col(&r, "supervisor_fallback");
+        let held: Vec<f64> = col(&r, "held")
+            .iter()
+            .enumerate()
+            .map(|(k, h)| fallback.get(k).map_or(*h, |f| h.max(*f)))
+            .collect();
         let rail_v = loaded
             .as_ref()
             .map_or(controller::law::DEFAULT_U_MAX_V, |l| {
@@ -469,6 +475,30 @@ mod tests {
         let r = Replay::open(&p).expect("an old trace opens");
         assert!(r.events.is_empty());
         let _ = std::fs::remove_dir_all(&d);
+    }
+
+    #[test]
+    fn the_supervisors_fallback_replays_as_held() {
+        let d = tmp("fallback");
+        let with = d.join("with.csv");
+        std::fs::write(
+            &with,
+            "tick,t_s,y1_m,y2_m,held,supervisor_fallback\n0,0,0,0,0,0\n1,0.0025,0,0,1,0\n\
+             2,0.005,0,0,0,1\n3,0.0075,0,0,0,0\n",
+        )
+        .unwrap();
+        assert_eq!(
+            Replay::open(&with).expect("opens").held,
+            [0.0, 1.0, 1.0, 0.0]
+        );
+        // A trace from before the supervisor replays its `held` as it is.
+        let without = d.join("without.csv");
+        std::fs::write(
+            &without,
+            "tick,t_s,y1_m,y2_m,held\n0,0,0,0,1\n1,0.0025,0,0,0\n",
+        )
+        .unwrap();
+        assert_eq!(Replay::open(&without).expect("opens").held, [1.0, 0.0]);
     }
 
     #[test]

@@ -35,8 +35,8 @@ pub const TOPICS: [&str; 8] = [
 /// - voltages: `u{i}_v`, `u{i}_applied_v`, `u{i}_unsat_v`, `sat{i}`;
 /// - plant: `v{i}_true_m_per_s`, `wheel{i}_rad`, `fd{i}_n`, `end_stop{i}`;
 /// - estimator: θ, `trP{i}`, `e{i}_m`, `dz{i}`;
-/// - design: `cond`, `held`, `supervisor_fallback`, `state_limited`, `conditioned`, the z-plane
-///   columns;
+/// - design: `cond`, `held`, `supervisor_fallback`, `supervisor_reason`, `state_limited`,
+///   `conditioned`, the z-plane columns;
 /// - link: `law_compute_s`, the rig's counters, the link columns;
 /// - events: `event`; other: anything else.
 pub fn group_of(name: &str) -> Option<&'static str> {
@@ -61,6 +61,7 @@ pub fn group_of(name: &str) -> Option<&'static str> {
         "cond"
         | "held"
         | "supervisor_fallback"
+        | "supervisor_reason"
         | "state_limited"
         | "conditioned"
         | "cl_pole_max_abs"

@@ -226,7 +226,7 @@ impl LawSection {
                 state_limit_mm: *state_limit_mm,
                 roll_off: *roll_off,
                 aux_pole: *aux_pole,
-                supervisor: supervisor.as_deref().cloned(),
+                supervisor: supervisor.clone(),
             }),
         })
     }
@@ -278,7 +278,7 @@ impl LawSection {
                 Config::SelfTuning(c),
             ) => {
                 (*roll_off, *aux_pole) = (c.roll_off, c.aux_pole);
-                *supervisor = c.supervisor.map(Box::new);
+                *supervisor = c.supervisor;
                 store_design(zeta, wn_rad_per_s, d, &c.design);
                 *condition_limit = c.design.condition_limit;
                 (*estimator, *u_max_v, *conditioning) = (c.estimator, c.u_max_v, c.conditioning);

@@ -419,6 +419,53 @@ pub static SCENARIO_KEYS: &[KeyRange] = &[
         ..E
     },
     KeyRange {
+        key: "law.supervisor.prediction_error_ratio_max",
+        kinds: ST,
+        range: open_closed(Num(1.0), Num(1e6)),
+        usual: closed(Num(2.0), Num(10.0)),
+        reason: "the prediction-error criterion (absent: off): the loop is degraded when an \
+                 output's windowed RMS a-priori prediction error exceeds this ratio times its \
+                 reference (the RMS when the applied controller was accepted, at least the floor); \
+                 a ratio of 1 or less would trip on the reference itself",
+        usual_reason: "2 trips on paper-03's burst at its onset and stays quiet in paper-04 \
+                       and -05 (window RMS ≤ 0.035 mm, bound ≥ 0.1 mm); the window RMS varies by \
+                       ±15 % from window to window, so below 2 little margin is left; above 10 \
+                       only a loop far gone trips it",
+        ..E
+    },
+    KeyRange {
+        key: "law.supervisor.prediction_error_floor_mm",
+        kinds: ST,
+        unit: "mm",
+        range: open_closed(Num(0.0), TravelMm(1.0)),
+        usual: closed(Num(0.02), Num(1.0)),
+        reason: "the floor of the prediction error's reference RMS (default 0.05 mm): positive, \
+                 so that a reference taken at rest (e ≈ 0) does not trip on encoder flicker; at \
+                 most the travel to the end stops",
+        usual_reason: "the paper scenarios' window RMS is 0.02–0.035 mm (one count's \
+                       quantisation, 39 µm/√12, through the model): a floor below it trips on \
+                       counts, above 1 mm the criterion sees only millimetre errors",
+        ..E
+    },
+    KeyRange {
+        key: "law.supervisor.prediction_error_window_ticks",
+        kinds: ST,
+        unit: "ticks",
+        range: closed(Num(1.0), Num(4e6)),
+        usual: closed(Num(40.0), Num(4000.0)),
+        reason: "the window of the prediction error's RMS (default 400 = 1 s): at least one tick",
+        usual_reason: "below 0.1 s a single quantisation spike dominates the RMS; above 10 s a \
+                       slow degradation is seen late (a burst trips early either way)",
+        ..E
+    },
+    KeyRange {
+        key: "law.supervisor.prediction_error_fallback",
+        kinds: ST,
+        values: "`initial` (θ(0)'s controller, estimators restarted; default) or `last_good` \
+                 (the controller of the last healthy window)",
+        ..E
+    },
+    KeyRange {
         key: "law.state_limit",
         kinds: ST,
         unit: "mm",
