@@ -130,6 +130,26 @@ impl FallbackReason {
             FallbackReason::PredictionError => 3,
         }
     }
+
+    /// The reason of a trace code ([`FallbackReason::code`]); `None` for 0 (no fallback) and for
+    /// codes it does not know.
+    pub fn from_code(code: u8) -> Option<Self> {
+        match code {
+            1 => Some(FallbackReason::ModulusMargin),
+            2 => Some(FallbackReason::RRoot),
+            3 => Some(FallbackReason::PredictionError),
+            _ => None,
+        }
+    }
+
+    /// What tripped, in words, for the viewer and messages.
+    pub fn describe(self) -> &'static str {
+        match self {
+            FallbackReason::ModulusMargin => "modulus margin below its minimum",
+            FallbackReason::RRoot => "a root of det R beyond its bound",
+            FallbackReason::PredictionError => "prediction error above its bound",
+        }
+    }
 }
 
 impl Default for SupervisorConfig {
@@ -363,6 +383,19 @@ impl PredictionErrorMonitor {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn fallback_codes_round_trip_and_zero_is_none() {
+        for r in [
+            FallbackReason::ModulusMargin,
+            FallbackReason::RRoot,
+            FallbackReason::PredictionError,
+        ] {
+            assert_eq!(FallbackReason::from_code(r.code()), Some(r));
+        }
+        assert_eq!(FallbackReason::from_code(0), None);
+        assert_eq!(FallbackReason::from_code(4), None);
+    }
 
     /// A monitor on mm with ρ = 2, floor 0.05 mm and a 4-tick window.
     fn monitor() -> PredictionErrorMonitor {

@@ -66,6 +66,8 @@ pub struct Replay {
     pose_cols: PoseColumns,
     cond: Vec<f64>,
     held: Vec<f64>,
+    /// The trace's `supervisor_reason` codes (empty in traces from before the column).
+    supervisor_reason: Vec<f64>,
     rail_v: f64,
 }
 
@@ -167,6 +169,7 @@ impl Replay {
             .enumerate()
             .map(|(k, h)| fallback.get(k).map_or(*h, |f| h.max(*f)))
             .collect();
+        let supervisor_reason = col(&r, "supervisor_reason");
         let rail_v = loaded
             .as_ref()
             .map_or(controller::law::DEFAULT_U_MAX_V, |l| {
@@ -296,6 +299,7 @@ impl Replay {
             pose_cols,
             cond,
             held,
+            supervisor_reason,
             rail_v,
         })
     }
@@ -370,6 +374,10 @@ impl Replay {
         };
         z.condition = cond.is_finite().then_some(cond).or(z.condition);
         z.held = held;
+        let code = at(&self.supervisor_reason, row);
+        z.supervisor = (code.is_finite() && code >= 0.0 && code <= f64::from(u8::MAX))
+            .then(|| controller::law::FallbackReason::from_code(code as u8))
+            .flatten();
         Some(z)
     }
 }

@@ -6,6 +6,7 @@ use super::tuning::Tuning;
 use crate::rig::RigPose;
 use controller::design::{DesignReport, RstCoefficients};
 use controller::law::DesignStatus;
+use controller::law::FallbackReason;
 use nalgebra::Complex;
 use std::sync::Arc;
 
@@ -87,6 +88,13 @@ pub struct ZPlaneData {
     pub held_ticks: u64,
     /// Why the last redesign failed.
     pub error: Option<String>,
+    /// The supervisor's fallback in force, and which criterion tripped (`None`: no supervisor,
+    /// or it accepts the design).
+    pub supervisor: Option<FallbackReason>,
+    /// The modulus margin ΔM of the last design the supervisor judged (its coarse grid).
+    pub modulus_margin: Option<f64>,
+    /// The largest |root| of det R of the last design the supervisor judged.
+    pub max_r_root: Option<f64>,
     /// The controller in use (R, S̃): what the frequency panel analyses. `None` without a design.
     pub rst: Option<RstCoefficients>,
     /// The model θ the controller was designed on, row after row (the layout of
@@ -108,6 +116,11 @@ impl ZPlaneData {
             held: status.is_some_and(|s| s.held || s.supervisor_fallback),
             held_ticks: status.map_or(0, |s| s.held_ticks),
             error: status.and_then(|s| s.error.as_ref().map(|e| e.to_string())),
+            supervisor: status
+                .filter(|s| s.supervisor_fallback)
+                .and_then(|s| s.supervisor_reason),
+            modulus_margin: status.and_then(|s| s.modulus_margin),
+            max_r_root: status.and_then(|s| s.max_r_root),
             rst: Some(r.rst.clone()),
             theta: Vec::new(),
         }
@@ -198,6 +211,29 @@ impl StopCounts {
     }
 }
 
+/// Where a loop held before its first exchange stands ([`crate::live::LoopConfig::arm_after_window`]):
+/// the viewer's loop on a serial rig waits for the window's first frames before it arms the rig.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum ArmWait {
+    /// Not held: the loop made its first exchange as soon as it started.
+    #[default]
+    NotHeld,
+    /// Waiting for the window (or the timeout) before the first exchange; the rig is disarmed.
+    Waiting {
+        /// Waited so far [s].
+        waited_s: f64,
+        /// The wait's limit [s].
+        timeout_s: f64,
+    },
+    /// The wait is over and the loop made (or is making) its first exchange.
+    Released {
+        /// How long the loop waited [s].
+        waited_s: f64,
+        /// The window said it had started (false: the timeout passed first).
+        by_window: bool,
+    },
+}
+
 /// Everything the UI reads from the loop thread besides the stores.
 #[derive(Debug, Clone, Default)]
 pub struct LiveSnapshot {
@@ -231,4 +267,6 @@ pub struct LiveSnapshot {
     pub rail_v: f64,
     /// Why the loop stopped, counted since it started.
     pub stops: StopCounts,
+    /// Whether the loop waits for the window before its first exchange (arming a serial rig).
+    pub arm_wait: ArmWait,
 }

@@ -4,6 +4,7 @@
 //! controller is held.
 
 use crate::live::ZPlaneData;
+use controller::law::FallbackReason;
 use eframe::egui::{self, Color32, RichText, Ui};
 use egui_plot::{Corner, Legend, Line, MarkerShape, Plot, PlotPoint, Points};
 use nalgebra::Complex;
@@ -180,7 +181,35 @@ impl ZPlanePanel {
                 None => ui.monospace("cond –"),
             };
             ui.separator();
-            if d.held {
+            if let Some(reason) = d.supervisor {
+                let fig = |v: Option<f64>| v.map_or("–".to_string(), |x| format!("{x:.3}"));
+                let (label, hover) = match reason {
+                    FallbackReason::PredictionError => (
+                        "SUPERVISOR: prediction error, on the fallback controller",
+                        "the prediction error's windowed RMS exceeded its bound: the law applies \
+                         its fallback (θ(0)'s controller or the last good one) until a whole \
+                         window predicts within the bound again"
+                            .to_string(),
+                    ),
+                    _ => (
+                        "SUPERVISOR: last good controller",
+                        format!(
+                            "the supervisor refused the last redesign: {}; its modulus margin \
+                             {}, largest |root| of det R {}",
+                            reason.describe(),
+                            fig(d.modulus_margin),
+                            fig(d.max_r_root)
+                        ),
+                    ),
+                };
+                ui.label(
+                    RichText::new(label)
+                        .color(Color32::WHITE)
+                        .background_color(HELD)
+                        .strong(),
+                )
+                .on_hover_text(hover);
+            } else if d.held {
                 ui.label(
                     RichText::new("HELD: last good controller")
                         .color(Color32::WHITE)
@@ -368,6 +397,52 @@ mod tests {
         h.state_mut().data = Some(Arc::new(table1_data(false)));
         h.run_steps(2);
         assert!(h.query_by_label_contains("HELD").is_none());
+        assert!(h.query_by_label("design ok").is_some());
+    }
+
+    #[test]
+    fn a_supervisor_fallback_says_which_criterion_tripped() {
+        let status = |reason| controller::law::DesignStatus {
+            supervisor_fallback: true,
+            supervisor_reason: Some(reason),
+            modulus_margin: Some(0.12),
+            max_r_root: Some(0.7),
+            ..Default::default()
+        };
+        let m = ArxModel::from_toml_str(sim::scenario::TABLE1_TOML, "t").expect("table 1");
+        let r = design(&m, &DesignSpec::default()).expect("design");
+        let margin = ZPlaneData::from_report(1.0, &r, Some(&status(FallbackReason::ModulusMargin)));
+        assert!(margin.held, "a fallback also colours the poles as held");
+        assert_eq!(margin.supervisor, Some(FallbackReason::ModulusMargin));
+        let mut h = Harness::builder()
+            .with_size([520.0, 420.0])
+            .wgpu()
+            .build_ui_state(
+                |ui, p: &mut ZPlanePanel| p.ui(ui),
+                ZPlanePanel {
+                    data: Some(Arc::new(margin)),
+                    ..Default::default()
+                },
+            );
+        h.run_steps(2);
+        assert!(h.query_by_label_contains("SUPERVISOR: last good").is_some());
+        assert!(h.query_by_label_contains("HELD").is_none());
+        let pe = ZPlaneData::from_report(1.0, &r, Some(&status(FallbackReason::PredictionError)));
+        h.state_mut().data = Some(Arc::new(pe));
+        h.run_steps(2);
+        assert!(
+            h.query_by_label_contains("SUPERVISOR: prediction error")
+                .is_some()
+        );
+        h.snapshot("zplane_supervisor");
+        // The flag cleared: the reason no longer shows, whatever the status still holds.
+        let mut cleared = status(FallbackReason::PredictionError);
+        cleared.supervisor_fallback = false;
+        let ok = ZPlaneData::from_report(1.0, &r, Some(&cleared));
+        assert_eq!(ok.supervisor, None);
+        h.state_mut().data = Some(Arc::new(ok));
+        h.run_steps(2);
+        assert!(h.query_by_label_contains("SUPERVISOR").is_none());
         assert!(h.query_by_label("design ok").is_some());
     }
 
