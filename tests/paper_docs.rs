@@ -109,7 +109,11 @@ fn cells(row: &str) -> Vec<String> {
 fn the_improved_set_keeps_every_claim_of_the_paper() {
     let text = read("docs/paper/improved.md");
     let table = results_claims(&text);
-    let header = cells(table.first().expect("docs/paper/improved.md has no claims table"));
+    let header = cells(
+        table
+            .first()
+            .expect("docs/paper/improved.md has no claims table"),
+    );
     let col = |name: &str| {
         header
             .iter()
@@ -129,11 +133,18 @@ fn the_improved_set_keeps_every_claim_of_the_paper() {
             "claim {} does not hold with the robust options: {}",
             r[0], r[robust]
         );
-        assert_eq!(r[paper_ok], "yes", "claim {} with the paper's parameters", r[0]);
+        assert_eq!(
+            r[paper_ok], "yes",
+            "claim {} with the paper's parameters",
+            r[0]
+        );
     }
 }
 
 #[test]
 fn table_cells_keep_escaped_bars() {
-    assert_eq!(cells("| 1 | \\|z\\| 0.98 | yes |"), ["1", "|z| 0.98", "yes"]);
+    assert_eq!(
+        cells("| 1 | \\|z\\| 0.98 | yes |"),
+        ["1", "|z| 0.98", "yes"]
+    );
 }
