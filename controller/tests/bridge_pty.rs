@@ -152,6 +152,21 @@ impl Run {
     }
 }
 
+/// The emulator's status once `done` holds, or after 1 s (the caller's assertions then fail).
+fn status_when(
+    emu: &PtyEmulator,
+    done: impl Fn(&controller::bridge::EmulatorStatus) -> bool,
+) -> controller::bridge::EmulatorStatus {
+    let until = std::time::Instant::now() + Duration::from_secs(1);
+    loop {
+        let st = emu.status();
+        if done(&st) || std::time::Instant::now() >= until {
+            return st;
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+}
+
 fn connect(emu: &PtyEmulator) -> SerialRig {
     SerialRig::connect(emu.path().display().to_string(), SerialConfig::default()).unwrap()
 }
@@ -578,7 +593,9 @@ fn estop_is_a_message_and_latches() {
             ..
         }
     ));
-    let st = emu.status();
+    // The emulator publishes its status after it sends the tick's sample (and skips a publish
+    // when the lock is busy), so the host can see the latched fault first: wait for the status.
+    let st = status_when(&emu, |s| s.fault != fault::NONE);
     assert_eq!((st.fault, st.volts), (fault::ESTOP, [0.0, 0.0]));
     // ARM alone is refused while latched; FAULT_CLEAR + ARM works.
     let e = rig.arm().unwrap_err();
