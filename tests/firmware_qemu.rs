@@ -126,7 +126,7 @@ fn qemu(name: &str) -> Option<Qemu> {
     // (host_late_ticks 0-1). `RIG_QEMU_NO_RT=1` runs it at normal priority.
     let rt = std::env::var("RIG_QEMU_NO_RT").map_or(true, |v| v != "1");
     let mut child = std::process::Command::new(&script)
-        .args(rt.then_some("--rt"))
+        .arg(if rt { "--rt" } else { "--no-rt" })
         .arg("--link")
         .arg(&link)
         .arg("--monitor")

@@ -343,6 +343,17 @@ pub trait RigIo {
     fn is_clock_master(&self) -> bool {
         false
     }
+
+    /// Spends up to `wait` without a tick, before the loop's first exchange, while the rig is not
+    /// armed (the viewer holds its first exchange until the window has started). A rig behind a
+    /// link reads what it sends meanwhile (its disarmed samples) and discards it, so that nothing
+    /// backs up in the link and the first exchange answers a sample that arrives after it; it
+    /// answers nothing and arms nothing. On a rig the host has armed it is an error (nothing
+    /// would answer its watchdog). Default: sleeps `wait` (a simulated plant has nothing to read).
+    fn idle(&mut self, wait: std::time::Duration) -> Result<(), RigIoError> {
+        std::thread::sleep(wait);
+        Ok(())
+    }
 }
 
 /// `RigIo` for a pointer to a rig: every method forwards to the rig.
@@ -375,6 +386,9 @@ macro_rules! forward_rig_io {
             }
             fn is_clock_master(&self) -> bool {
                 (**self).is_clock_master()
+            }
+            fn idle(&mut self, wait: std::time::Duration) -> Result<(), RigIoError> {
+                (**self).idle(wait)
             }
         }
     )*};

@@ -833,3 +833,44 @@ fn a_deferred_arm_waits_for_the_first_exchange_and_a_disconnect_cancels_it() {
         std::thread::sleep(Duration::from_millis(5));
     }
 }
+
+#[test]
+fn idle_reads_and_drops_a_disarmed_rigs_samples_and_is_refused_once_armed() {
+    let _g = lock();
+    let emu = emulator("idle", None);
+    let cfg = SerialConfig {
+        arm_on_connect: false,
+        ..SerialConfig::default()
+    };
+    let mut rig = SerialRig::connect(emu.path().display().to_string(), cfg).unwrap();
+    // Idle until at least 100 samples were read (a fail-safe limit, not a timing claim).
+    let before = rig.link_stats().samples;
+    let until = Instant::now() + Duration::from_secs(10);
+    while rig.link_stats().samples < before + 100 {
+        assert!(Instant::now() < until, "{:?}", rig.link_stats());
+        rig.idle(Duration::from_millis(50))
+            .expect("idle on a disarmed rig");
+    }
+    let read = rig.link_stats().samples - before;
+    // Nothing answered, nothing armed: the rig counts no missed commands while disarmed.
+    assert_eq!(rig.link_stats().commands_sent, 0);
+    let st = emu.status();
+    assert_eq!(st.state, ArmState::Disarmed, "{st:?}");
+    assert_eq!(st.rig.missed_cmds, 0, "{st:?}");
+    // The samples read while idle were dropped: the next exchange waits for a new one and counts
+    // none of them as skipped (kept, it would count read − 1; only a stall of 50 samples between
+    // the two calls could reach half of that).
+    let s = rig.exchange(&Command::ZERO).expect("an exchange");
+    assert!(!s.status.armed, "{s:?}");
+    let skipped = rig.link_stats().host_skipped_samples;
+    assert!(
+        skipped < read / 2,
+        "skipped {skipped} of {read} read while idle"
+    );
+    // Armed, nothing would answer the watchdog while idle: refused.
+    rig.arm().expect("arm");
+    assert!(matches!(
+        rig.idle(Duration::from_millis(1)),
+        Err(RigIoError::Other(_))
+    ));
+}

@@ -918,6 +918,15 @@ impl HostSession {
         true
     }
 
+    /// Drops the samples that arrived since the last take (the host read them while it was not
+    /// ticking yet and the rig was disarmed): the next [`HostSession::take_sample`] returns a
+    /// sample that arrives after this call, and the dropped ones are not counted as skipped
+    /// (they are not late answers: nothing was owed for a disarmed rig's samples).
+    pub fn discard_samples(&mut self) {
+        self.newest = None;
+        self.waiting = 0;
+    }
+
     /// The newest sample for the loop, if one arrived since the last take: older ones waiting are
     /// counted as skipped. The loop is attached from the first call (the 0 V answers of arming
     /// end). A latched fault, a rig that disarmed behind the host's back or a soft limit the rig

@@ -139,3 +139,131 @@ fn a_latched_fault_is_refused_before_arming_unless_cleared() {
         "{s:?}"
     );
 }
+
+/// Waits up to `limit` (a fail-safe, not a timing claim) for the loop's snapshot to satisfy `f`.
+fn wait_snapshot(
+    handle: &LoopHandle,
+    limit: Duration,
+    what: &str,
+    f: impl Fn(&render::live::LiveSnapshot) -> bool,
+) -> render::live::LiveSnapshot {
+    let until = Instant::now() + limit;
+    loop {
+        let snap = handle.snapshot();
+        if f(&snap) {
+            return snap;
+        }
+        assert!(
+            Instant::now() < until,
+            "{what}: not within {limit:?}: tick {}, stopped {:?}, {:?}",
+            snap.tick,
+            snap.stopped,
+            snap.arm_wait
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+#[test]
+fn the_viewers_loop_held_for_the_window_leaves_the_rig_disarmed_until_the_window_starts() {
+    use render::live::{ArmWait, LoopCommand};
+    let loaded = paper();
+    let (emu, serial) = emulator(&loaded);
+    let rig = connect_rig(&serial, false).expect("connect");
+    // As `rig view --port` does, without a window, and with a hold only the window's go can end
+    // (an hour: the timeout is not what this test is about).
+    let mut cfg = LoopConfig::new(loaded);
+    cfg.serial = Some(SerialConnection {
+        port: serial.port.clone(),
+        rig: Box::new(rig),
+    });
+    cfg.arm_after_window = Some(Duration::from_secs(3600));
+    let handle = LoopHandle::spawn(cfg).expect("the loop");
+    // Held: the loop reads the rig's samples (its watchdog would trip on the first missed
+    // answer of an armed rig after 5 ms; a disarmed rig runs none) and makes no exchange.
+    let before = emu.status().frames_sent;
+    wait_snapshot(
+        &handle,
+        Duration::from_secs(20),
+        "HELD samples while held",
+        |_| emu.status().frames_sent >= before + HELD,
+    );
+    let snap = handle.snapshot();
+    assert!(
+        matches!(snap.arm_wait, ArmWait::Waiting { .. }),
+        "{:?}",
+        snap.arm_wait
+    );
+    assert_eq!(snap.tick, 0, "no tick while held");
+    assert_eq!(snap.stopped, None);
+    let st = emu.status();
+    assert_eq!(st.state, controller::bridge::ArmState::Disarmed, "{st:?}");
+    assert_eq!(st.fault, fault::NONE, "{st:?}");
+    assert_eq!(
+        st.rig.missed_cmds, 0,
+        "a disarmed rig counts no missed commands: {st:?}"
+    );
+    // A reset (which re-arms a serial rig) is refused while held, and arms nothing.
+    assert!(handle.commands().send(LoopCommand::Reset));
+    let until = Instant::now() + Duration::from_secs(10);
+    let reply = loop {
+        match handle.wait_event(until.saturating_duration_since(Instant::now())) {
+            Some(e @ render::live::LoopEvent::Rejected(_)) => break e,
+            Some(render::live::LoopEvent::Applied(a)) => panic!("reset applied while held: {a}"),
+            Some(_) => {}
+            None => panic!("no reply to the reset within 10 s"),
+        }
+    };
+    assert!(format!("{reply:?}").contains("not armed yet"), "{reply:?}");
+    assert_eq!(emu.status().state, controller::bridge::ArmState::Disarmed);
+    // The window's go: the loop arms at its first exchange and runs.
+    assert!(handle.commands().send(LoopCommand::WindowStarted));
+    let snap = wait_snapshot(
+        &handle,
+        Duration::from_secs(10),
+        "100 ticks after the go",
+        |s| s.stopped.is_some() || s.tick >= 100,
+    );
+    assert_eq!(snap.stopped, None, "stopped at tick {}", snap.tick);
+    assert!(
+        matches!(
+            snap.arm_wait,
+            ArmWait::Released {
+                by_window: true,
+                ..
+            }
+        ),
+        "{:?}",
+        snap.arm_wait
+    );
+    let st = emu.status();
+    assert_eq!(st.state, controller::bridge::ArmState::Armed, "{st:?}");
+    assert_eq!(st.fault, fault::NONE, "{st:?}");
+    // The samples read while held were dropped, not counted as the host's late ticks (counted,
+    // they alone would be HELD − 1; a loop that really skipped that many in its first ticks
+    // would have tripped the 2-tick watchdog long before).
+    let late = host_late_ticks(&snap.link).expect("the link's figures");
+    assert!(
+        late < HELD / 2,
+        "host_late_ticks {late} after a hold of {HELD} samples"
+    );
+    drop(handle);
+}
+
+/// Samples the rig sends while the test holds the loop (half a second).
+const HELD: u64 = 200;
+
+/// `host_late_ticks` from the link's figures in a snapshot.
+fn host_late_ticks(link: &render::live::LinkStatus) -> Option<u64> {
+    let render::live::LinkStatus::Serial {
+        detail: Some(d), ..
+    } = link
+    else {
+        return None;
+    };
+    let rest = &d[d.find("host_late_ticks ")? + "host_late_ticks ".len()..];
+    rest.split(|c: char| !c.is_ascii_digit())
+        .next()?
+        .parse()
+        .ok()
+}

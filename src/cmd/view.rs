@@ -204,6 +204,9 @@ pub fn run(a: &ViewArgs) -> Result<()> {
             port,
             rig: Box::new(rig),
         });
+        // Armed at the loop's first exchange, after the window's first frames (or 5 s): its
+        // start loads both cores of a small machine, and an armed rig's watchdog is 10 ms.
+        cfg.arm_after_window = Some(render::live::WINDOW_START_TIMEOUT);
     }
     cfg.fallback_model = fallback.clone();
     cfg.start_paused = a.paused;

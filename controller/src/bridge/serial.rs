@@ -819,6 +819,35 @@ impl RigIo for SerialRig {
         Ok(())
     }
 
+    /// Reads the port until `wait` has passed and drops the samples (a disarmed rig streams its
+    /// SAMPLEs and needs no answer; its watchdog and `missed_cmds` only count while armed), so
+    /// the kernel's and the rig's buffers do not fill (a full pty stalls `rig emulate`'s writes,
+    /// and QEMU's serial model) and the next exchange arms and returns a fresh sample. Refused
+    /// on a rig this host has armed: nobody would answer it meanwhile. A hang-up is reported as
+    /// [`RigIoError::Disconnected`].
+    fn idle(&mut self, wait: Duration) -> Result<(), RigIoError> {
+        if self.session.host_armed() {
+            return Err(RigIoError::Other(format!(
+                "{}: the host cannot idle on an armed rig (its watchdog needs an answer every tick)",
+                self.path
+            )));
+        }
+        let deadline = self.now_us().saturating_add(wait.as_micros() as u64);
+        loop {
+            self.pump();
+            let _ = self.next_event(|_| None::<()>);
+            if self.reader.is_none() || self.session.state() == LinkState::Disconnected {
+                return Err(self.down_error());
+            }
+            if self.now_us() >= deadline {
+                break;
+            }
+            self.wait_until(deadline);
+        }
+        self.session.discard_samples();
+        Ok(())
+    }
+
     fn exchange(&mut self, command: &Command) -> Result<Sample, RigIoError> {
         self.pump();
         let _ = self.next_event(|_| None::<()>);

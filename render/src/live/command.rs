@@ -103,6 +103,10 @@ pub enum LoopCommand {
     /// Write the current settings (law, references, disturbances) as a scenario file that
     /// `rig run` runs from t = 0.
     SaveScenario(PathBuf),
+    /// The window has started (it presented its first frames): a loop held before its first
+    /// exchange ([`crate::live::LoopConfig::arm_after_window`]) makes it now, which arms a
+    /// serial rig. Ignored once the loop has started.
+    WindowStarted,
     /// End the loop thread.
     Shutdown,
 }

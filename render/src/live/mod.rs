@@ -23,7 +23,9 @@ pub mod tuning;
 pub use channels::ViewerStores;
 pub use command::{Commands, LoopCommand, LoopEvent, Speed};
 pub use replay::Replay;
-pub use runner::{LiveError, LoopConfig, LoopHandle, StartError, StepError};
-pub use snapshot::{LinkStatus, LiveSnapshot, LoopTiming, RttQuantiles, StopCounts, ZPlaneData};
+pub use runner::{LiveError, LoopConfig, LoopHandle, StartError, StepError, WINDOW_START_TIMEOUT};
+pub use snapshot::{
+    ArmWait, LinkStatus, LiveSnapshot, LoopTiming, RttQuantiles, StopCounts, ZPlaneData,
+};
 pub use source::{SerialConnection, Source, SourceError};
 pub use tuning::Tuning;

@@ -211,6 +211,29 @@ impl StopCounts {
     }
 }
 
+/// Where a loop held before its first exchange stands ([`crate::live::LoopConfig::arm_after_window`]):
+/// the viewer's loop on a serial rig waits for the window's first frames before it arms the rig.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum ArmWait {
+    /// Not held: the loop made its first exchange as soon as it started.
+    #[default]
+    NotHeld,
+    /// Waiting for the window (or the timeout) before the first exchange; the rig is disarmed.
+    Waiting {
+        /// Waited so far [s].
+        waited_s: f64,
+        /// The wait's limit [s].
+        timeout_s: f64,
+    },
+    /// The wait is over and the loop made (or is making) its first exchange.
+    Released {
+        /// How long the loop waited [s].
+        waited_s: f64,
+        /// The window said it had started (false: the timeout passed first).
+        by_window: bool,
+    },
+}
+
 /// Everything the UI reads from the loop thread besides the stores.
 #[derive(Debug, Clone, Default)]
 pub struct LiveSnapshot {
@@ -244,4 +267,6 @@ pub struct LiveSnapshot {
     pub rail_v: f64,
     /// Why the loop stopped, counted since it started.
     pub stops: StopCounts,
+    /// Whether the loop waits for the window before its first exchange (arming a serial rig).
+    pub arm_wait: ArmWait,
 }

@@ -30,7 +30,8 @@ pub enum SourceError {
 pub struct SerialConnection {
     /// The port, for the status line.
     pub port: String,
-    /// The rig, connected and armed.
+    /// The rig, connected (and armed, or armed by the loop's first exchange:
+    /// `SerialRig::arm_at_next_exchange`).
     pub rig: Box<dyn RigIo + Send>,
 }
 
@@ -116,6 +117,14 @@ impl RigIo for Source {
         match self {
             Source::Sim(_) => None,
             Source::Serial(s) => s.mirror.shadow_m(),
+        }
+    }
+
+    fn idle(&mut self, wait: std::time::Duration) -> Result<(), RigIoError> {
+        match self {
+            Source::Sim(p) => p.idle(wait),
+            // The rig itself: the twin has not started and does not step while nothing ticks.
+            Source::Serial(s) => s.mirror.rig_mut().idle(wait),
         }
     }
 }

@@ -76,6 +76,11 @@ impl FrameStats {
         }
     }
 
+    /// Frames counted so far (the one being drawn included).
+    pub fn count(&self) -> u64 {
+        self.frames
+    }
+
     /// Frames per second over the last second [Hz] (`None` before two frames).
     pub fn fps(&self) -> Option<f64> {
         let (a, b) = (self.recent.front()?, self.recent.back()?);

@@ -34,7 +34,9 @@ pub mod tuning;
 pub mod window;
 pub mod zplane;
 
-use crate::live::{LinkStatus, LiveSnapshot, LoopEvent, LoopHandle, Replay, Speed, ZPlaneData};
+use crate::live::{
+    LinkStatus, LiveSnapshot, LoopCommand, LoopEvent, LoopHandle, Replay, Speed, ZPlaneData,
+};
 use crate::plots::PlotView;
 use crate::rig::RenderError;
 use controller::arx::ArxModel;
@@ -63,6 +65,12 @@ pub const FRAME_CAP_HZ: f64 = 60.0;
 
 /// Most frames per second while a physical rig (or the emulator) is connected [Hz].
 pub const PHYSICAL_FRAME_CAP_HZ: f64 = 30.0;
+
+/// Frames the window presents before it tells the loop it has started
+/// ([`crate::live::LoopCommand::WindowStarted`]): a loop on a serial rig arms the rig then, after
+/// the window's start (wgpu's and lavapipe's set-up, shader compilation, the first frames) has
+/// loaded the cores, not during it.
+pub const WINDOW_START_FRAMES: u64 = 10;
 
 /// Below this height of the left column [points], with the frequency panel on, the left column's
 /// panels take turns as tabs instead of stacking (an 800 × 500 window).
@@ -189,6 +197,8 @@ struct LiveMode {
     handle: LoopHandle,
     run: RunControls,
     tuning: TuningPanel,
+    /// [`LoopCommand::WindowStarted`] was sent.
+    window_started: bool,
 }
 
 struct ReplayMode {
@@ -360,6 +370,7 @@ impl ViewerApp {
             handle,
             run,
             tuning,
+            window_started: false,
         }));
         let mut app = Self::with_mode(
             mode,
@@ -657,6 +668,13 @@ impl ViewerApp {
         if self.ui_ms >= 0.0 {
             self.frames.frame(started);
             self.status.frames = Some((self.frames.fps(), self.frames.recent_max_ms()));
+            // This is frame K + 1: the window has presented K.
+            if self.frames.count() > WINDOW_START_FRAMES
+                && let Mode::Live(l) = &mut self.mode
+                && !l.window_started
+            {
+                l.window_started = l.handle.commands().send(LoopCommand::WindowStarted);
+            }
         }
         self.pump();
         // Deterministic frames (snapshot tests) do not depend on timing: no throttle there.

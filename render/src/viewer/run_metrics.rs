@@ -4,7 +4,7 @@
 
 use super::frames::FrameSummary;
 use super::throttle::LEVELS;
-use crate::live::{LinkStatus, LiveSnapshot, RttQuantiles, StopCounts};
+use crate::live::{ArmWait, LinkStatus, LiveSnapshot, RttQuantiles, StopCounts};
 use serde::Serialize;
 
 /// The viewer session's figures.
@@ -40,6 +40,11 @@ pub struct ViewerRunMetrics {
     pub stopped: Option<String>,
     /// The link's own statistics line (physical rigs).
     pub link_detail: Option<String>,
+    /// How long the loop held its first exchange (arming the rig) for the window's start [s]
+    /// (`None`: not held, or still holding at the end).
+    pub arm_held_s: Option<f64>,
+    /// The window released the hold (false: its timeout did). `None` when not released.
+    pub armed_by_window: Option<bool>,
 }
 
 impl ViewerRunMetrics {
@@ -80,6 +85,14 @@ impl ViewerRunMetrics {
             stops: snap.stops,
             stopped: snap.stopped.clone(),
             link_detail,
+            arm_held_s: match snap.arm_wait {
+                ArmWait::Released { waited_s, .. } => Some(waited_s),
+                _ => None,
+            },
+            armed_by_window: match snap.arm_wait {
+                ArmWait::Released { by_window, .. } => Some(by_window),
+                _ => None,
+            },
         }
     }
 }

@@ -1,7 +1,7 @@
 //! The status line: real-time factor, loop tick time, missed deadlines, link status, time, the
 //! recording, the store and the last message.
 
-use crate::live::{LinkStatus, LiveSnapshot};
+use crate::live::{ArmWait, LinkStatus, LiveSnapshot};
 use crate::viewer::run_controls::ESTOP_RED;
 use eframe::egui::{Color32, RichText, Ui};
 use std::collections::VecDeque;
@@ -102,6 +102,10 @@ impl StatusLine {
                     (Some(why), _) => {
                         RichText::new(format!("stopped: {}", short(why, 48))).color(ESTOP_RED)
                     }
+                    (None, _) if matches!(s.arm_wait, ArmWait::Waiting { .. }) => {
+                        RichText::new("waiting for the window before arming the rig")
+                            .color(Color32::from_rgb(0xff, 0x9f, 0x43))
+                    }
                     (None, true) => {
                         RichText::new("paused").color(Color32::from_rgb(0xff, 0x9f, 0x43))
                     }
@@ -111,6 +115,16 @@ impl StatusLine {
                 let r = ui.label(state);
                 if let Some(e) = &s.stopped {
                     r.on_hover_text(e);
+                } else if let ArmWait::Waiting {
+                    waited_s,
+                    timeout_s,
+                } = s.arm_wait
+                {
+                    r.on_hover_text(format!(
+                        "The rig stays disarmed (0 V, its watchdog not running) until the window \
+                         has drawn its first frames, so that the window's start does not trip \
+                         the watchdog; {waited_s:.1} s so far, at most {timeout_s:.0} s"
+                    ));
                 }
                 if self.show_timing {
                     let t = s.timing;
@@ -289,6 +303,35 @@ mod tests {
             "the default proportional fonts lack ● (so the REC dot is painted)"
         );
         h.snapshot("status_estop_rec");
+    }
+
+    #[test]
+    fn a_loop_held_for_the_window_says_so_and_then_says_running() {
+        let s = line(LiveSnapshot {
+            arm_wait: ArmWait::Waiting {
+                waited_s: 0.4,
+                timeout_s: 5.0,
+            },
+            ..Default::default()
+        });
+        let mut h = Harness::builder()
+            .with_size([1100.0, 40.0])
+            .build_ui_state(|ui, s: &mut StatusLine| s.ui(ui), s);
+        h.run_steps(2);
+        assert!(
+            h.query_by_label("waiting for the window before arming the rig")
+                .is_some()
+        );
+        h.state_mut().snapshot.arm_wait = ArmWait::Released {
+            waited_s: 1.4,
+            by_window: true,
+        };
+        h.run_steps(2);
+        assert!(
+            h.query_by_label("waiting for the window before arming the rig")
+                .is_none()
+        );
+        assert!(h.query_by_label_contains("running").is_some());
     }
 
     #[test]

@@ -2,6 +2,7 @@
 //! reported before a thread starts) and starts the thread; the handle then sends commands, reads
 //! events and the latest snapshot, and stops the thread when dropped.
 
+use super::gate::ArmGate;
 use super::pacing::{Pacer, TimingWindow, WallClock};
 use super::thread::Runner;
 use crate::live::channels::{
@@ -82,7 +83,18 @@ pub struct LoopConfig {
     /// Drive a physical rig (or the emulator) instead of the simulated plant; the scenario's
     /// `[plant]` then runs as its shadow twin. Default none.
     pub serial: Option<SerialConnection>,
+    /// With [`LoopConfig::serial`]: hold the loop's first exchange, which arms the rig, until the
+    /// UI sends [`LoopCommand::WindowStarted`] or this long has passed since the loop started
+    /// (a window that never draws cannot hold it for ever). Meanwhile the rig stays disarmed and
+    /// what it sends is read and dropped ([`RigIo::idle`]). `rig view --port` holds up to
+    /// 5 s ([`WINDOW_START_TIMEOUT`]). Default none: the first exchange comes at once. Ignored for
+    /// a simulated plant.
+    pub arm_after_window: Option<Duration>,
 }
+
+/// The longest `rig view --port` holds its first exchange for the window's start [s]: the
+/// window's first frames take about a second on lavapipe with both cores loaded.
+pub const WINDOW_START_TIMEOUT: Duration = Duration::from_secs(5);
 
 impl LoopConfig {
     /// The defaults for a scenario.
@@ -95,6 +107,7 @@ impl LoopConfig {
             signals_history_s: SIGNALS_HISTORY_S,
             diag_history_s: DIAGNOSTICS_HISTORY_S,
             serial: None,
+            arm_after_window: None,
         }
     }
 }
@@ -124,6 +137,7 @@ impl LoopHandle {
             .scenario
             .plant
             .build_with_model(&loaded.params, loaded.plant_model.clone())?;
+        let held = cfg.serial.is_some();
         let source = match cfg.serial {
             Some(conn) => Source::serial(conn, plant),
             None => {
@@ -188,6 +202,11 @@ impl LoopHandle {
             design_dirty: true,
             zplane: None,
             stopped: None,
+            arm_gate: cfg
+                .arm_after_window
+                .filter(|_| held)
+                .map(|timeout| ArmGate::new(now, timeout)),
+            arm_announced: false,
             shared: shared.clone(),
             events: events_tx,
         };

@@ -11,6 +11,7 @@
 //!
 //! | module | what |
 //! |---|---|
+//! | `gate` | the hold of the first exchange (arming a serial rig) until the window has started |
 //! | `handle` | [`LoopHandle`], the UI's side: start, commands, events, snapshot |
 //! | `thread` | the loop thread's state, its loop, one tick, the commands it takes |
 //! | `pacing` | virtual time against the wall clock, and the timing statistics |
@@ -20,6 +21,7 @@
 //! | `error` | [`LiveError`], why the loop refused a command |
 
 mod error;
+mod gate;
 mod handle;
 mod pacing;
 mod recorder;
@@ -28,7 +30,7 @@ mod save;
 mod thread;
 
 pub use error::LiveError;
-pub use handle::{LoopConfig, LoopHandle, StartError, StepError};
+pub use handle::{LoopConfig, LoopHandle, StartError, StepError, WINDOW_START_TIMEOUT};
 pub use save::{scenario_beside, unix_now_s, utc_file_stamp, utc_readable};
 
 #[cfg(test)]

@@ -1,11 +1,14 @@
 //! The loop thread's state and its loop: drain the commands, pace, tick, publish.
 
 use super::error::LiveError;
+use super::gate::ArmGate;
 use super::pacing::{Pace, Pacer, TimingWindow, WallClock};
 use super::recorder::LiveRecorder;
 use crate::live::channels::{RunningShare, ViewerStores};
 use crate::live::command::{LoopCommand, LoopEvent, Speed};
-use crate::live::snapshot::{LiveSnapshot, LoopTiming, RttQuantiles, StopCounts, ZPlaneData};
+use crate::live::snapshot::{
+    ArmWait, LiveSnapshot, LoopTiming, RttQuantiles, StopCounts, ZPlaneData,
+};
 use crate::live::source::Source;
 use crate::live::tuning::Tuning;
 use crate::rig::RigPose;
@@ -26,6 +29,9 @@ const PUBLISH_EVERY_S: f64 = 1.0 / 60.0;
 const DESIGN_EVERY_S: f64 = 0.05;
 /// How long an idle (paused) loop waits for a command before publishing again.
 const IDLE_WAIT: Duration = Duration::from_millis(50);
+/// How long a loop held before its first exchange reads the rig between looks at the commands
+/// (the window's go is seen within this).
+const HOLD_STEP: Duration = Duration::from_millis(10);
 
 /// Everything the loop thread owns.
 pub(super) struct Runner {
@@ -74,6 +80,10 @@ pub(super) struct Runner {
     pub(super) zplane: Option<Arc<ZPlaneData>>,
     /// The loop stopped on this error (paused until reset).
     pub(super) stopped: Option<String>,
+    /// The hold of the first exchange until the window has started (serial rigs in the viewer).
+    pub(super) arm_gate: Option<ArmGate>,
+    /// The end of the hold was reported to the UI.
+    pub(super) arm_announced: bool,
     pub(super) shared: Arc<Mutex<LiveSnapshot>>,
     pub(super) events: Sender<LoopEvent>,
 }
@@ -108,6 +118,10 @@ impl Runner {
                     Err(TryRecvError::Empty) => break,
                     Err(TryRecvError::Disconnected) => return self.shutdown(),
                 }
+            }
+            // Held before the first exchange (the rig not armed yet): read and drop what it sends.
+            if self.stopped.is_none() && self.hold_first_exchange() {
+                continue;
             }
             // A physical rig keeps being answered while paused (with 0 V): silence would trip its
             // watchdog and latch a fault.
@@ -230,22 +244,65 @@ impl Runner {
                 }
                 self.design_dirty = true;
             }
-            Err(e) => {
-                self.count_stop(&e);
-                let msg = match &e {
-                    LoopError::Rig { source, .. } => format!("the rig stopped the loop: {source}"),
-                    LoopError::Record { source, .. } => {
-                        self.recording = None;
-                        format!("recording failed, stopped: {source}")
-                    }
-                };
-                self.stopped = Some(msg.clone());
-                self.paused = true;
-                self.steps_left = 0;
-                self.publish();
-                self.send(LoopEvent::Stopped(msg));
-            }
+            Err(e) => self.stop_on(e),
         }
+    }
+
+    /// Before the first exchange of a held loop ([`ArmGate`]): reads the rig (and drops what it
+    /// sends) for up to [`HOLD_STEP`] and publishes. False once the hold is over (the window's
+    /// go, or its timeout), and for a loop that is not held.
+    fn hold_first_exchange(&mut self) -> bool {
+        let now = Instant::now();
+        let Some(gate) = self.arm_gate.as_mut() else {
+            return false;
+        };
+        if !gate.holds(now) {
+            if let ArmWait::Released {
+                waited_s,
+                by_window,
+            } = gate.state(now)
+                && !std::mem::replace(&mut self.arm_announced, true)
+            {
+                self.announce_release(waited_s, by_window);
+            }
+            return false;
+        }
+        let wait = gate.wait(now, HOLD_STEP);
+        self.maybe_publish();
+        if let Err(source) = self.source.idle(wait) {
+            self.stop_on(LoopError::Rig { tick: 0, source });
+        }
+        true
+    }
+
+    /// Tells the UI the hold is over (once).
+    fn announce_release(&mut self, waited_s: f64, by_window: bool) {
+        self.arm_announced = true;
+        let why = if by_window {
+            "the window has started"
+        } else {
+            "the window did not start in time"
+        };
+        self.send(LoopEvent::Applied(format!(
+            "arming the rig: {why} (held {waited_s:.1} s)"
+        )));
+    }
+
+    /// Stops the loop on `e`: counted, paused until a reset, reported.
+    fn stop_on(&mut self, e: LoopError) {
+        self.count_stop(&e);
+        let msg = match &e {
+            LoopError::Rig { source, .. } => format!("the rig stopped the loop: {source}"),
+            LoopError::Record { source, .. } => {
+                self.recording = None;
+                format!("recording failed, stopped: {source}")
+            }
+        };
+        self.stopped = Some(msg.clone());
+        self.paused = true;
+        self.steps_left = 0;
+        self.publish();
+        self.send(LoopEvent::Stopped(msg));
     }
 
     /// Counts a stop by its cause.
@@ -343,6 +400,9 @@ impl Runner {
             stopped: self.stopped.clone(),
             rail_v: self.tuning.law.u_max_v(),
             stops: self.stops,
+            arm_wait: self
+                .arm_gate
+                .map_or(ArmWait::NotHeld, |g| g.state(Instant::now())),
         };
         // Never wait for the UI: it may hold the lock while the OS runs something else (a
         // rasteriser's threads), and a real-time loop blocked on it would miss the rig's deadline
@@ -377,6 +437,21 @@ impl Runner {
         };
         match c {
             LoopCommand::Shutdown => return Flow::Shutdown,
+            LoopCommand::WindowStarted => {
+                let now = Instant::now();
+                if let Some(g) = self.arm_gate.as_mut()
+                    && !self.arm_announced
+                {
+                    g.window_started(now);
+                    if let ArmWait::Released {
+                        waited_s,
+                        by_window,
+                    } = g.state(now)
+                    {
+                        self.announce_release(waited_s, by_window);
+                    }
+                }
+            }
             LoopCommand::SetParam { key, value } => {
                 let r = self
                     .set_param(key, &value)
@@ -419,6 +494,13 @@ impl Runner {
             LoopCommand::SetSpeed(s) => {
                 self.speed = s;
                 self.pacer.reanchor();
+            }
+            LoopCommand::Reset if self.arm_gate.is_some_and(|mut g| g.holds(Instant::now())) => {
+                // A serial rig's reset re-arms it at once, and nothing would answer it until the
+                // hold ends: there is nothing to reset before the first tick anyway.
+                self.send(LoopEvent::Rejected(
+                    "reset: the rig is not armed yet (waiting for the window)".into(),
+                ));
             }
             LoopCommand::Reset => {
                 let r = self.reset().map(|()| "reset: t = 0".to_string());
