@@ -34,19 +34,7 @@ m1 = {{ kind = "sine", amplitude = 0.002, frequency_hz = 2.0 }}
 }
 
 fn run(t: &Path, text: &str) -> PathBuf {
-    let sc = t.join("s.toml");
-    std::fs::write(&sc, text).unwrap();
-    let out = rig()
-        .args(["run", "--quiet", "--no-plots", "--out"])
-        .arg(t)
-        .arg(&sc)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    common::rig_run_text(t, "s.toml", text);
     let dir = std::fs::read_dir(t)
         .unwrap()
         .filter_map(|e| e.ok())

@@ -46,19 +46,7 @@ fn read_csv(p: &Path) -> Csv {
 
 /// A short simulated run (the linear plant, a fixed RST law: θ, design and z-plane columns).
 fn run_trace(t: &Path) -> PathBuf {
-    let sc = t.join("short.toml");
-    std::fs::write(&sc, common::short_linear_scenario_text(1.0)).unwrap();
-    let out = rig()
-        .args(["run", "--quiet", "--no-plots", "--out"])
-        .arg(t)
-        .arg(&sc)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    common::rig_run_text(t, "short.toml", &common::short_linear_scenario_text(1.0));
     t.join("short/trace.csv")
 }
 

@@ -22,6 +22,25 @@ pub fn tmp(suite: &str, name: &str) -> PathBuf {
     d
 }
 
+/// Writes `text` to `dir/file_name` and runs it with `rig run --quiet --no-plots --out dir`,
+/// failing the test with rig's stderr if the run fails. Returns the scenario's path.
+pub fn rig_run_text(dir: &Path, file_name: &str, text: &str) -> PathBuf {
+    let sc = dir.join(file_name);
+    std::fs::write(&sc, text).unwrap();
+    let out = rig()
+        .args(["run", "--quiet", "--no-plots", "--out"])
+        .arg(dir)
+        .arg(&sc)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    sc
+}
+
 /// A short fixed-RST run on the linear plant (a 2 mm, 1 Hz sine on M1, θ from
 /// `assets/models/paper-rig.toml`), `duration_s` long: the scenario several tests run.
 pub fn short_linear_scenario_text(duration_s: f64) -> String {
