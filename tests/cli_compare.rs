@@ -40,17 +40,7 @@ fn two_runs() -> &'static (PathBuf, PathBuf) {
         let mut dirs = Vec::new();
         for (name, k) in [("a", 1.0), ("b", 0.5)] {
             let sc = pid_scenario(&t, &format!("{name}.toml"), k);
-            let out = rig()
-                .args(["run", "--quiet", "--no-plots", "--out"])
-                .arg(t.join(name))
-                .arg(&sc)
-                .output()
-                .unwrap();
-            assert!(
-                out.status.success(),
-                "{}",
-                String::from_utf8_lossy(&out.stderr)
-            );
+            common::rig_run_ok(&t.join(name), &sc);
             dirs.push(t.join(name).join("paper-02-pid-tracking"));
         }
         (dirs[0].clone(), dirs[1].clone())

@@ -181,17 +181,7 @@ fn a_killed_run_leaves_a_readable_trace() {
 fn identify_recovers_the_rig_from_the_identification_run() {
     let t = tmp("ident");
     let sc = assets().join("scenarios/paper/01-identification.toml");
-    let out = rig()
-        .args(["run", "--quiet", "--no-plots", "--out"])
-        .arg(&t)
-        .arg(&sc)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    common::rig_run_ok(&t, &sc);
     let trace = t.join("paper-01-identification/trace.csv");
     let model = t.join("id.toml");
     let out = rig()

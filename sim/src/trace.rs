@@ -1172,6 +1172,54 @@ pub fn legacy_rename(name: &str) -> Option<(String, f64)> {
         .then(|| (format!("{name}_mm_per_v"), 1.0))
 }
 
+/// A trace's header line read: the column names (older ones renamed, [`legacy_rename`]), the
+/// divisor that converts each column's values to its current unit, and how many were renamed. The
+/// one header rule of [`TraceReader`] and [`crate::trace_stream::TraceStream`].
+pub(crate) struct TraceHeader {
+    pub names: Vec<String>,
+    pub divisors: Vec<f64>,
+    pub legacy: usize,
+}
+
+impl TraceHeader {
+    /// Parses the header line (line 1 of `path`); a header without `t_s` is not a rig trace.
+    pub(crate) fn parse(header: &str, path: &str) -> Result<Self, TraceError> {
+        let header = header.trim_end();
+        if header.is_empty() {
+            return Err(TraceError::Format {
+                path: path.into(),
+                line: 1,
+                message: "empty file: expected a header line".into(),
+            });
+        }
+        let mut names: Vec<String> = header.split(',').map(str::to_string).collect();
+        // Older names: renamed, and their values converted, unless the new name is there too.
+        let mut divisors = vec![1.0; names.len()];
+        let mut legacy = 0;
+        for k in 0..names.len() {
+            if let Some((new, f)) = legacy_rename(&names[k])
+                && !names.contains(&new)
+            {
+                names[k] = new;
+                divisors[k] = f;
+                legacy += 1;
+            }
+        }
+        if !names.iter().any(|n| n == "t_s") {
+            return Err(TraceError::Format {
+                path: path.into(),
+                line: 1,
+                message: "the header has no `t_s` column: not a rig trace".into(),
+            });
+        }
+        Ok(TraceHeader {
+            names,
+            divisors,
+            legacy,
+        })
+    }
+}
+
 impl TraceReader {
     /// Reads a trace CSV. Empty cells read as NaN. A truncated last line (a killed run) is
     /// dropped and reported by [`TraceReader::truncated`]; any other malformed line is an error
@@ -1193,30 +1241,11 @@ impl TraceReader {
             line: 1,
             message: "empty file: expected a header line".into(),
         })?;
-        let mut names: Vec<String> = header
-            .trim_end()
-            .split(',')
-            .map(|s| s.to_string())
-            .collect();
-        // Older names: renamed, and their values converted, unless the new name is there too.
-        let mut divisors = vec![1.0; names.len()];
-        let mut legacy = 0;
-        for k in 0..names.len() {
-            if let Some((new, f)) = legacy_rename(&names[k])
-                && !names.contains(&new)
-            {
-                names[k] = new;
-                divisors[k] = f;
-                legacy += 1;
-            }
-        }
-        if !names.iter().any(|n| n == "t_s") {
-            return Err(TraceError::Format {
-                path: path.into(),
-                line: 1,
-                message: "the header has no `t_s` column: not a rig trace".into(),
-            });
-        }
+        let TraceHeader {
+            names,
+            divisors,
+            legacy,
+        } = TraceHeader::parse(header, path)?;
         let mut columns: Vec<Vec<f64>> = vec![Vec::new(); names.len()];
         let mut texts: Vec<(usize, Vec<String>)> = names
             .iter()

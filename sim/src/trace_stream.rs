@@ -2,13 +2,13 @@
 //! 2.9 million rows and 2.4 GB of CSV).
 //!
 //! It reads the same files as [`TraceReader`](crate::trace::TraceReader) and by the same rules:
-//! the header's older names are renamed and their values converted ([`legacy_rename`]), empty
+//! the header's older names are renamed and their values converted ([`legacy_rename`](crate::trace::legacy_rename), the same header rule: `TraceHeader`), empty
 //! cells read as NaN, a truncated last line (a killed run) is dropped and reported by
 //! [`TraceStream::truncated`], any other malformed line is an error naming the file and the line.
 //! Only the columns the caller asks for are parsed; a stopped run's end row (module docs of
 //! [`crate::trace`]) is returned like any other row, with NaN in its sample columns.
 
-use crate::trace::{TEXT_COLUMNS, TraceError, legacy_rename};
+use crate::trace::{TEXT_COLUMNS, TraceError, TraceHeader};
 use std::fs::File;
 use std::io::{BufRead, BufReader};
 use std::path::Path;
@@ -48,32 +48,9 @@ impl TraceStream {
                 path: path.into(),
                 message: format!("cannot read: {e}"),
             })?;
-        let header = String::from_utf8_lossy(&line);
-        let header = header.trim_end();
-        if header.is_empty() {
-            return Err(TraceError::Format {
-                path: path.into(),
-                line: 1,
-                message: "empty file: expected a header line".into(),
-            });
-        }
-        let mut names: Vec<String> = header.split(',').map(str::to_string).collect();
-        let mut divisors = vec![1.0; names.len()];
-        for k in 0..names.len() {
-            if let Some((new, f)) = legacy_rename(&names[k])
-                && !names.contains(&new)
-            {
-                names[k] = new;
-                divisors[k] = f;
-            }
-        }
-        if !names.iter().any(|n| n == "t_s") {
-            return Err(TraceError::Format {
-                path: path.into(),
-                line: 1,
-                message: "the header has no `t_s` column: not a rig trace".into(),
-            });
-        }
+        let TraceHeader {
+            names, divisors, ..
+        } = TraceHeader::parse(&String::from_utf8_lossy(&line), path)?;
         Ok(TraceStream {
             path: path.into(),
             names,

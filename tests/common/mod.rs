@@ -22,15 +22,13 @@ pub fn tmp(suite: &str, name: &str) -> PathBuf {
     d
 }
 
-/// Writes `text` to `dir/file_name` and runs it with `rig run --quiet --no-plots --out dir`,
-/// failing the test with rig's stderr if the run fails. Returns the scenario's path.
-pub fn rig_run_text(dir: &Path, file_name: &str, text: &str) -> PathBuf {
-    let sc = dir.join(file_name);
-    std::fs::write(&sc, text).unwrap();
+/// Runs `rig run --quiet --no-plots --out out_dir scenario`, failing the test with rig's stderr
+/// if the run fails.
+pub fn rig_run_ok(out_dir: &Path, scenario: &Path) {
     let out = rig()
         .args(["run", "--quiet", "--no-plots", "--out"])
-        .arg(dir)
-        .arg(&sc)
+        .arg(out_dir)
+        .arg(scenario)
         .output()
         .unwrap();
     assert!(
@@ -38,6 +36,14 @@ pub fn rig_run_text(dir: &Path, file_name: &str, text: &str) -> PathBuf {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
+}
+
+/// Writes `text` to `dir/file_name` and runs it into `dir` ([`rig_run_ok`]). Returns the
+/// scenario's path.
+pub fn rig_run_text(dir: &Path, file_name: &str, text: &str) -> PathBuf {
+    let sc = dir.join(file_name);
+    std::fs::write(&sc, text).unwrap();
+    rig_run_ok(dir, &sc);
     sc
 }
 
