@@ -4,6 +4,7 @@
 //! crates.
 
 mod cmd;
+mod error_text;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -109,7 +110,7 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", error_text::error_text(&e));
             ExitCode::FAILURE
         }
     }

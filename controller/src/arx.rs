@@ -17,6 +17,7 @@
 //! paper's Table 1 and for every model this project writes; docs/design.md §9), the inputs in
 //! volts.
 
+use crate::file_error::FileError;
 use crate::poly::{Poly, PolyMatrix};
 use nalgebra::{Complex, DMatrix, DVector};
 use serde::{Deserialize, Serialize};
@@ -67,13 +68,16 @@ pub struct ArxModel {
 /// the field.
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]
 pub enum ModelError {
-    /// The file could not be read or written.
-    #[error("{file}: {message}")]
-    Io {
-        /// The file's path.
+    /// The file could not be read or written: its path and the OS's error.
+    #[error(transparent)]
+    Io(#[from] FileError),
+    /// A model named in a scenario is in none of the places looked at.
+    #[error("{file}: not found; {tried}")]
+    NotFound {
+        /// The name as written (shortened when very long).
         file: String,
-        /// What went wrong.
-        message: String,
+        /// Every path tried, in order.
+        tried: String,
     },
     /// The file is not valid TOML for a model (syntax, a missing or unknown key, a wrong type).
     #[error("{file}:{line}:{column}: {message}")]
@@ -375,10 +379,7 @@ impl ArxModel {
     /// Reads a model TOML file. Errors name the file, and the line and column or the field.
     pub fn from_toml_file(path: &Path) -> Result<Self, ModelError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| ModelError::Io {
-            file: file.clone(),
-            message: format!("cannot read: {e}"),
-        })?;
+        let text = crate::file_error::read_to_string(path)?;
         Self::from_toml_str(&text, &file)
     }
 
@@ -501,10 +502,7 @@ impl ArxModel {
 
     /// Writes the model to a TOML file.
     pub fn write_toml_file(&self, path: &Path) -> Result<(), ModelError> {
-        std::fs::write(path, self.to_toml_string()).map_err(|e| ModelError::Io {
-            file: path.display().to_string(),
-            message: format!("cannot write: {e}"),
-        })
+        Ok(crate::file_error::write(path, self.to_toml_string())?)
     }
 }
 

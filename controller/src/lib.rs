@@ -17,6 +17,7 @@ pub mod design;
 #[cfg(all(feature = "serial", unix))]
 pub mod doctor;
 pub mod estimator;
+pub mod file_error;
 pub mod freq;
 pub mod io;
 pub mod law;
@@ -31,4 +32,5 @@ pub mod step_metrics;
 pub mod toml_pos;
 
 pub use control_loop::{ControlLoop, References, run_loop};
+pub use file_error::{FileError, FileOp};
 pub use io::{AXES, Axes, Command, RATE_HZ, RigIo, RigIoError, Sample, TICK_S};

@@ -21,7 +21,7 @@ pub fn check(data: &[u8]) -> Option<TraceReader> {
             assert!(line >= 1 && line <= lines.max(1), "line {line} of {lines}");
             None
         }
-        Err(e @ TraceError::Io { .. }) => panic!("parsing text reported I/O: {e}"),
+        Err(e @ TraceError::Io(_)) => panic!("parsing text reported I/O: {e}"),
         Ok(r) => {
             let header = text.split_inclusive('\n').next().unwrap_or("");
             assert_eq!(r.names().len(), header.trim_end().split(',').count());

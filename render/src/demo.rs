@@ -34,14 +34,9 @@ pub enum DemoError {
     /// Headless rendering failed.
     #[error(transparent)]
     Render(#[from] RenderError),
-    /// Writing a frame failed.
-    #[error("writing {path}: {source}")]
-    Io {
-        /// The file or folder.
-        path: String,
-        /// The cause.
-        source: std::io::Error,
-    },
+    /// Creating the output folder failed: its path and the OS's error.
+    #[error(transparent)]
+    Io(#[from] controller::FileError),
 }
 
 /// The demo's channels, in row order.
@@ -362,10 +357,7 @@ pub fn run_headless(
     height: u32,
     rig_only: bool,
 ) -> Result<Vec<PathBuf>, DemoError> {
-    std::fs::create_dir_all(out_dir).map_err(|source| DemoError::Io {
-        path: out_dir.display().to_string(),
-        source,
-    })?;
+    controller::file_error::create_dir_all(out_dir)?;
     let save = |img: &image::RgbaImage, path: &Path| {
         img.save_with_format(path, image::ImageFormat::Png)
             .map_err(|source| RenderError::Png {
@@ -419,6 +411,33 @@ pub fn run_headless(
 mod tests {
     use super::*;
     use egui_kittest::Harness;
+
+    /// An output folder that cannot be made is a [`controller::FileError`]: the message names the
+    /// folder and holds the OS's reason, and the source is the `io::Error` (before any GPU work).
+    #[test]
+    fn an_output_folder_under_a_file_names_it_and_keeps_the_os_error() {
+        use std::error::Error as _;
+        let d = std::env::temp_dir().join(format!("render-demo-io-{}", std::process::id()));
+        std::fs::create_dir_all(&d).unwrap();
+        std::fs::write(d.join("plain"), "x").unwrap();
+        let out = d.join("plain/frames");
+        let e = run_headless(1, &out, 64, 64, true).unwrap_err();
+        let text = e.to_string();
+        assert!(
+            matches!(&e, DemoError::Io(f) if f.path() == out.as_path()),
+            "{e:?}"
+        );
+        let os = e
+            .source()
+            .and_then(|s| s.downcast_ref::<std::io::Error>())
+            .expect("the source is the io::Error");
+        assert_eq!(os.kind(), std::io::ErrorKind::NotADirectory);
+        assert!(
+            text.contains(&out.display().to_string()) && text.contains(&os.to_string()),
+            "{text}"
+        );
+        let _ = std::fs::remove_dir_all(&d);
+    }
     use egui_kittest::wgpu::{WgpuTestRenderer, create_render_state, default_wgpu_setup};
 
     /// The demo layout with 12 s of deterministic synthetic data (no thread, no clock).

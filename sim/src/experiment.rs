@@ -136,12 +136,22 @@ pub enum RunError {
     /// The baseline run's thread panicked.
     #[error("plant: the baseline run panicked")]
     BaselinePanicked,
-    /// Writing an output failed.
-    #[error("{path}: {message}")]
-    Output {
-        /// The file or directory.
+    /// Writing an output (a folder, `metrics.json`, the resolved scenario) failed: the path,
+    /// what was being done and the OS's error.
+    #[error(transparent)]
+    Io(#[from] controller::FileError),
+    /// The trace could not be created or written.
+    #[error(transparent)]
+    Trace(#[from] crate::trace::TraceError),
+    /// The identified model could not be written (the error names the file).
+    #[error(transparent)]
+    ModelWrite(controller::arx::ModelError),
+    /// An output document could not be encoded (JSON or TOML).
+    #[error("{path}: cannot encode: {message}")]
+    Encode {
+        /// The file it was meant for.
         path: String,
-        /// What failed.
+        /// What the encoder said.
         message: String,
     },
     /// The identification failed.
@@ -153,13 +163,6 @@ pub enum RunError {
 impl From<ConfigError> for RunError {
     fn from(e: ConfigError) -> Self {
         RunError::Plant(e)
-    }
-}
-
-fn out_err(p: &Path) -> impl Fn(std::io::Error) -> RunError + '_ {
-    move |e| RunError::Output {
-        path: p.display().to_string(),
-        message: e.to_string(),
     }
 }
 
@@ -371,12 +374,7 @@ fn drive(
             if rig_columns {
                 layout = layout.with_rig_columns().with_compute_time();
             }
-            Some(
-                TraceWriter::create(p, layout).map_err(|e| RunError::Output {
-                    path: p.display().to_string(),
-                    message: e.to_string(),
-                })?,
-            )
+            Some(TraceWriter::create(p, layout)?)
         }
         None => None,
     };
@@ -413,10 +411,7 @@ fn drive(
         }
     }
     if let Some(w) = writer.as_mut() {
-        w.flush().map_err(|e| RunError::Output {
-            path: w.path().display().to_string(),
-            message: e.to_string(),
-        })?;
+        w.flush()?;
     }
     Ok((cols, lp.ticks(), stopped))
 }
@@ -434,7 +429,7 @@ pub fn run_with_rig(
     let sc = &loaded.scenario;
     let out = opts.out_dir.clone();
     if let Some(d) = &out {
-        std::fs::create_dir_all(d).map_err(out_err(d))?;
+        controller::file_error::create_dir_all(d)?;
     }
     // The twin cannot know the rig's disturbances (a wheel's phase, a shaker's noise): it runs
     // without them, so the residual shows what the model does not explain.
@@ -491,7 +486,7 @@ pub fn run(loaded: &LoadedScenario, opts: RunOptions<'_>) -> Result<RunOutput, R
     }
     let out = opts.out_dir.clone();
     if let Some(d) = &out {
-        std::fs::create_dir_all(d).map_err(out_err(d))?;
+        controller::file_error::create_dir_all(d)?;
     }
     let want_trace = sc.outputs.trace && out.is_some();
     let trace_path = out
@@ -582,17 +577,11 @@ pub fn run(loaded: &LoadedScenario, opts: RunOptions<'_>) -> Result<RunOutput, R
             ));
         if let Some(d) = &out {
             let p = d.join("identified.toml");
-            model.write_toml_file(&p).map_err(|e| RunError::Output {
-                path: p.display().to_string(),
-                message: e.to_string(),
-            })?;
+            model.write_toml_file(&p).map_err(RunError::ModelWrite)?;
         }
         if let Some(w) = &id.write {
             let p = loaded.resolve(w);
-            model.write_toml_file(&p).map_err(|e| RunError::Output {
-                path: p.display().to_string(),
-                message: e.to_string(),
-            })?;
+            model.write_toml_file(&p).map_err(RunError::ModelWrite)?;
         }
         identified = Some(Identified { model, ..res });
     }
@@ -662,14 +651,14 @@ fn write_outputs(loaded: &LoadedScenario, o: &RunOutput, dir: &Path) -> Result<(
             .collect(),
     };
     let p = dir.join("metrics.json");
-    let text = serde_json::to_string_pretty(&doc).map_err(|e| RunError::Output {
+    let text = serde_json::to_string_pretty(&doc).map_err(|e| RunError::Encode {
         path: p.display().to_string(),
         message: e.to_string(),
     })?;
-    std::fs::write(&p, text + "\n").map_err(out_err(&p))?;
+    controller::file_error::write(&p, text + "\n")?;
     // The scenario as resolved: defaults written out, absolute paths, the rig in full.
     let rig_path = dir.join("rig.resolved.toml");
-    std::fs::write(&rig_path, loaded.params.to_toml_string()).map_err(out_err(&rig_path))?;
+    controller::file_error::write(&rig_path, loaded.params.to_toml_string())?;
     let mut resolved = loaded.resolved();
     resolved.rig.preset = std::fs::canonicalize(&rig_path)
         .unwrap_or(rig_path.clone())
@@ -687,7 +676,7 @@ fn write_outputs(loaded: &LoadedScenario, o: &RunOutput, dir: &Path) -> Result<(
         }
     }
     let p = dir.join("scenario.resolved.toml");
-    let text = toml::to_string(&resolved).map_err(|e| RunError::Output {
+    let text = toml::to_string(&resolved).map_err(|e| RunError::Encode {
         path: p.display().to_string(),
         message: e.to_string(),
     })?;
@@ -697,6 +686,6 @@ fn write_outputs(loaded: &LoadedScenario, o: &RunOutput, dir: &Path) -> Result<(
         loaded.path.display(),
         p.display()
     );
-    std::fs::write(&p, header + &text).map_err(out_err(&p))?;
+    controller::file_error::write(&p, header + &text)?;
     Ok(())
 }

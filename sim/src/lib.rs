@@ -55,6 +55,8 @@ pub mod export;
 pub mod frf;
 pub mod golden;
 pub mod identify;
+#[cfg(test)]
+mod io_error_tests;
 pub mod linear;
 pub mod mirror;
 pub mod params;

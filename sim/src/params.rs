@@ -51,14 +51,9 @@ use std::path::Path;
 /// field, and the rule.
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]
 pub enum ParamError {
-    /// The file could not be read.
-    #[error("{file}: {message}")]
-    Io {
-        /// The file's path.
-        file: String,
-        /// What went wrong.
-        message: String,
-    },
+    /// The file could not be read: its path and the OS's error.
+    #[error(transparent)]
+    Io(#[from] controller::FileError),
     /// The text is not valid TOML for rig parameters (syntax, an unknown key, a wrong type).
     #[error("{file}:{line}:{column}: {message}")]
     Parse {
@@ -283,10 +278,7 @@ impl RigParams {
     /// Reads and validates a rig file. Errors name the file, and the line and column or field.
     pub fn from_toml_file(path: &Path) -> Result<Self, ParamError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| ParamError::Io {
-            file: file.clone(),
-            message: format!("cannot read: {e}"),
-        })?;
+        let text = controller::file_error::read_to_string(path)?;
         Self::from_toml_str(&text, &file)
     }
 

@@ -9,6 +9,7 @@
 //! [`crate::trace`]) is returned like any other row, with NaN in its sample columns.
 
 use crate::trace::{TEXT_COLUMNS, TraceError, TraceHeader};
+use controller::{FileError, FileOp};
 use std::fs::File;
 use std::io::{BufRead, BufReader};
 use std::path::Path;
@@ -32,10 +33,7 @@ impl TraceStream {
     /// Opens a trace file and reads its header.
     pub fn open(path: &Path) -> Result<Self, TraceError> {
         let p = path.display().to_string();
-        let file = File::open(path).map_err(|e| TraceError::Io {
-            path: p.clone(),
-            message: format!("cannot read: {e}"),
-        })?;
+        let file = File::open(path).map_err(FileError::at(path, FileOp::Open))?;
         Self::from_reader(Box::new(BufReader::with_capacity(1 << 20, file)), &p)
     }
 
@@ -44,10 +42,7 @@ impl TraceStream {
         let mut line = Vec::new();
         input
             .read_until(b'\n', &mut line)
-            .map_err(|e| TraceError::Io {
-                path: path.into(),
-                message: format!("cannot read: {e}"),
-            })?;
+            .map_err(|e| FileError::new(path, FileOp::Read, e))?;
         let TraceHeader {
             names, divisors, ..
         } = TraceHeader::parse(&String::from_utf8_lossy(&line), path)?;
@@ -101,10 +96,7 @@ impl TraceStream {
     /// into `out` (same length). Returns `false` at the end of the file (or at a truncated last
     /// line). Text columns read as NaN.
     pub fn next_row(&mut self, cols: &[usize], out: &mut [f64]) -> Result<bool, TraceError> {
-        let io = |e: std::io::Error, path: &str| TraceError::Io {
-            path: path.into(),
-            message: format!("cannot read: {e}"),
-        };
+        let io = |e: std::io::Error, path: &str| FileError::new(path, FileOp::Read, e);
         if self.cached_cols != cols || self.slots_by_cell.len() != self.names.len() {
             self.cached_cols = cols.to_vec();
             self.slots_by_cell = vec![Vec::new(); self.names.len()];

@@ -340,7 +340,7 @@ pub fn run(args: &RunArgs) -> Result<()> {
                 }
             }
             Err(e) => {
-                eprintln!("error: {e:#}");
+                eprintln!("error: {}", crate::error_text::error_text(&e));
                 failures += 1;
             }
         }

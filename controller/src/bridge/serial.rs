@@ -47,6 +47,7 @@ use super::codec::{Ack, AckResult, DecodeStats, Message, MissPolicy, msg_type};
 use super::host::{HostConfig, HostEvent, HostSession, SessionError, estop_frame};
 use super::link::{LinkState, LinkStats, LinkTick, RigInfo, to_io_sample};
 use super::rig_side::fault;
+use crate::file_error::{FileError, FileOp};
 use crate::io::{Command, RigIo, RigIoError, Sample};
 use serialport::{ClearBuffer, SerialPort};
 use std::io::{ErrorKind, Read, Write};
@@ -149,14 +150,9 @@ pub enum BridgeError {
         /// The OS's reason.
         message: String,
     },
-    /// A read or write failed: the port is gone.
-    #[error("serial I/O on {path}: {message}")]
-    Io {
-        /// The port path.
-        path: String,
-        /// The OS's reason.
-        message: String,
-    },
+    /// A read or write failed: the port is gone. The port's path and the OS's error.
+    #[error(transparent)]
+    Io(#[from] FileError),
     /// The session refused or failed (handshake timeout, protocol mismatch, axes, a refused or
     /// unacknowledged control message, not connected).
     #[error("{path}: {error}")]
@@ -181,7 +177,7 @@ impl BridgeError {
 impl From<BridgeError> for RigIoError {
     fn from(e: BridgeError) -> Self {
         match &e {
-            BridgeError::Open { .. } | BridgeError::Io { .. } => {
+            BridgeError::Open { .. } | BridgeError::Io(_) => {
                 RigIoError::Disconnected(e.to_string())
             }
             BridgeError::Session {
@@ -218,29 +214,26 @@ impl EstopHandle {
                 path: self.path.clone(),
                 error: SessionError::NotConnected,
             }),
-            Err(WriteError::Io(message)) => Err(BridgeError::Io {
-                path: self.path.clone(),
-                message,
-            }),
+            Err(WriteError::Io(e)) => Err(FileError::new(&self.path, FileOp::Write, e).into()),
         }
     }
 }
 
 enum WriteError {
     NotConnected,
-    Io(String),
+    Io(std::io::Error),
 }
 
 /// Writes bytes under the writer lock. `Ok(false)` when the write timed out (frame dropped).
 fn write_bytes(writer: &SharedWriter, bytes: &[u8]) -> Result<bool, WriteError> {
     let mut guard = writer
         .lock()
-        .map_err(|_| WriteError::Io("writer lock poisoned".into()))?;
+        .map_err(|_| WriteError::Io(std::io::Error::other("writer lock poisoned")))?;
     let port = guard.as_mut().ok_or(WriteError::NotConnected)?;
     match port.write_all(bytes) {
         Ok(()) => Ok(true),
         Err(e) if e.kind() == ErrorKind::TimedOut => Ok(false),
-        Err(e) => Err(WriteError::Io(format!("{e} ({:?})", e.kind()))),
+        Err(e) => Err(WriteError::Io(e)),
     }
 }
 
@@ -441,12 +434,9 @@ impl SerialRig {
                 Err(WriteError::NotConnected) => {
                     return Err(self.session_error(SessionError::NotConnected));
                 }
-                Err(WriteError::Io(message)) => {
-                    self.lose(message.clone());
-                    return Err(BridgeError::Io {
-                        path: self.path.clone(),
-                        message,
-                    });
+                Err(WriteError::Io(e)) => {
+                    self.lose(format!("{e} ({:?})", e.kind()));
+                    return Err(FileError::new(&self.path, FileOp::Write, e).into());
                 }
             }
         }
@@ -550,13 +540,12 @@ impl SerialRig {
                 None => {}
             }
             if self.reader.is_none() {
-                return Err(BridgeError::Io {
-                    path: self.path.clone(),
-                    message: self
-                        .last_error
-                        .clone()
-                        .unwrap_or_else(|| "the port closed during the handshake".into()),
-                });
+                let why = self
+                    .last_error
+                    .clone()
+                    .unwrap_or_else(|| "the port closed during the handshake".into());
+                let e = std::io::Error::new(ErrorKind::ConnectionAborted, why);
+                return Err(FileError::new(&self.path, FileOp::Read, e).into());
             }
             let now = self.now_us();
             self.wait_until(now + 10_000);

@@ -46,10 +46,7 @@ pub fn render_frames(
     opts: &HeadlessOptions,
 ) -> Result<Vec<PathBuf>, ViewerError> {
     let frames = opts.frames.max(1);
-    std::fs::create_dir_all(&opts.out_dir).map_err(|source| ViewerError::Io {
-        path: opts.out_dir.display().to_string(),
-        source,
-    })?;
+    controller::file_error::create_dir_all(&opts.out_dir)?;
     let mut off = UiOffscreen::new()?;
     let total_ticks = (loaded.scenario.duration_s / sim::TICK_S).round() as u64 + 1;
     let mut cfg = LoopConfig::new(loaded.clone());

@@ -106,13 +106,17 @@ pub enum ViewerError {
     /// The loop thread failed.
     #[error("the loop: {0}")]
     Loop(#[from] crate::live::StepError),
-    /// A file could not be written.
-    #[error("{path}: {source}")]
-    Io {
-        /// The file or folder.
+    /// A file could not be written: its path, what was being done and the OS's error.
+    #[error(transparent)]
+    Io(#[from] controller::FileError),
+    /// The session's last figures could not be written: there were none, or their slot was
+    /// poisoned.
+    #[error("{path}: no figures to write: {why}")]
+    NoMetrics {
+        /// The metrics file asked for.
         path: String,
-        /// The cause.
-        source: std::io::Error,
+        /// Why there are none.
+        why: &'static str,
     },
 }
 

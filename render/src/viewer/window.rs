@@ -274,22 +274,19 @@ pub fn run(content: WindowContent, opts: WindowOptions) -> Result<(), ViewerErro
 
 /// Writes the last figures of the session to `path` (JSON).
 fn write_metrics(path: &std::path::Path, slot: &MetricsSlot) -> Result<(), ViewerError> {
-    let io = |source: std::io::Error| ViewerError::Io {
+    let none = |why| ViewerError::NoMetrics {
         path: path.display().to_string(),
-        source,
+        why,
     };
     let m = slot
         .lock()
-        .map_err(|_| io(std::io::Error::other("the metrics slot was poisoned")))?
+        .map_err(|_| none("the metrics slot was poisoned"))?
         .clone()
-        .ok_or_else(|| {
-            io(std::io::Error::other(
-                "the window closed before its first frame",
-            ))
-        })?;
-    let text = serde_json::to_string_pretty(&m).map_err(|e| io(std::io::Error::other(e)))?;
+        .ok_or_else(|| none("the window closed before its first frame"))?;
+    // Plain numbers and strings: serialising them cannot fail, but say so if it ever does.
+    let text = serde_json::to_string_pretty(&m).map_err(|_| none("they are not JSON"))?;
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(io)?;
+        controller::file_error::create_dir_all(dir)?;
     }
-    std::fs::write(path, text + "\n").map_err(io)
+    Ok(controller::file_error::write(path, text + "\n")?)
 }

@@ -57,10 +57,11 @@ struct UnitsDoc {
 pub fn trace_columns(trace: &Path, names: &[String]) -> Result<Vec<Column>, ExportError> {
     let units = units_beside(trace);
     let beside: Vec<Column> = if units.exists() {
-        let text = std::fs::read_to_string(&units).map_err(io_err(&units))?;
-        let doc: UnitsDoc = serde_json::from_str(&text).map_err(|e| ExportError::Io {
+        let text =
+            std::fs::read_to_string(&units).map_err(io_err(&units, controller::FileOp::Read))?;
+        let doc: UnitsDoc = serde_json::from_str(&text).map_err(|e| ExportError::Dictionary {
             path: units.display().to_string(),
-            message: format!("not a units dictionary (rig-trace-units/1): {e}"),
+            message: e.to_string(),
         })?;
         doc.columns
     } else {

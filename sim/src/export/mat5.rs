@@ -199,7 +199,7 @@ pub fn write(trace_path: &Path, out: &Path) -> Result<MatSummary, ExportError> {
             .map_or(String::new(), |f| f.to_string_lossy().into_owned()),
         trace.len()
     );
-    std::fs::write(out, encode(&desc, &vars)).map_err(io_err(out))?;
+    std::fs::write(out, encode(&desc, &vars)).map_err(io_err(out, controller::FileOp::Write))?;
     Ok(MatSummary {
         columns: numeric,
         rows: trace.len(),

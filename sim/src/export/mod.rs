@@ -20,13 +20,25 @@ pub enum ExportError {
     /// Reading the trace failed.
     #[error(transparent)]
     Trace(#[from] crate::trace::TraceError),
-    /// Reading the units dictionary, or creating or writing the output, failed.
-    #[error("{path}: {message}")]
-    Io {
-        /// The file.
+    /// Reading the units dictionary, or creating or writing the output, failed: the path, what
+    /// was being done and the OS's error.
+    #[error(transparent)]
+    Io(#[from] controller::FileError),
+    /// The units dictionary beside the trace is not one (`rig-trace-units/1`).
+    #[error("{path}: not a units dictionary (rig-trace-units/1): {message}")]
+    Dictionary {
+        /// The dictionary file.
         path: String,
-        /// What failed.
+        /// What the JSON parser said.
         message: String,
+    },
+    /// The MCAP writer failed (its own error, or the file's I/O under it).
+    #[error("{path}: writing MCAP: {source}")]
+    Mcap {
+        /// The output file.
+        path: String,
+        /// The MCAP library's error.
+        source: mcap::McapError,
     },
     /// The trace cannot be written in this format (a bad time, a name the format cannot hold).
     #[error("{path}: {message}")]
@@ -38,9 +50,9 @@ pub enum ExportError {
     },
 }
 
-pub(crate) fn io_err(path: &std::path::Path) -> impl Fn(std::io::Error) -> ExportError + '_ {
-    move |e| ExportError::Io {
-        path: path.display().to_string(),
-        message: e.to_string(),
-    }
+pub(crate) fn io_err(
+    path: &std::path::Path,
+    op: controller::FileOp,
+) -> impl FnOnce(std::io::Error) -> ExportError + '_ {
+    move |e| controller::FileError::new(path, op, e).into()
 }

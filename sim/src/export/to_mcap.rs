@@ -105,9 +105,9 @@ pub fn log_time_ns(t_s: f64) -> Option<u64> {
 }
 
 fn mcap_err(path: &Path) -> impl Fn(mcap::McapError) -> ExportError + '_ {
-    move |e| ExportError::Io {
+    move |source| ExportError::Mcap {
         path: path.display().to_string(),
-        message: format!("writing MCAP: {e}"),
+        source,
     }
 }
 
@@ -133,7 +133,7 @@ pub fn write(trace_path: &Path, out: &Path) -> Result<McapSummary, ExportError> 
         })?);
     }
 
-    let file = std::fs::File::create(out).map_err(io_err(out))?;
+    let file = std::fs::File::create(out).map_err(io_err(out, controller::FileOp::Create))?;
     let opts = mcap::WriteOptions::new()
         .compression(None)
         .profile("")

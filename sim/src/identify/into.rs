@@ -8,14 +8,9 @@ use std::path::{Path, PathBuf};
 /// Errors of `--into`, each naming the file.
 #[derive(Debug, thiserror::Error)]
 pub enum IntoError {
-    /// A file could not be read or written.
-    #[error("{file}: {message}")]
-    Io {
-        /// The file.
-        file: String,
-        /// What went wrong.
-        message: String,
-    },
+    /// A file could not be read or written: its path, what was being done and the OS's error.
+    #[error(transparent)]
+    Io(#[from] controller::FileError),
     /// The scenario is not TOML, or its law reads no model.
     #[error("{file}: {message}")]
     Scenario {
@@ -77,10 +72,7 @@ pub fn into_scenario(
     force: bool,
 ) -> Result<PathBuf, IntoError> {
     let sfile = scenario.display().to_string();
-    let text = std::fs::read_to_string(scenario).map_err(|e| IntoError::Io {
-        file: sfile.clone(),
-        message: format!("cannot read: {e}"),
-    })?;
+    let text = controller::file_error::read_to_string(scenario)?;
     let mut doc: toml_edit::DocumentMut =
         text.parse()
             .map_err(|e: toml_edit::TomlError| IntoError::Scenario {
@@ -120,14 +112,8 @@ pub fn into_scenario(
             file: model_path.display().to_string(),
         });
     }
-    std::fs::write(&model_path, model_toml).map_err(|e| IntoError::Io {
-        file: model_path.display().to_string(),
-        message: format!("cannot write: {e}"),
-    })?;
-    std::fs::write(scenario, doc.to_string()).map_err(|e| IntoError::Io {
-        file: sfile,
-        message: format!("cannot write: {e}"),
-    })?;
+    controller::file_error::write(&model_path, model_toml)?;
+    controller::file_error::write(scenario, doc.to_string())?;
     Ok(model_path)
 }
 

@@ -66,16 +66,16 @@ pub fn load_model_in(
 }
 
 /// Where the model `name` of a scenario in `base_dir` is (see [`load_model`]); a model found
-/// nowhere is a [`ModelError::Io`] naming every path tried.
+/// nowhere is a [`ModelError::NotFound`] naming every path tried.
 pub fn find_model(
     name: &str,
     base_dir: &Path,
     assets: Option<&Path>,
 ) -> Result<std::path::PathBuf, ModelError> {
     crate::assets::find(name, base_dir, crate::assets::Kind::Model, assets).map_err(|e| {
-        ModelError::Io {
+        ModelError::NotFound {
             file: crate::assets::short_path(name),
-            message: format!("not found; {}", e.tried_text()),
+            tried: e.tried_text(),
         }
     })
 }

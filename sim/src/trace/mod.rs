@@ -194,14 +194,10 @@ pub mod timing {
 
 #[derive(Debug, thiserror::Error)]
 pub enum TraceError {
-    /// Creating, writing or reading the file failed.
-    #[error("{path}: {message}")]
-    Io {
-        /// The file.
-        path: String,
-        /// What failed.
-        message: String,
-    },
+    /// Creating, writing or reading the file failed: its path, what was being done and the
+    /// OS's error.
+    #[error(transparent)]
+    Io(#[from] controller::FileError),
     /// A trace file's content is not what a trace holds.
     #[error("{path}:{line}: {message}")]
     Format {

@@ -80,10 +80,7 @@ impl TraceReader {
     /// naming the line.
     pub fn open(path: &Path) -> Result<Self, TraceError> {
         let p = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| TraceError::Io {
-            path: p.clone(),
-            message: format!("cannot read: {e}"),
-        })?;
+        let text = controller::file_error::read_to_string(path)?;
         Self::parse(&text, &p)
     }
 

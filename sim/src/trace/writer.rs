@@ -4,6 +4,7 @@ use super::{FLUSH_EVERY_TICKS, FLUSH_INTERVAL_S, LINK_COLUMNS, TraceError, Trace
 use controller::arx::pole_frequency_hz;
 use controller::control_loop::{RecordError, Recorder, RunEnd, TickRecord};
 use controller::io::{AXES, RigStatus};
+use controller::{FileError, FileOp};
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
@@ -49,24 +50,14 @@ impl TraceWriter {
     /// Creates (truncates) `path` and writes the header, and the units dictionary beside it
     /// ([`units_beside`]).
     pub fn create(path: &Path, layout: TraceLayout) -> Result<Self, TraceError> {
-        let io = |e: std::io::Error| TraceError::Io {
-            path: path.display().to_string(),
-            message: e.to_string(),
-        };
-        let file = File::create(path).map_err(io)?;
+        let file = File::create(path).map_err(FileError::at(path, FileOp::Create))?;
         let mut out =
             csv::WriterBuilder::new().from_writer(BufWriter::with_capacity(1 << 16, file));
         let cols = layout.columns();
-        out.write_record(&cols).map_err(|e| TraceError::Io {
-            path: path.display().to_string(),
-            message: e.to_string(),
-        })?;
-        out.flush().map_err(io)?;
-        let units = units_beside(path);
-        std::fs::write(&units, layout.dictionary_json()).map_err(|e| TraceError::Io {
-            path: units.display().to_string(),
-            message: e.to_string(),
-        })?;
+        out.write_record(&cols)
+            .map_err(|e| FileError::new(path, FileOp::Write, e.into()))?;
+        out.flush().map_err(FileError::at(path, FileOp::Flush))?;
+        controller::file_error::write(&units_beside(path), layout.dictionary_json())?;
         Ok(TraceWriter {
             path: path.to_path_buf(),
             ncols: cols.len(),
@@ -120,10 +111,10 @@ impl TraceWriter {
     pub fn flush(&mut self) -> Result<(), TraceError> {
         self.unflushed = 0;
         self.flushed_at = Instant::now();
-        self.out.flush().map_err(|e| TraceError::Io {
-            path: self.path.display().to_string(),
-            message: e.to_string(),
-        })
+        Ok(self
+            .out
+            .flush()
+            .map_err(FileError::at(&self.path, FileOp::Flush))?)
     }
 
     /// Flushes when [`FLUSH_INTERVAL_S`] of wall clock or [`FLUSH_EVERY_TICKS`] rows have passed
@@ -141,10 +132,7 @@ impl TraceWriter {
     fn write_row(&mut self) -> Result<(), TraceError> {
         self.out
             .write_record(&self.row)
-            .map_err(|e| TraceError::Io {
-                path: self.path.display().to_string(),
-                message: e.to_string(),
-            })?;
+            .map_err(|e| FileError::new(&self.path, FileOp::Write, e.into()))?;
         self.rows += 1;
         self.unflushed += 1;
         Ok(())

@@ -44,14 +44,10 @@ pub enum LiveError {
     /// The law has no estimator to restart (its label).
     #[error("the {0} law has no estimator")]
     NoEstimator(&'static str),
-    /// A file or folder could not be written.
-    #[error("{path}: {source}")]
-    Io {
-        /// The file or folder.
-        path: String,
-        /// Why.
-        source: std::io::Error,
-    },
+    /// A file or folder could not be read or written: its path, what was being done and the
+    /// OS's error.
+    #[error(transparent)]
+    Io(#[from] controller::FileError),
     /// The trace file could not be created.
     #[error(transparent)]
     Trace(#[from] TraceError),
@@ -69,11 +65,11 @@ pub enum LiveError {
 }
 
 impl LiveError {
-    /// An I/O error on `path`.
-    pub(super) fn io(path: &std::path::Path) -> impl FnOnce(std::io::Error) -> LiveError + '_ {
-        move |source| LiveError::Io {
-            path: path.display().to_string(),
-            source,
-        }
+    /// An I/O error of `op` on `path`.
+    pub(super) fn io(
+        path: &std::path::Path,
+        op: controller::FileOp,
+    ) -> impl FnOnce(std::io::Error) -> LiveError + '_ {
+        move |source| controller::FileError::new(path, op, source).into()
     }
 }

@@ -11,6 +11,7 @@
 use super::error::LiveError;
 use super::thread::Runner;
 use crate::live::command::LoopEvent;
+use controller::FileOp;
 use controller::law::{ParamKey, ParamValue};
 use sim::config::Disturbance;
 use sim::scenario::{LawKind, LawSection, LoadedScenario, Scenario};
@@ -29,7 +30,7 @@ const STILL_RECORDING: &str =
 /// Creates the folder `path` is in, if it names one.
 fn create_parent(path: &Path) -> Result<(), LiveError> {
     match path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        Some(dir) => std::fs::create_dir_all(dir).map_err(LiveError::io(dir)),
+        Some(dir) => std::fs::create_dir_all(dir).map_err(LiveError::io(dir, FileOp::CreateDir)),
         None => Ok(()),
     }
 }
@@ -272,7 +273,7 @@ impl Runner {
     /// length as the scenario's `duration_s` (at least one tick).
     fn finish_sidecar(&self, trace: &Path, rows: u64) -> Result<(), LiveError> {
         let side = scenario_beside(trace);
-        let text = std::fs::read_to_string(&side).map_err(LiveError::io(&side))?;
+        let text = std::fs::read_to_string(&side).map_err(LiveError::io(&side, FileOp::Read))?;
         let loaded = LoadedScenario::load(&side).map_err(LiveError::SavedScenario)?;
         let mut sc = loaded.scenario;
         let duration_s = rows as f64 * self.dt_s;
@@ -326,7 +327,7 @@ impl Runner {
             Some(d) => d.to_path_buf(),
             None => PathBuf::from("."),
         };
-        let dir = std::fs::canonicalize(&dir).map_err(LiveError::io(&dir))?;
+        let dir = std::fs::canonicalize(&dir).map_err(LiveError::io(&dir, FileOp::Resolve))?;
         let mut sc = sc.clone();
         if let Some(model) = sc.law.model_mut() {
             *model = relative_if_file(&dir, model);
@@ -336,7 +337,8 @@ impl Runner {
             path: path.display().to_string(),
             source,
         })?;
-        std::fs::write(path, header.to_string() + &text).map_err(LiveError::io(path))?;
+        std::fs::write(path, header.to_string() + &text)
+            .map_err(LiveError::io(path, FileOp::Write))?;
         // It must read back as a valid scenario.
         LoadedScenario::load(path).map_err(LiveError::SavedScenario)?;
         Ok(())
