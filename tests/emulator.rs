@@ -578,6 +578,20 @@ fn every_early_end_prints_its_reason_with_quiet() {
                 e.contains("the rig reported: rig_missed_cmds"),
                 "{name}: {e}"
             );
+            // The watchdog's advice follows what the host saw: the emulator went deaf, so a
+            // host that answered every sample in time is told the commands were lost on the
+            // way, not that it was late.
+            if name == "watchdog" {
+                let late = m["link"]["host_late_ticks"]
+                    .as_u64()
+                    .expect("link.host_late_ticks");
+                let expect = if late == 0 {
+                    "host_late_ticks 0"
+                } else {
+                    "late over the session"
+                };
+                assert!(e.contains(expect), "{name}: host_late_ticks {late}: {e}");
+            }
             // The reason comes once, before the count of failed scenarios.
             assert_eq!(e.matches("try: ").count(), 1, "{name}: {e}");
             assert!(e.contains("1 of 1 scenario(s) failed"), "{name}: {e}");
@@ -597,4 +611,102 @@ fn every_early_end_prints_its_reason_with_quiet() {
     let e = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success());
     assert!(e.contains("/dev/rig-not-plugged-in"), "{e}");
+}
+
+/// `[serial] miss_policy` reaches the rig in ARM and the rig applies it, over a pty: the
+/// emulator goes deaf for 6 ms (2–3 missed commands, under the 4-tick watchdog) 1.5 s in. With
+/// `hold`, every missed tick applies the last command received (h); with `decay`, the k-th
+/// consecutive miss applies h·(W−k)/W (W = the watchdog's ticks), to one DAC step (71 mV). Read
+/// from the rig's own report of the applied voltage in the trace: the row that first counts a
+/// miss still shows h, the next rows the missed ticks. An attempt that this shared machine's
+/// stalls disturbed (a stop, a late host in the burst) is retried, up to five.
+#[test]
+fn the_miss_policy_reaches_the_rig_and_shapes_the_missed_ticks() {
+    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let t = tmp("miss-policy");
+    const LSB_V: f64 = 9.0 / 127.0;
+    for policy in ["hold", "decay"] {
+        let mut checked = false;
+        for attempt in 1..=5 {
+            let link = t.join(format!("{policy}{attempt}.rig"));
+            let (_emu, path) = emulate(
+                &["--duration-s", "30", "--deaf-at-s", "1.5", "--deaf-ms", "6"],
+                &link,
+            );
+            let sc = serial_scenario(&t, &path, 3.0);
+            let text = std::fs::read_to_string(&sc).unwrap();
+            std::fs::write(&sc, format!("{text}miss_policy = \"{policy}\"\n")).unwrap();
+            let out_dir = t.join(format!("{policy}{attempt}"));
+            let out = rig()
+                .args(["run", "--quiet", "--no-plots", "--out"])
+                .arg(&out_dir)
+                .arg(&sc)
+                .output()
+                .unwrap();
+            if !out.status.success() {
+                eprintln!(
+                    "{policy}, attempt {attempt}: stopped ({}); retrying",
+                    String::from_utf8_lossy(&out.stderr)
+                );
+                continue;
+            }
+            let m: serde_json::Value = serde_json::from_str(
+                &std::fs::read_to_string(out_dir.join("serial/metrics.json")).unwrap(),
+            )
+            .unwrap();
+            let w = m["link"]["watchdog_ticks"]
+                .as_f64()
+                .expect("watchdog_ticks");
+            let tr = sim::trace::TraceReader::open(&out_dir.join("serial/trace.csv")).unwrap();
+            let col = |n: &str| tr.column(n).unwrap_or_else(|| panic!("trace column {n}"));
+            let (mi, lt) = (col("rig_missed_cmds"), col("host_late_ticks"));
+            let applied = [col("u1_applied_v"), col("u2_applied_v")];
+            // The first burst of misses after the start (the injected deafness), and how many
+            // ticks it missed.
+            let Some(i0) = (101..mi.len()).find(|&i| mi[i] > mi[i - 1]) else {
+                eprintln!("{policy}, attempt {attempt}: no missed command; retrying");
+                continue;
+            };
+            let mut end = i0;
+            while end + 1 < mi.len() && mi[end + 1] > mi[end] {
+                end += 1;
+            }
+            let missed = (mi[end] - mi[i0 - 1]) as usize;
+            // A host that was late in the burst would blur the pattern: try again.
+            if lt[end] > lt[i0 - 1] || !(1..4).contains(&missed) || end + 1 >= mi.len() {
+                eprintln!("{policy}, attempt {attempt}: {missed} misses, host late; retrying");
+                continue;
+            }
+            // The axis whose held command is large enough to tell the policies apart.
+            let u = if applied[0][i0].abs() >= applied[1][i0].abs() {
+                applied[0]
+            } else {
+                applied[1]
+            };
+            let h = u[i0];
+            if h.abs() < 0.5 {
+                eprintln!("{policy}, attempt {attempt}: held command {h} V too small; retrying");
+                continue;
+            }
+            for k in 1..=missed {
+                let want = if policy == "decay" {
+                    h * (w - k as f64) / w
+                } else {
+                    h
+                };
+                let got = u[i0 + k];
+                assert!(
+                    (got - want).abs() <= LSB_V + 1e-9,
+                    "{policy}: miss {k} of {missed} applied {got} V, expected {want} V \
+                     (held {h} V, watchdog {w} ticks)"
+                );
+            }
+            checked = true;
+            break;
+        }
+        assert!(
+            checked,
+            "{policy}: five attempts without a clean burst of misses"
+        );
+    }
 }

@@ -312,6 +312,41 @@ impl RigIoError {
     }
 }
 
+/// What to try after the rig's watchdog (fault 1) stopped a run, told apart by what the host saw
+/// over the session ([`LinkSummary`]): a host that answered late (`host_late_ticks` > 0) is the
+/// machine's fault; a host that answered every sample in time while the rig still missed its
+/// commands means the commands were lost or delayed on the way (the link's own errors, the USB
+/// adapter's latency_timer, a broken RX wire, the rig's receive path).
+pub fn watchdog_advice(link: &LinkSummary) -> String {
+    if link.host_late_ticks > 0 {
+        format!(
+            "the rig got no command for its whole watchdog ({} ticks = {:.1} ms), and the host \
+             answered {} sample(s) late over the session (host_late_ticks): this machine did not \
+             keep the pace. Check it with `rig doctor --port PORT` (real-time priority, USB \
+             adapter latency_timer, CPU governor), close CPU-heavy programs, then rerun with \
+             --clear-fault.",
+            link.watchdog_ticks, link.watchdog_ms, link.host_late_ticks
+        )
+    } else if link.frame_errors > 0 || link.link_lost_samples > 0 {
+        format!(
+            "the rig got no command for its whole watchdog ({} ticks = {:.1} ms) although the \
+             host answered every sample in time (host_late_ticks 0): the link corrupted or lost \
+             frames (frame_errors {}, link_lost_samples {}). Check the cable and the baud rate, \
+             and the USB adapter with `rig doctor --port PORT`, then rerun with --clear-fault.",
+            link.watchdog_ticks, link.watchdog_ms, link.frame_errors, link.link_lost_samples
+        )
+    } else {
+        format!(
+            "the rig got no command for its whole watchdog ({} ticks = {:.1} ms) although the \
+             host answered every sample in time (host_late_ticks 0) and saw no link error: the \
+             commands were lost or held on the way to the rig (its RX wire, the USB adapter's \
+             latency_timer, the rig's receive path). Check with `rig doctor --port PORT` and the \
+             cable, then rerun with --clear-fault.",
+            link.watchdog_ticks, link.watchdog_ms
+        )
+    }
+}
+
 /// The capability the 400 Hz loop needs from a rig. See the module docs for the timing contract.
 pub trait RigIo {
     /// Tick period [s]. [`TICK_S`] (400 Hz) for the paper's rig.
@@ -463,6 +498,36 @@ mod tests {
             assert!(fault(code).advice().contains("--clear-fault"), "{code}");
         }
         assert!(fault(7).advice().contains("button"));
+        // The watchdog's advice tells a late host from commands lost on the way.
+        let mut l = LinkSummary {
+            watchdog_ticks: 4,
+            watchdog_ms: 10.0,
+            ..Default::default()
+        };
+        let lost = watchdog_advice(&l);
+        assert!(
+            lost.contains("host_late_ticks 0") && lost.contains("on the way"),
+            "{lost}"
+        );
+        assert!(!lost.contains("did not keep the pace"), "{lost}");
+        l.frame_errors = 3;
+        let corrupt = watchdog_advice(&l);
+        assert!(
+            corrupt.contains("frame_errors 3") && corrupt.contains("baud"),
+            "{corrupt}"
+        );
+        l.host_late_ticks = 12;
+        let late = watchdog_advice(&l);
+        assert!(
+            late.contains("12 sample(s) late") && late.contains("did not keep the pace"),
+            "{late}"
+        );
+        for a in [&lost, &corrupt, &late] {
+            assert!(
+                a.contains("rig doctor") && a.contains("4 ticks = 10.0 ms"),
+                "{a}"
+            );
+        }
         let stale = RigIoError::LinkStale {
             elapsed_ms: 20.0,
             limit_ms: 20.0,

@@ -92,6 +92,16 @@ pub struct RunStop {
 }
 
 impl RunStop {
+    /// The same stop with its advice told from what the host saw over the session: a watchdog
+    /// end (fault 1) says whether the host answered late or the commands were lost on the way
+    /// ([`controller::io::watchdog_advice`]). Other ends keep their advice.
+    pub fn with_link(mut self, link: &controller::io::LinkSummary) -> RunStop {
+        if self.end_code == 1 {
+            self.advice = controller::io::watchdog_advice(link);
+        }
+        self
+    }
+
     /// The stop of a loop error.
     pub fn of(e: &LoopError) -> RunStop {
         match e {
@@ -454,6 +464,10 @@ pub fn run_with_rig(
     // Taken before anything else talks to the rig: its counters are those of the last sample
     // the loop saw (the trace's last row).
     let link = mirrored.link_summary();
+    let stopped = match (&link, stopped) {
+        (Some(l), Some(s)) => Some(s.with_link(l)),
+        (_, s) => s,
+    };
     let dt = mirrored.dt_s();
     let metrics = axis_metrics(&cols, sc.metrics.window, sc.law.u_max_v(), dt);
     let steps = axis_steps(&cols, sc.metrics.window);

@@ -26,6 +26,8 @@
 //!   eq. (1) with motors, friction and encoder offsets, σ's and identifiability.
 //! * [`frf`]: the streamed non-parametric 2×2 FRF (`rig frf`): H1 from multisine periods or
 //!   Welch blocks, coherence and σ per point, and the linear model's exact FRF.
+//! * [`commission`]: commissioning a physical rig (`rig commission`): jogs, dead band, static
+//!   gain, on any `RigIo`; the rig file it writes.
 //! * [`excite`]: excitation design (`rig excite`): multisine or PRBS, amplitude from volts and
 //!   the predicted stroke, duration from the resolution, the 2×2 Hadamard design.
 //! * [`export`]: traces as MCAP (Foxglove, PlotJuggler) and MAT v5 files, and the columns' units.
@@ -46,6 +48,7 @@ pub mod arx_plant;
 pub mod assets;
 pub mod build;
 pub mod calibrate;
+pub mod commission;
 pub mod config;
 #[cfg(test)]
 mod doc_sync;

@@ -16,6 +16,7 @@ pub mod excite;
 pub mod export;
 pub mod frf;
 pub mod identify;
+pub mod interrupt;
 pub mod man;
 pub mod paper;
 pub mod regress;

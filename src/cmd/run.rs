@@ -31,7 +31,7 @@ pub struct RunArgs {
 }
 
 /// A rig whose next exchange fails with [`RigIoError::Interrupted`] once Ctrl-C or SIGTERM came
-/// (`commission::interrupt`); everything else goes to the rig.
+/// (`interrupt`); everything else goes to the rig.
 struct Interruptible<R>(R);
 
 impl<R: RigIo> RigIo for Interruptible<R> {
@@ -39,7 +39,7 @@ impl<R: RigIo> RigIo for Interruptible<R> {
         self.0.dt_s()
     }
     fn exchange(&mut self, command: &Command) -> Result<Sample, RigIoError> {
-        if super::commission::interrupt::interrupted() {
+        if super::interrupt::interrupted() {
             return Err(RigIoError::Interrupted("Ctrl-C or SIGTERM".into()));
         }
         self.0.exchange(command)
@@ -123,7 +123,7 @@ pub fn run_one(
             let mut rig = super::connect_rig(serial, clear_fault)?;
             // From here on Ctrl-C or SIGTERM ends the run in order: the loop stops at the next
             // tick, the trace gets its end row (code 258, interrupted), the rig is disarmed.
-            super::commission::interrupt::install()?;
+            super::interrupt::install()?;
             let out = experiment::run_with_rig(loaded, &mut Interruptible(&mut rig), opts);
             drop(rt);
             // Leave the rig disarmed at 0 V whatever happened.
@@ -323,7 +323,7 @@ pub fn run(args: &RunArgs) -> Result<()> {
         for w in &loaded.warnings {
             eprintln!("warning: {w}");
         }
-        if loaded.scenario.serial.is_some() && super::commission::interrupt::interrupted() {
+        if loaded.scenario.serial.is_some() && super::interrupt::interrupted() {
             eprintln!("interrupted: {} not run", path.display());
             failures += 1;
             continue;

@@ -42,3 +42,18 @@ pub struct CommissionArgs {
     #[arg(long, default_value_t = 1_000_000)]
     pub baud: u32,
 }
+
+impl CommissionArgs {
+    /// The procedure's request ([`sim::commission::CommissionRequest`]) from the flags.
+    pub fn request(&self) -> sim::commission::CommissionRequest {
+        sim::commission::CommissionRequest {
+            jog_v: self.jog_v,
+            jog_s: self.jog_s,
+            max_travel_mm: self.max_travel_mm,
+            settle_s: self.settle_s,
+            axis: self.axis,
+            stale_ms: self.stale_ms,
+            baud: self.baud,
+        }
+    }
+}

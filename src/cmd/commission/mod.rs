@@ -4,52 +4,29 @@
 //! and open loop at the rig's own 400 Hz (the rig is the clock master: each
 //! [`RigIo::exchange`] returns the next sample):
 //!
-//! 1. **jogs** the motor with ±`--jog-v` for `--jog-s` (+ first, a 0 V settle after each), stopping
-//!    early when an axis moves more than `--max-travel-mm`, and checks the direction: +V must give
-//!    + counts (up) on the driven axis;
-//! 2. finds the **dead band**: DAC steps from 0 V, each held 50 ms, up until the axis moves 2
-//!    counts beyond its rest band, then (at rest again) down; the mean of the two cancels the
-//!    spring preload that friction leaves at rest;
-//! 3. measures the **static gain** against the springs: approaches 0 V from −jog_v, then ramps
-//!    to 0.5× and 1× the jog voltage (every point approached from below, so that friction leaves
-//!    the same offset on each), holds each for `--settle-s` and on until still, averages the last
-//!    0.25 s, and fits a line through (V, mm) including the 0 V point.
+//! then jogs each axis, finds its dead band and measures its static gain
+//! ([`sim::commission`], where the procedure lives and is described and tested).
 //!
 //! It then writes a rig file (TOML, keys documented in its header) and prints a summary. Any
 //! fault, stale link, Ctrl-C or error stops the procedure at once; in every case the rig is left
 //! disarmed at 0 V (an explicit DISARM, and `SerialRig`'s Drop sends another).
 //!
-//! The measurement logic works on any [`RigIo`] and is tested against a synthetic spring plant
-//! (each module's unit tests, on the fake plant of `tests.rs`) and end to end against the
-//! emulator (`tests/commission.rs`).
-//!
-//! This module is the command's flow: connect disarmed, check the constants ([`checks`]), plan
-//! ([`plan`]), precheck, confirm, then arm and run the procedure ([`measure`], driving the rig
-//! through [`driver`], stoppable by [`interrupt`]), disarm, and write the rig file and summary
-//! ([`rigfile`]).
+//! This module is the command's flow around the library: connect disarmed, check the constants,
+//! plan, precheck, confirm on the terminal (or `--yes`), install the Ctrl-C handler
+//! ([`interrupt`]), arm and run the procedure, disarm, and write the rig file and summary. It is
+//! tested end to end against the emulator (`tests/commission.rs`).
 
 mod args;
-mod checks;
-mod driver;
-mod finding;
-pub(crate) mod interrupt;
-mod measure;
-mod plan;
-mod rest;
-mod rigfile;
-#[cfg(test)]
-mod tests;
 
+use super::interrupt;
 use anyhow::{Context, Result, anyhow, bail};
 pub use args::CommissionArgs;
-use checks::{check_constants, constants_text};
 use controller::bridge::{SerialRig, fault};
-use controller::io::{AXES, Command, RigIo};
-use finding::{Finding, Severity, axis_name};
-use measure::{MOVE_COUNTS, run_procedure};
-use plan::{Plan, validate_args};
-use rest::RestBand;
-use rigfile::{Measured, rig_file_text, summary_text, utc_rfc3339};
+use controller::io::{Command, RigIo};
+use sim::commission::{
+    Measured, Plan, Severity, check_constants, constants_text, precheck, rig_file_text,
+    run_procedure, summary_text, utc_rfc3339,
+};
 use sim::scenario::SerialSection;
 use std::io::{BufRead, IsTerminal, Write};
 use std::path::PathBuf;
@@ -57,7 +34,7 @@ use std::time::{Instant, SystemTime, UNIX_EPOCH};
 
 /// Runs `rig commission`.
 pub fn run(args: &CommissionArgs) -> Result<()> {
-    validate_args(args)?;
+    args.request().validate()?;
     let started = Instant::now();
     let serial = SerialSection {
         stale_ms: args.stale_ms,
@@ -197,7 +174,7 @@ fn commission(rig: &mut SerialRig, args: &CommissionArgs) -> Result<Measured> {
         .ok_or_else(|| anyhow!("{port}: no HELLO_ACK after the handshake"))?;
     println!("{}", constants_text(port, &info));
     let mut findings = check_constants(&info);
-    let (plan, notes) = Plan::new(args, &info);
+    let (plan, notes) = Plan::new(&args.request(), &info);
     findings.extend(notes);
     for f in &findings {
         println!("  {}: {}", f.severity.label(), f.text);
@@ -213,7 +190,12 @@ fn commission(rig: &mut SerialRig, args: &CommissionArgs) -> Result<Measured> {
             refusals.join("; ")
         );
     }
-    let latched = precheck(rig, port, &plan, &mut findings)?;
+    let pre = precheck(rig, port, &plan)?;
+    for f in &pre.warnings {
+        println!("  {}: {}", f.severity.label(), f.text);
+    }
+    findings.extend(pre.warnings);
+    let latched = pre.latched;
     if let Some(code) = latched
         && !args.clear_fault
     {
@@ -253,60 +235,6 @@ fn commission(rig: &mut SerialRig, args: &CommissionArgs) -> Result<Measured> {
         reports,
         findings,
     })
-}
-
-/// 0.1 s of samples, disarmed: a latched fault (returned), axes outside their soft limits
-/// (refused), motion with the motors off (a warning, printed and added to `findings`).
-fn precheck(
-    rig: &mut SerialRig,
-    port: &str,
-    plan: &Plan,
-    findings: &mut Vec<Finding>,
-) -> Result<Option<u8>> {
-    let mut counts: [Vec<f64>; AXES] = Default::default();
-    let n = ((0.1 / rig.dt_s()).round() as usize).max(1);
-    for _ in 0..n {
-        let s = match rig.exchange(&Command::ZERO) {
-            Ok(s) => s,
-            Err(controller::io::RigIoError::Fault { code, .. }) => return Ok(Some(code)),
-            Err(e) => return Err(anyhow!(e).context(format!("reading the rig on {port}"))),
-        };
-        if s.status.fault_code != fault::NONE {
-            return Ok(Some(s.status.fault_code));
-        }
-        for (axis, seen) in counts.iter_mut().enumerate() {
-            let c = (s.y_m[axis] / plan.m_per_count).round();
-            seen.push(c);
-            let [lo, hi] = plan.limits_counts[axis];
-            if s.status.end_stop[axis] || c < lo || c > hi {
-                bail!(
-                    "{} is outside its soft limits ({c} counts, limits [{lo}, {hi}]): the rig \
-                     will not arm. With the motors off, move it back by hand, or power-cycle the \
-                     rig with the masses at rest (the encoders read 0 where the rig booted)",
-                    axis_name(axis)
-                );
-            }
-        }
-    }
-    for (axis, c) in counts.iter().enumerate() {
-        if let Some(b) = RestBand::of(c)
-            && b.width() > MOVE_COUNTS
-        {
-            let f = Finding::new(
-                Severity::Warning,
-                format!(
-                    "{} moves with the motors off ({} counts peak to peak in 0.1 s): a \
-                     disturbance wheel spinning, someone touching it, or still ringing from \
-                     a previous run?",
-                    axis_name(axis),
-                    b.width()
-                ),
-            );
-            println!("  {}: {}", f.severity.label(), f.text);
-            findings.push(f);
-        }
-    }
-    Ok(None)
 }
 
 /// The person's go-ahead: `--yes`, or "y" on a terminal. No terminal and no `--yes` is an error.

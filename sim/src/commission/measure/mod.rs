@@ -15,14 +15,14 @@ pub use jog::{Direction, direction};
 use super::driver::{Driver, MAX_EXTRA_SETTLE_S, column};
 use super::finding::{Finding, Severity, axis_name};
 use super::plan::Plan;
-use anyhow::{Context, Result, anyhow};
+use crate::commission::{During, Result, refused};
 use controller::io::{AXES, RigIo};
 use dead_band::{dead_band, dead_band_findings};
 use gain::static_gain;
 use jog::{direction_findings, jog};
 
 /// An axis moved when its encoder changed by at least this many counts.
-pub(super) const MOVE_COUNTS: f64 = 2.0;
+pub const MOVE_COUNTS: f64 = 2.0;
 /// At rest before a dead-band search: the encoder spread over an averaging window [counts].
 const STILL_REST_COUNTS: f64 = 1.0;
 /// Settled at a static-gain voltage: the spread over the averaging window [counts].
@@ -65,7 +65,7 @@ pub fn run_procedure(
     let mut d = Driver::start(io, plan, cancel)?;
     let mut reports = Vec::new();
     for &axis in &plan.axes {
-        let r = commission_axis(&mut d, axis, say).with_context(|| axis_name(axis))?;
+        let r = commission_axis(&mut d, axis, say).during_with(|| axis_name(axis))?;
         reports.push(r);
     }
     Ok(reports)
@@ -106,9 +106,9 @@ fn commission_axis(d: &mut Driver, axis: usize, say: &mut dyn FnMut(&str)) -> Re
     if verdict != Direction::NoMotion {
         let rest = d
             .still_after([0.0; AXES], axis, jog.rest.clone(), STILL_REST_COUNTS, None)
-            .context("waiting for rest after the jogs")?;
+            .during("waiting for rest after the jogs")?;
         let band = RestBand::of(&column(&rest.window, axis))
-            .ok_or_else(|| anyhow!("no samples at rest before the dead-band search"))?;
+            .ok_or_else(|| refused("no samples at rest before the dead-band search"))?;
         report.rest_noise_counts = band.width();
         if rest.extra_s > 0.0 {
             say(&format!(
@@ -129,7 +129,7 @@ fn commission_axis(d: &mut Driver, axis: usize, say: &mut dyn FnMut(&str)) -> Re
                 ),
             ));
         }
-        let db = dead_band(d, axis, sign, &band).context("dead-band search")?;
+        let db = dead_band(d, axis, sign, &band).during("dead-band search")?;
         report.findings.extend(dead_band_findings(axis, &db, plan));
         say(&format!(
             "  dead band: {} (moved up at {}, down at {})",
@@ -157,7 +157,7 @@ fn commission_axis(d: &mut Driver, axis: usize, say: &mut dyn FnMut(&str)) -> Re
 mod tests {
     use super::gain::fit_line;
     use super::*;
-    use crate::cmd::commission::tests::{LSB, SpringRig, paper_compliance, plan, run};
+    use crate::commission::tests::{LSB, SpringRig, paper_compliance, plan, run};
 
     #[test]
     fn finds_the_gain_dead_band_and_sign_of_a_linear_spring_plant() {

@@ -1,9 +1,8 @@
 //! What the procedure applies ([`Plan`]): the arguments, checked and bounded to the rig, in the
 //! rig's units, and the DAC steps of the dead-band search.
 
-use super::args::CommissionArgs;
 use super::finding::{Finding, Severity};
-use anyhow::{Result, bail};
+use crate::commission::{Result, refused};
 use controller::bridge::RigInfo;
 use controller::io::AXES;
 
@@ -49,6 +48,42 @@ pub fn dead_band_steps(step_v: f64, max_v: f64) -> Vec<f64> {
     v
 }
 
+/// What the user asks of the procedure (`rig commission`'s flags), before it is checked
+/// ([`CommissionRequest::validate`]) and bounded to the rig ([`Plan::new`]). The flag names in
+/// the messages are the command's.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CommissionRequest {
+    /// Jog voltage [V], in (0, 3] (`--jog-v`, default 1.5).
+    pub jog_v: f64,
+    /// Jog duration [s], in (0, 1] (`--jog-s`, default 0.4).
+    pub jog_s: f64,
+    /// Travel budget of a jog or gain step [mm], in (0, 100] (`--max-travel-mm`, default 10).
+    pub max_travel_mm: f64,
+    /// Hold time of each 0 V settle and static-gain voltage [s], in [0.3, 10] (`--settle-s`,
+    /// default 1).
+    pub settle_s: f64,
+    /// One axis only (1 = M1, 2 = M2); `None` = both, M1 first (`--axis`).
+    pub axis: Option<u8>,
+    /// The link's stale time [ms], in [5, 500] (`--stale-ms`, default 20).
+    pub stale_ms: f64,
+    /// A UART's baud rate, in [230400, 12000000] (`--baud`, default 1000000).
+    pub baud: u32,
+}
+
+impl Default for CommissionRequest {
+    fn default() -> Self {
+        CommissionRequest {
+            jog_v: 1.5,
+            jog_s: 0.4,
+            max_travel_mm: 10.0,
+            settle_s: 1.0,
+            axis: None,
+            stale_ms: 20.0,
+            baud: 1_000_000,
+        }
+    }
+}
+
 /// What the procedure applies, in the rig's units (counts, volts, seconds).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Plan {
@@ -72,7 +107,7 @@ pub struct Plan {
 
 impl Plan {
     /// The plan for `args` on the rig of `info`, with notes on what was bounded.
-    pub(super) fn new(args: &CommissionArgs, info: &RigInfo) -> (Plan, Vec<Finding>) {
+    pub fn new(args: &CommissionRequest, info: &RigInfo) -> (Plan, Vec<Finding>) {
         let mut notes = Vec::new();
         let mut jog_v = args.jog_v;
         if jog_v > info.v_clamp_v {
@@ -118,13 +153,20 @@ impl Plan {
     }
 }
 
-/// Checks the arguments' ranges before anything is opened.
-pub(super) fn validate_args(a: &CommissionArgs) -> Result<()> {
+impl CommissionRequest {
+    /// Checks the ranges before anything is opened: the first value outside its range is
+    /// refused, naming its flag, the value and the range.
+    pub fn validate(&self) -> Result<()> {
+        validate(self)
+    }
+}
+
+fn validate(a: &CommissionRequest) -> Result<()> {
     let check = |name: &str, v: f64, ok: bool, range: &str| -> Result<()> {
         if v.is_finite() && ok {
             Ok(())
         } else {
-            bail!("{name} {v}: must be in {range}")
+            Err(refused(format!("{name} {v}: must be in {range}")))
         }
     };
     check(
@@ -154,11 +196,14 @@ pub(super) fn validate_args(a: &CommissionArgs) -> Result<()> {
     check(
         "--stale-ms",
         a.stale_ms,
-        (sim::scenario::STALE_MS_MIN..=sim::scenario::STALE_MS_MAX).contains(&a.stale_ms),
+        (crate::scenario::STALE_MS_MIN..=crate::scenario::STALE_MS_MAX).contains(&a.stale_ms),
         "[5, 500] ms (at least two 2.5 ms tick periods)",
     )?;
     if !(230_400..=12_000_000).contains(&a.baud) {
-        bail!("--baud {}: must be in [230400, 12000000]", a.baud);
+        return Err(refused(format!(
+            "--baud {}: must be in [230400, 12000000]",
+            a.baud
+        )));
     }
     Ok(())
 }
@@ -166,7 +211,7 @@ pub(super) fn validate_args(a: &CommissionArgs) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::cmd::commission::tests::info;
+    use crate::commission::tests::info;
 
     #[test]
     fn dead_band_steps_are_whole_dac_steps_up_to_the_jog_voltage() {
@@ -188,20 +233,12 @@ mod tests {
 
     #[test]
     fn the_jog_voltage_is_bounded_to_the_clamp() {
-        let args = CommissionArgs {
-            port: "/dev/x".into(),
-            yes: true,
-            clear_fault: false,
+        let args = CommissionRequest {
             jog_v: 2.5,
-            jog_s: 0.4,
-            max_travel_mm: 10.0,
-            settle_s: 1.0,
             axis: Some(2),
-            out: None,
-            stale_ms: 20.0,
-            baud: 1_000_000,
+            ..CommissionRequest::default()
         };
-        validate_args(&args).unwrap();
+        args.validate().unwrap();
         let (p, notes) = Plan::new(&args, &info(|a| a.v_clamp_mv = 2000));
         assert_eq!(p.jog_v, 2.0);
         assert_eq!(p.axes, vec![1]);
@@ -210,8 +247,8 @@ mod tests {
                 .text
                 .contains("bounded to the rig's clamp ±2.000 V")
         );
-        let bad = CommissionArgs { jog_v: 3.5, ..args };
-        let e = validate_args(&bad).unwrap_err().to_string();
+        let bad = CommissionRequest { jog_v: 3.5, ..args };
+        let e = bad.validate().unwrap_err().to_string();
         assert!(e.contains("--jog-v 3.5") && e.contains("(0, 3] V"), "{e}");
     }
 }

@@ -2,10 +2,10 @@
 //! direction verdict ([`direction`]: +V must give + counts) and its findings.
 
 use super::{MOVE_COUNTS, STILL_GAIN_COUNTS};
-use crate::cmd::commission::driver::{Driver, Tick, other, tripped_text, volts_on};
-use crate::cmd::commission::finding::{Finding, Severity, axis_name};
-use crate::cmd::commission::plan::Plan;
-use anyhow::{Context, Result};
+use crate::commission::driver::{Driver, Tick, other, tripped_text, volts_on};
+use crate::commission::finding::{Finding, Severity, axis_name};
+use crate::commission::plan::Plan;
+use crate::commission::{During, Result};
 use controller::io::AXES;
 use std::fmt::Write as _;
 
@@ -75,9 +75,9 @@ pub(super) fn jog(d: &mut Driver, axis: usize, say: &mut dyn FnMut(&str)) -> Res
     let n_avg = d.n_avg();
     let pre = d
         .hold([0.0; AXES], d.n(PRE_JOG_S), None)
-        .context("0 V before the jog")?;
+        .during("0 V before the jog")?;
     d.still_after([0.0; AXES], axis, pre.ticks, STILL_GAIN_COUNTS, None)
-        .context("0 V before the jog")?;
+        .during("0 V before the jog")?;
     let mut out = JogOutcome {
         plus: 0.0,
         minus: 0.0,
@@ -93,10 +93,10 @@ pub(super) fn jog(d: &mut Driver, axis: usize, say: &mut dyn FnMut(&str)) -> Res
         let guard = d.guard();
         let on = d
             .hold(volts_on(axis, v), d.n(plan.jog_s), Some(&guard))
-            .with_context(|| format!("jog at {v:+.2} V"))?;
+            .during_with(|| format!("jog at {v:+.2} V"))?;
         let off = d
             .hold([0.0; AXES], d.n(plan.settle_s), None)
-            .with_context(|| format!("0 V settle after the {v:+.2} V jog"))?;
+            .during_with(|| format!("0 V settle after the {v:+.2} V jog"))?;
         let coast = &off.ticks[..off.ticks.len().min(d.n(COAST_S))];
         let moved = extreme(on.ticks.iter().chain(coast), axis, origin[axis]);
         let moved_other = extreme(
@@ -224,7 +224,7 @@ pub(super) fn direction_findings(
 mod tests {
     use super::super::DeadBand;
     use super::*;
-    use crate::cmd::commission::tests::{SpringRig, paper_compliance, plan, run};
+    use crate::commission::tests::{SpringRig, paper_compliance, plan, run};
 
     #[test]
     fn direction_verdicts() {

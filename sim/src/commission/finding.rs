@@ -14,7 +14,8 @@ pub enum Severity {
 }
 
 impl Severity {
-    pub(crate) fn label(self) -> &'static str {
+    /// The word printed before a finding: `note`, `WARNING`, `PROBLEM`, `REFUSED`.
+    pub fn label(self) -> &'static str {
         match self {
             Severity::Note => "note",
             Severity::Warning => "WARNING",
@@ -34,7 +35,8 @@ pub struct Finding {
 }
 
 impl Finding {
-    pub(crate) fn new(severity: Severity, text: impl Into<String>) -> Self {
+    /// A finding of `severity` saying `text`.
+    pub fn new(severity: Severity, text: impl Into<String>) -> Self {
         Finding {
             severity,
             text: text.into(),
@@ -43,6 +45,6 @@ impl Finding {
 }
 
 /// "axis 1 (M1)" for axis index 0.
-pub(crate) fn axis_name(axis: usize) -> String {
+pub fn axis_name(axis: usize) -> String {
     format!("axis {} (M{})", axis + 1, axis + 1)
 }

@@ -2,14 +2,14 @@
 //! found in DAC steps, and what they mean.
 
 use super::{MOVE_COUNTS, RestBand, STILL_REST_COUNTS};
-use crate::cmd::commission::driver::{Driver, column, volts_on};
-use crate::cmd::commission::finding::{Finding, Severity, axis_name};
-use crate::cmd::commission::plan::{Plan, dead_band_steps};
-use anyhow::{Context, Result, anyhow};
+use crate::commission::driver::{Driver, column, volts_on};
+use crate::commission::finding::{Finding, Severity, axis_name};
+use crate::commission::plan::{Plan, dead_band_steps};
+use crate::commission::{During, Result, refused};
 use controller::io::AXES;
 
 /// Hold time of each dead-band step [s].
-pub(in crate::cmd::commission) const DEAD_BAND_HOLD_S: f64 = 0.05;
+pub(in crate::commission) const DEAD_BAND_HOLD_S: f64 = 0.05;
 
 /// The smallest voltages that moved an axis, each way from rest.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -36,13 +36,13 @@ pub(super) fn dead_band(
     sign: f64,
     rest: &RestBand,
 ) -> Result<DeadBand> {
-    let plus_v = breakaway(d, axis, sign, 1.0, rest).context("upwards")?;
+    let plus_v = breakaway(d, axis, sign, 1.0, rest).during("upwards")?;
     let settle = d
         .settle([0.0; AXES], axis, STILL_REST_COUNTS, None)
-        .context("0 V settle after the upward search")?;
+        .during("0 V settle after the upward search")?;
     let rest = RestBand::of(&column(&settle.window, axis))
-        .ok_or_else(|| anyhow!("no samples at rest before the downward search"))?;
-    let minus_v = breakaway(d, axis, sign, -1.0, &rest).context("downwards")?;
+        .ok_or_else(|| refused("no samples at rest before the downward search"))?;
+    let minus_v = breakaway(d, axis, sign, -1.0, &rest).during("downwards")?;
     Ok(DeadBand { plus_v, minus_v })
 }
 
@@ -61,7 +61,7 @@ fn breakaway(
     for v in dead_band_steps(plan.dead_band_step_v, plan.jog_v) {
         let seg = d
             .hold(volts_on(axis, dir * v), d.n(DEAD_BAND_HOLD_S), Some(&guard))
-            .with_context(|| format!("step at {:+.3} V", dir * v))?;
+            .during_with(|| format!("step at {:+.3} V", dir * v))?;
         let hit = seg
             .ticks
             .iter()
@@ -99,7 +99,7 @@ pub(super) fn dead_band_findings(axis: usize, db: &DeadBand, plan: &Plan) -> Vec
 
 #[cfg(test)]
 mod tests {
-    use crate::cmd::commission::tests::{LSB, M_PER_COUNT, SpringRig, plan, run};
+    use crate::commission::tests::{LSB, M_PER_COUNT, SpringRig, plan, run};
 
     #[test]
     fn the_mean_of_both_breakaways_cancels_the_preload_friction_leaves() {

@@ -129,7 +129,7 @@ pub fn check_constants(info: &RigInfo) -> Vec<Finding> {
 }
 
 /// The rig's constants as a few aligned lines.
-pub(super) fn constants_text(port: &str, info: &RigInfo) -> String {
+pub fn constants_text(port: &str, info: &RigInfo) -> String {
     let h = &info.hello;
     let fs_v = f64::from(h.dac_full_scale_mv) * 1e-3;
     let ok = |good: bool, expected: &str| {
@@ -194,7 +194,7 @@ pub(super) fn constants_text(port: &str, info: &RigInfo) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::cmd::commission::tests::info;
+    use crate::commission::tests::info;
 
     #[test]
     fn the_reference_rig_passes_the_constants_check() {

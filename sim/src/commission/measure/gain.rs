@@ -2,16 +2,16 @@
 //! below, and the line through them ([`fit_line`], [`GainResult`]), with its findings.
 
 use super::{STILL_GAIN_COUNTS, STILL_REST_COUNTS, mean};
-use crate::cmd::commission::driver::{Driver, Guard, Settled, Tick, other, tripped_text, volts_on};
-use crate::cmd::commission::finding::{Finding, Severity, axis_name};
-use crate::cmd::commission::plan::Plan;
-use anyhow::{Context, Result};
+use crate::commission::driver::{Driver, Guard, Settled, Tick, other, tripped_text, volts_on};
+use crate::commission::finding::{Finding, Severity, axis_name};
+use crate::commission::plan::Plan;
+use crate::commission::{During, Result};
 use controller::io::AXES;
 
 /// Voltage ramps of the static-gain steps (less overshoot, shorter settling) [s].
 const RAMP_S: f64 = 0.25;
 /// The static-gain voltages, as fractions of the jog voltage.
-pub(in crate::cmd::commission) const GAIN_FRACTIONS: [f64; 2] = [0.5, 1.0];
+pub(in crate::commission) const GAIN_FRACTIONS: [f64; 2] = [0.5, 1.0];
 
 /// A straight line `y = slope·x + intercept` fitted by least squares.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -131,11 +131,11 @@ fn approach_zero_from_below(
     let at = || format!("static gain: approach from {:+.2} V", -plan.jog_v);
     let down = d
         .ramp([0.0; AXES], below, d.n(RAMP_S), Some(guard))
-        .with_context(at)?;
+        .during_with(at)?;
     let tripped = match down.tripped {
         None => {
             d.hold(below, d.n(0.5 * plan.settle_s), Some(guard))
-                .with_context(at)?
+                .during_with(at)?
                 .tripped
         }
         t => t,
@@ -143,7 +143,7 @@ fn approach_zero_from_below(
     match tripped {
         None => {
             d.ramp(below, [0.0; AXES], d.n(RAMP_S), None)
-                .with_context(at)?;
+                .during_with(at)?;
         }
         Some(a) => notes.push(Finding::new(
             Severity::Warning,
@@ -157,7 +157,7 @@ fn approach_zero_from_below(
     }
     let zero = d
         .settle([0.0; AXES], axis, STILL_REST_COUNTS, None)
-        .with_context(at)?;
+        .during_with(at)?;
     Ok(zero.window)
 }
 
@@ -199,11 +199,11 @@ pub(super) fn static_gain(
                 d.n(RAMP_S),
                 Some(&guard),
             )
-            .with_context(at)?;
+            .during_with(at)?;
         let settled = match up.tripped {
             None => d
                 .settle(volts_on(axis, v), axis, STILL_GAIN_COUNTS, Some(&guard))
-                .with_context(at)?,
+                .during_with(at)?,
             Some(a) => Settled::tripped(a),
         };
         if let Some(a) = settled.tripped {
@@ -245,10 +245,10 @@ pub(super) fn static_gain(
     }
     if !tripped {
         d.ramp(volts_on(axis, v_prev), [0.0; AXES], d.n(RAMP_S), None)
-            .context("ramp back to 0 V")?;
+            .during("ramp back to 0 V")?;
     }
     d.hold([0.0; AXES], d.n(plan.settle_s), None)
-        .context("0 V settle after the static gain")?;
+        .during("0 V settle after the static gain")?;
     let Some(g) = gain_result(points) else {
         notes.push(Finding::new(
             Severity::Warning,
@@ -301,8 +301,8 @@ fn gain_findings(axis: usize, g: &GainResult, plan: &Plan) -> Vec<Finding> {
 
 #[cfg(test)]
 mod tests {
-    use crate::cmd::commission::driver::other;
-    use crate::cmd::commission::tests::{LSB, M_PER_COUNT, SpringRig, paper_compliance, plan, run};
+    use crate::commission::driver::other;
+    use crate::commission::tests::{LSB, M_PER_COUNT, SpringRig, paper_compliance, plan, run};
 
     #[test]
     fn without_a_dead_band_the_line_through_zero_is_the_compliance() {

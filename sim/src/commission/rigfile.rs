@@ -5,9 +5,9 @@ use super::driver::other;
 use super::finding::{Finding, Severity};
 use super::measure::{AxisReport, DEAD_BAND_HOLD_S, Direction, GAIN_FRACTIONS, GainResult};
 use super::plan::Plan;
+use crate::scenario::SerialSection;
 use controller::bridge::RigInfo;
 use controller::io::AXES;
-use sim::scenario::SerialSection;
 use std::fmt::Write as _;
 
 /// Seconds since 1970 as an RFC 3339 UTC date and time.
@@ -296,7 +296,7 @@ pub fn rig_file_text(m: &Measured, serial: &SerialSection, date: &str) -> String
 }
 
 /// The summary table.
-pub(super) fn summary_text(m: &Measured) -> String {
+pub fn summary_text(m: &Measured) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
@@ -338,7 +338,7 @@ pub(super) fn summary_text(m: &Measured) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::cmd::commission::tests::{LSB, SpringRig, info, paper_compliance, plan, run};
+    use crate::commission::tests::{LSB, SpringRig, info, paper_compliance, plan, run};
 
     #[test]
     fn toml_floats() {

@@ -3,7 +3,7 @@
 
 use super::measure::{AxisReport, run_procedure};
 use super::plan::Plan;
-use anyhow::Result;
+use crate::commission::Result;
 use controller::bridge::{RigInfo, fault};
 use controller::io::{Command, RigIo, RigIoError, RigStatus, Sample};
 
@@ -22,7 +22,7 @@ pub(super) struct SpringRig {
     pub(super) play_mm: [f64; 2],
     pub(super) encoder_sign: [f64; 2],
     tau_s: f64,
-    x_mm: [f64; 2],
+    pub(super) x_mm: [f64; 2],
     held_v: [f64; 2],
     pub(super) tick: u64,
     pub(super) fault_at: Option<u64>,

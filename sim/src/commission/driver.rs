@@ -4,7 +4,7 @@
 
 use super::plan::Plan;
 use super::rest::RestBand;
-use anyhow::{Context, Result, bail};
+use crate::commission::{During, Result};
 use controller::bridge::fault;
 use controller::io::{AXES, Command, RigIo};
 
@@ -92,7 +92,7 @@ impl<'a> Driver<'a> {
             restless: [false; AXES],
         };
         d.step([0.0; AXES])
-            .context("the first sample after arming")?;
+            .during("the first sample after arming")?;
         d.reset_seen();
         Ok(d)
     }
@@ -120,12 +120,15 @@ impl<'a> Driver<'a> {
     /// stale link or a cancel request is an error.
     fn step(&mut self, volts: [f64; AXES]) -> Result<Tick> {
         if (self.cancel)() {
-            bail!("interrupted (Ctrl-C or SIGTERM)");
+            return Err(crate::commission::CommissionError::Interrupted);
         }
         let s = self.io.exchange(&Command { volts })?;
         let code = s.status.fault_code;
         if code != fault::NONE {
-            bail!("rig fault {code}: {}", fault::text(code));
+            return Err(crate::commission::CommissionError::Fault {
+                code,
+                text: fault::text(code),
+            });
         }
         let t = Tick {
             counts: s.y_m.map(|y| (y / self.plan.m_per_count).round()),
@@ -288,8 +291,8 @@ pub(super) fn column(ticks: &[Tick], axis: usize) -> Vec<f64> {
 
 #[cfg(test)]
 mod tests {
-    use crate::cmd::commission::measure::run_procedure;
-    use crate::cmd::commission::tests::{SpringRig, paper_compliance, plan, run};
+    use crate::commission::measure::run_procedure;
+    use crate::commission::tests::{SpringRig, paper_compliance, plan, run};
     use std::cell::Cell;
 
     #[test]
