@@ -222,6 +222,20 @@ pub struct PlotsPanel {
     pub cursor_s: Option<f64>,
     stats: Vec<PlotFrameStats>,
     link_id: egui::Id,
+    /// Per plot title, the traces the user hid in its key ([`KEY_ABOVE_TRACES`]), by index.
+    hidden: std::collections::BTreeMap<String, std::collections::BTreeSet<usize>>,
+}
+
+/// Plots with more traces than this (θ: eight) name them in a key above the data area, wrapped
+/// to the plot's width, instead of egui_plot's legend in a corner, which covers the traces and,
+/// on a short plot, drops its last entries. A click on an entry hides or shows its trace.
+pub const KEY_ABOVE_TRACES: usize = 4;
+
+/// The colour of trace `i` without its own: egui_plot's automatic palette (golden-ratio hues),
+/// so that a key drawn outside the plot shows the line's colour.
+pub fn auto_color(i: usize) -> Color32 {
+    let golden_ratio = std::f32::consts::GOLDEN_RATIO - 1.0;
+    egui::ecolor::Hsva::new(i as f32 * golden_ratio, 0.85, 0.5, 1.0).into()
 }
 
 impl PlotsPanel {
@@ -240,6 +254,7 @@ impl PlotsPanel {
             cursor_s: None,
             stats: Vec::new(),
             link_id: egui::Id::unique("rig-plots-time"),
+            hidden: Default::default(),
         }
     }
 
@@ -362,6 +377,24 @@ impl PlotsPanel {
         let rails = spec.rails;
         let cursor = self.cursor_s;
         let traces = spec.traces.clone();
+        let colors: Vec<Color32> = traces
+            .iter()
+            .enumerate()
+            .map(|(i, t)| t.color.unwrap_or_else(|| auto_color(i)))
+            .collect();
+        // Many traces: their key above the plot, out of the data's way (it takes from the
+        // plot's height, so the stack keeps its size).
+        let keyed = traces.len() > KEY_ABOVE_TRACES;
+        let title = spec.title.clone();
+        let height = if keyed {
+            let top = ui.cursor().top();
+            let hidden = self.hidden.entry(title.clone()).or_default();
+            key_ui(ui, &title, &names, &colors, hidden);
+            (height - (ui.cursor().top() - top)).max(MIN_PLOT_AREA_PT + PLOT_CHROME_PT)
+        } else {
+            height
+        };
+        let hidden = self.hidden.get(&title).cloned().unwrap_or_default();
 
         // While following, the window is known before the plot is laid out: the data are read
         // first (at the plot's width of the last frame), so that the y axis can take nice limits
@@ -377,7 +410,12 @@ impl PlotsPanel {
                 ((ui.available_width() - 60.0).max(16.0) * ppp).round() as usize
             }
             .clamp(16, 8192);
-            let lines = query(stores, &traces, window, columns);
+            let mut lines = query(stores, &traces, window, columns);
+            for i in &hidden {
+                if let Some(l) = lines.get_mut(*i) {
+                    l.clear();
+                }
+            }
             let (lo, hi) = y_extent(stores, &traces, &lines, rails);
             let axis_label_pt: f32 = if last { 14.0 } else { 0.0 };
             let area = height - PLOT_CHROME_PT - axis_label_pt;
@@ -393,19 +431,15 @@ impl PlotsPanel {
             None => Box::new(grid_1_2_10()),
         };
 
-        let mut plot = Plot::new(&spec.title)
-            .height(height)
-            .legend(if spec.traces.len() > 4 {
-                // Many traces (θ): a small legend in the corner that hides the least.
-                Legend::default()
-                    .position(Corner::RightTop)
-                    .text_style(egui::TextStyle::Small)
-                    .follow_insertion_order(true)
-            } else {
+        let mut plot = Plot::new(&title).height(height);
+        if !keyed {
+            plot = plot.legend(
                 Legend::default()
                     .position(Corner::LeftTop)
-                    .follow_insertion_order(true)
-            })
+                    .follow_insertion_order(true),
+            );
+        }
+        let mut plot = plot
             .x_axis_label(if last { "t [s]" } else { "" })
             .custom_y_axes(vec![
                 egui_plot::AxisHints::new_y()
@@ -463,12 +497,12 @@ impl PlotsPanel {
             };
             let frame = *plot_ui.transform().frame();
             let mut max_points = 0;
-            for ((trace, name), pts) in traces.iter().zip(&names).zip(lines) {
-                max_points = max_points.max(pts.len());
-                let mut line = Line::new(name.clone(), pts).width(1.5);
-                if let Some(c) = trace.color {
-                    line = line.color(c);
+            for (i, ((trace, name), pts)) in traces.iter().zip(&names).zip(lines).enumerate() {
+                if hidden.contains(&i) {
+                    continue;
                 }
+                max_points = max_points.max(pts.len());
+                let line = Line::new(name.clone(), pts).width(1.5).color(colors[i]);
                 plot_ui.line(line);
                 if trace.hold_end
                     && let Some(last) = stores
@@ -538,6 +572,43 @@ impl PlotsPanel {
         }
         response.inner
     }
+}
+
+/// A plot's key ([`KEY_ABOVE_TRACES`]): each trace's colour and name, wrapped to the width; a
+/// click hides or shows the trace (dimmed while hidden).
+fn key_ui(
+    ui: &mut Ui,
+    title: &str,
+    names: &[String],
+    colors: &[Color32],
+    hidden: &mut std::collections::BTreeSet<usize>,
+) {
+    ui.horizontal_wrapped(|ui| {
+        ui.spacing_mut().item_spacing.x = 4.0;
+        let size = ui.text_style_height(&egui::TextStyle::Body);
+        for (i, (name, color)) in names.iter().zip(colors).enumerate() {
+            let shown = !hidden.contains(&i);
+            let c = if shown {
+                *color
+            } else {
+                color.gamma_multiply(0.3)
+            };
+            let (swatch, _) = ui.allocate_exact_size(egui::vec2(size, size), egui::Sense::hover());
+            ui.painter().rect_filled(swatch.shrink(size * 0.2), 2.0, c);
+            let text = egui::RichText::new(name);
+            let text = if shown { text } else { text.weak() };
+            let r = ui
+                .add(egui::Label::new(text).sense(egui::Sense::click()))
+                .on_hover_text(format!(
+                    "{name} in {title}: click to {} it",
+                    if shown { "hide" } else { "show" }
+                ));
+            if r.clicked() && !hidden.remove(&i) {
+                hidden.insert(i);
+            }
+            ui.add_space(6.0);
+        }
+    });
 }
 
 /// The traces' points in `window`, decimated to `columns`: one query per store, for the traces

@@ -23,6 +23,8 @@ pub mod frames;
 pub mod freq_panel;
 pub mod ghost;
 pub mod headless;
+#[cfg(test)]
+pub(crate) mod painted;
 pub mod rig_panel;
 pub mod run_controls;
 pub mod run_metrics;

@@ -13,6 +13,9 @@ use std::path::PathBuf;
 /// The e-stop button's red.
 pub const ESTOP_RED: Color32 = Color32::from_rgb(0xd6, 0x2f, 0x2f);
 
+/// The width of the Save scenario menu [points]: its lines wrap inside it.
+pub const SAVE_MENU_PT: f32 = 380.0;
+
 /// Paths used by the record and save buttons (persisted with the settings).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default)]
@@ -183,12 +186,9 @@ impl RunControls {
                     self.send(LoopCommand::EStop(false));
                 }
             } else {
-                let b = egui::Button::new(
-                    RichText::new("E-STOP (Esc)")
-                        .color(Color32::WHITE)
-                        .strong(),
-                )
-                .fill(Color32::from_rgb(0x8a, 0x1c, 0x1c));
+                let b =
+                    egui::Button::new(RichText::new("E-STOP (Esc)").color(Color32::WHITE).strong())
+                        .fill(Color32::from_rgb(0x8a, 0x1c, 0x1c));
                 if ui
                     .add(b)
                     .on_hover_text("Emergency stop: 0 V from the next tick until released (Esc)")
@@ -211,6 +211,8 @@ impl RunControls {
                 }
                 None => {
                     ui.menu_button("Record", |ui| {
+                        ui.set_width(SAVE_MENU_PT);
+                        ui.style_mut().wrap_mode = Some(egui::TextWrapMode::Wrap);
                         ui.horizontal(|ui| {
                             let l = ui.label("Folder");
                             ui.text_edit_singleline(&mut self.paths.record_dir)
@@ -228,17 +230,27 @@ impl RunControls {
                 }
             }
             ui.menu_button("Save scenario", |ui| {
+                // A menu lays its text out on one line: this one is held to a width at which
+                // its lines wrap, and the default file is written out in full below the field
+                // (a hint in the field would be cut).
+                ui.set_width(SAVE_MENU_PT);
+                ui.style_mut().wrap_mode = Some(egui::TextWrapMode::Wrap);
                 ui.horizontal(|ui| {
                     let l = ui.label("File");
-                    let hint = self.save_path().display().to_string();
                     ui.add(
                         egui::TextEdit::singleline(&mut self.paths.save_path)
-                            .hint_text(hint)
-                            .desired_width(280.0),
+                            .hint_text("the default below")
+                            .desired_width(ui.available_width()),
                     )
                     .labelled_by(l.id);
                 });
-                ui.weak("The current law, references and disturbances; `rig run FILE` runs them from t = 0.");
+                if self.paths.save_path.trim().is_empty() {
+                    ui.weak(format!("default: {}", self.save_path().display()));
+                }
+                ui.weak(
+                    "The current law, references and disturbances; `rig run FILE` runs them \
+                     from t = 0.",
+                );
                 if ui.button("Save").clicked() {
                     self.send(LoopCommand::SaveScenario(self.save_path()));
                     ui.close();
@@ -295,6 +307,48 @@ mod tests {
             rec.starts_with("recordings/t-") && rec.ends_with(".csv"),
             "{rec}"
         );
+    }
+
+    /// Issue 26 item 8: the Save scenario pop-up was cut (its default file and its sentence ran
+    /// off its frame).
+    #[test]
+    fn the_save_and_record_menus_show_every_line_whole() {
+        let (c, _rx) = controls(LinkStatus::Simulated);
+        let mut h = Harness::builder()
+            .with_size([1280.0, 400.0])
+            .build_ui_state(|ui, c: &mut RunControls| c.ui(ui), c);
+        h.run();
+        for (button, inside) in [
+            ("Save scenario", "runs them"),
+            ("Record", "Start recording"),
+        ] {
+            h.get_by_label(button).click();
+            h.run_steps(3);
+            let texts = crate::viewer::painted::painted(h.output());
+            assert!(
+                texts.iter().any(|t| t.text.contains(inside) && t.whole()),
+                "{button}: {texts:?}"
+            );
+            let screen = egui::Rect::from_min_size(egui::Pos2::ZERO, egui::vec2(1280.0, 400.0));
+            let cut = crate::viewer::painted::cut_texts_in(h.output(), screen);
+            assert!(cut.is_empty(), "{button}: cut texts {cut:?}");
+            if button == "Save scenario" {
+                let default = h.state().save_path().display().to_string();
+                // The default file is written out (wrapped, so whole as the lines together).
+                let shown: String = texts
+                    .iter()
+                    .filter(|t| t.whole())
+                    .map(|t| t.text.replace('\n', ""))
+                    .collect();
+                let stem = default.trim_end_matches(".toml");
+                assert!(
+                    shown.contains(&stem[..stem.len() - 6]),
+                    "the default file {default} is shown: {shown}"
+                );
+            }
+            h.key_press(egui::Key::Escape);
+            h.run_steps(2);
+        }
     }
 
     #[test]

@@ -115,6 +115,7 @@ fn check_screen(h: &mut Harness<'_, ViewerApp>, link_text: &str) -> usize {
     let mut seen = std::collections::BTreeSet::new();
     for _ in 0..3 * n {
         let t = texts(h.output());
+        let all = super::painted::painted(h.output());
         for (title, frame) in plots_on_screen(h.state(), bottom) {
             let labels = y_tick_labels(&t, frame);
             assert!(
@@ -122,6 +123,7 @@ fn check_screen(h: &mut Harness<'_, ViewerApp>, link_text: &str) -> usize {
                 "{title}: {} y tick labels ({labels:?}) in {frame:?}",
                 labels.len()
             );
+            check_key(h.state(), &title, frame, &all);
             seen.insert(title);
         }
         if seen.len() == n {
@@ -148,6 +150,45 @@ fn check_screen(h: &mut Harness<'_, ViewerApp>, link_text: &str) -> usize {
     }
     assert_eq!(seen.len(), n, "plots never on screen whole: {seen:?}");
     n
+}
+
+/// A plot with many traces (θ) names every one of them, whole, in its key above the data area,
+/// none over the data (issue 26 item 8: the θ legend covered its trace and, on the shorter plots
+/// of the serial view, dropped a42).
+fn check_key(app: &ViewerApp, title: &str, frame: egui::Rect, all: &[super::painted::PaintedText]) {
+    let Some(spec) = app.traces.plots.plots.iter().find(|p| p.title == title) else {
+        return;
+    };
+    if spec.traces.len() <= crate::plots::KEY_ABOVE_TRACES {
+        return;
+    }
+    let names: Vec<String> = if title.starts_with("θ estimates: A") {
+        (1..=4)
+            .flat_map(|j| (1..=2).map(move |i| format!("a{j}{i}")))
+            .collect()
+    } else if title.starts_with("θ estimates: B") {
+        (1..=4)
+            .flat_map(|j| (1..=2).map(move |i| format!("b{j}{i}")))
+            .collect()
+    } else {
+        return;
+    };
+    assert_eq!(spec.traces.len(), names.len(), "{title}");
+    for name in &names {
+        let key = all
+            .iter()
+            .filter(|t| &t.text == name && t.whole())
+            .find(|t| t.rect.bottom() <= frame.top() + 1.0 && t.rect.top() >= frame.top() - 60.0);
+        assert!(
+            key.is_some(),
+            "{title}: the key's {name} is not shown whole above the data area {frame:?}"
+        );
+        assert!(
+            !all.iter()
+                .any(|t| &t.text == name && t.visible.intersects(frame.shrink(1.0))),
+            "{title}: {name} is painted over the data"
+        );
+    }
 }
 
 /// Writes the frame to docs/screenshots/NAME.png when RIG_UPDATE_SCREENSHOTS is set.
@@ -356,4 +397,77 @@ fn a_replay_at_1280x800_keeps_the_status_and_every_plots_scale() {
     );
     check_screen(&mut h, "link: replay");
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Issue 26 item 8: the reference's amplitude and frequency fields were cut ("15.", "0.5") at
+/// the tuning panel's width. With a sine on M1, a chirp on M2 (four fields) and the wheels,
+/// every text of the tuning panel is whole at 1280 × 800 with every panel open.
+#[test]
+fn the_tuning_panel_cuts_no_value_at_1280x800() {
+    use controller::signal::Signal;
+    let loaded = tests::paper_scenario();
+    let mut cfg = LoopConfig::new(loaded.clone());
+    cfg.start_paused = true;
+    cfg.speed = Speed::Max;
+    let handle = LoopHandle::spawn(cfg).expect("the loop starts");
+    let mut app = ViewerApp::live(
+        handle,
+        &loaded,
+        ViewerSettings::default(),
+        sim::scenario::BUILTIN_PAPER_RIG.into(),
+    );
+    app.set_deterministic(true);
+    all_panels(&mut app);
+    let refs = [
+        Signal::Sine {
+            amplitude: 0.0155,
+            frequency_hz: 0.55,
+            phase_rad: 0.0,
+            offset: 0.0,
+        },
+        Signal::Chirp {
+            amplitude: 0.0125,
+            f0_hz: 0.15,
+            f1_hz: 12.5,
+            duration_s: 120.5,
+        },
+    ];
+    let panel = app.tuning_panel().expect("live");
+    panel.tuning.reference = refs.clone();
+    let mut h = harness(app);
+    h.run_steps(4);
+    let tuning = h.get_by_label("Tuning").rect();
+    let status_top = h.get_by_label_contains("link: simulated").rect().top();
+    let area = egui::Rect::from_min_max(
+        egui::pos2(tuning.left() - 4.0, tuning.bottom()),
+        egui::pos2(SIZE[0], status_top - 4.0),
+    );
+    let all = super::painted::painted(h.output());
+    for want in [
+        "amplitude [mm]",
+        "frequency [Hz]",
+        "to [Hz]",
+        "over [s]",
+        "speed 1 [Hz]",
+    ] {
+        assert!(
+            all.iter()
+                .any(|t| t.text == want && t.whole() && area.contains_rect(t.rect)),
+            "{want} is shown whole in the tuning panel"
+        );
+    }
+    // The values, as the fields print them (three decimals at most), whole.
+    for want in ["15.5", "0.55", "12.5", "120.5"] {
+        assert!(
+            all.iter()
+                .any(|t| t.text.starts_with(want) && t.whole() && area.contains_rect(t.rect)),
+            "the value {want} is shown whole: {:?}",
+            all.iter()
+                .filter(|t| area.contains(t.rect.center()))
+                .map(|t| (&t.text, t.whole()))
+                .collect::<Vec<_>>()
+        );
+    }
+    let cut = super::painted::cut_texts_in(h.output(), area);
+    assert!(cut.is_empty(), "cut in the tuning panel: {cut:?}");
 }

@@ -23,6 +23,9 @@ pub struct Message {
     pub text: String,
     /// An error (shown in red).
     pub error: bool,
+    /// The same text pushed this many times in a row, each within [`MESSAGE_S`] of the last
+    /// (shown as "text (×n)"). 1 for a new message.
+    pub count: u32,
     at: Instant,
 }
 
@@ -58,12 +61,26 @@ impl StatusLine {
         }
     }
 
-    /// Adds a message (kept for the history, shown for a few seconds).
+    /// Adds a message (kept for the history, shown for a few seconds). The same text again
+    /// within [`MESSAGE_S`] of the last is counted on it ("M1 disturbance set (×3)") rather than
+    /// added, so a row of drags does not flood the history.
     pub fn push(&mut self, text: impl Into<String>, error: bool) {
+        let text = text.into();
+        let now = Instant::now();
+        if let Some(last) = self.messages.back_mut()
+            && last.text == text
+            && last.error == error
+            && now.duration_since(last.at).as_secs_f64() < MESSAGE_S
+        {
+            last.count += 1;
+            last.at = now;
+            return;
+        }
         self.messages.push_back(Message {
-            text: text.into(),
+            text,
             error,
-            at: Instant::now(),
+            count: 1,
+            at: now,
         });
         while self.messages.len() > 50 {
             self.messages.pop_front();
@@ -298,18 +315,23 @@ impl StatusLine {
             return;
         };
         let age = m.at.elapsed().as_secs_f64();
+        let shown = if m.count > 1 {
+            format!("{} (×{})", m.text, m.count)
+        } else {
+            m.text.clone()
+        };
         // Deterministic frames (snapshot tests) do not age their messages.
         let text = if age < MESSAGE_S || !self.show_timing {
             if m.error {
-                RichText::new(&m.text).color(ESTOP_RED)
+                RichText::new(&shown).color(ESTOP_RED)
             } else {
-                RichText::new(&m.text)
+                RichText::new(&shown)
             }
         } else {
-            RichText::new(format!("{} ({:.0} s ago)", m.text, age)).weak()
+            RichText::new(format!("{shown} ({age:.0} s ago)")).weak()
         };
         ui.add(eframe::egui::Label::new(text).truncate())
-            .on_hover_text(&m.text);
+            .on_hover_text(&shown);
     }
 }
 
@@ -395,6 +417,33 @@ mod tests {
                 .is_none()
         );
         assert!(h.query_by_label_contains("running").is_some());
+    }
+
+    #[test]
+    fn the_same_message_again_is_counted_not_repeated() {
+        let mut s = line(LiveSnapshot::default());
+        s.push("M1 disturbance set", false);
+        s.push("M1 disturbance set", false);
+        s.push("M1 disturbance set", true);
+        s.push("M2 disturbance set", false);
+        s.push("M2 disturbance set", false);
+        let m: Vec<(String, bool, u32)> = s
+            .messages()
+            .map(|m| (m.text.clone(), m.error, m.count))
+            .collect();
+        assert_eq!(
+            m,
+            vec![
+                ("M1 disturbance set".to_string(), false, 2),
+                ("M1 disturbance set".to_string(), true, 1),
+                ("M2 disturbance set".to_string(), false, 2),
+            ]
+        );
+        let mut h = Harness::builder()
+            .with_size([700.0, 40.0])
+            .build_ui_state(|ui, s: &mut StatusLine| s.ui(ui), s);
+        h.run_steps(2);
+        assert!(h.query_by_label("M2 disturbance set (×2)").is_some());
     }
 
     #[test]

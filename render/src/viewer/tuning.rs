@@ -146,8 +146,8 @@ fn in_range(v: f64, range: &RangeInclusive<f64>) -> bool {
 }
 
 /// Takes what a number editor did: `edited` is what the widget holds now, `v` the panel's copy.
-/// A drag moves `v` (kept inside `range`) and commits when it ends; a typed value inside `range`
-/// commits, one outside is refused (and `v` kept).
+/// A drag (from the press on) moves `v` (kept inside `range`) and commits once, when it ends; a
+/// typed value inside `range` commits, one outside is refused (and `v` kept).
 fn take(
     r: &Response,
     v: &mut f64,
@@ -157,7 +157,10 @@ fn take(
     out: &mut Edits,
 ) {
     let (lo, hi) = (*range.start(), *range.end());
-    if r.dragged() {
+    // A pointer held on the editor is a gesture in progress, dragged or not yet: the value moves
+    // and nothing is sent until the gesture ends (one command per drag, not one on the press
+    // and another on the release).
+    if r.dragged() || r.is_pointer_button_down_on() {
         if r.changed() {
             *v = edited.clamp(lo, hi);
             out.moved = true;
@@ -393,6 +396,10 @@ impl TuningPanel {
         let params = self.tuning.law.params();
         let (output, own): (Vec<&Param>, Vec<&Param>) =
             params.iter().partition(|p| p.group == ParamGroup::Output);
+        // Signals (an open loop's voltages) are editors of several rows: below the grid.
+        let (signals, own): (Vec<&Param>, Vec<&Param>) = own
+            .into_iter()
+            .partition(|p| matches!(p.value, ParamValue::Signal(_)));
         let mut changes: Vec<RowChange> = Vec::new();
         egui::Grid::new("law params")
             .num_columns(2)
@@ -404,6 +411,7 @@ impl TuningPanel {
                 }
                 changes.extend(own.iter().filter_map(|p| param_row(ui, p)));
             });
+        changes.extend(signals.iter().filter_map(|p| param_row(ui, p)));
         // The rail and conditioning, common to the laws that have them.
         if !output.is_empty() {
             egui::Grid::new("law common")
@@ -445,22 +453,23 @@ impl TuningPanel {
     fn reference_ui(&mut self, ui: &mut Ui) {
         let mut commits = Vec::new();
         let mut refused = Vec::new();
-        egui::Grid::new("references")
-            .num_columns(2)
-            .spacing([8.0, 4.0])
-            .show(ui, |ui| {
-                for axis in 0..AXES {
-                    let l = ui.label(format!("M{} [mm]", axis + 1));
-                    let sig = &mut self.tuning.reference[axis];
-                    let mut out = Edits::default();
-                    signal_editor(ui, ("ref", axis), l.id, sig, 1e3, "mm", &mut out);
-                    ui.end_row();
-                    if out.commit {
-                        commits.push((axis, sig.clone()));
-                    }
-                    refused.append(&mut out.refused);
-                }
-            });
+        for axis in 0..AXES {
+            let sig = &mut self.tuning.reference[axis];
+            let mut out = Edits::default();
+            signal_editor(
+                ui,
+                ("ref", axis),
+                &format!("M{} [mm]", axis + 1),
+                sig,
+                1e3,
+                "mm",
+                &mut out,
+            );
+            if out.commit {
+                commits.push((axis, sig.clone()));
+            }
+            refused.append(&mut out.refused);
+        }
         self.refuse(refused);
         for (axis, signal) in commits {
             self.commit_reference(axis, signal);
@@ -477,22 +486,15 @@ impl TuningPanel {
         }
         let mut commits = Vec::new();
         let mut refused = Vec::new();
-        egui::Grid::new("disturbances")
-            .num_columns(2)
-            .spacing([8.0, 4.0])
-            .show(ui, |ui| {
-                for axis in 0..AXES {
-                    let l = ui.label(format!("Wheel {}", axis + 1));
-                    let d = &mut self.tuning.disturbance[axis];
-                    let mut out = Edits::default();
-                    disturbance_editor(ui, axis, l.id, d, &mut self.last_wheel_hz[axis], &mut out);
-                    ui.end_row();
-                    if out.commit {
-                        commits.push((axis, *d));
-                    }
-                    refused.append(&mut out.refused);
-                }
-            });
+        for axis in 0..AXES {
+            let d = &mut self.tuning.disturbance[axis];
+            let mut out = Edits::default();
+            disturbance_editor(ui, axis, d, &mut self.last_wheel_hz[axis], &mut out);
+            if out.commit {
+                commits.push((axis, *d));
+            }
+            refused.append(&mut out.refused);
+        }
         self.refuse(refused);
         for (axis, d) in commits {
             self.commit_disturbance(axis, d);
@@ -546,10 +548,9 @@ fn param_row(ui: &mut Ui, p: &Param) -> Option<RowChange> {
         }
         ParamValue::Signal(sig) => {
             let mut sig = sig.clone();
-            let l = ui.label(&label);
             let id = ("ol", p.key.axis.unwrap_or(0));
-            signal_editor(ui, id, l.id, &mut sig, factor, unit, &mut out);
-            ui.end_row();
+            // Drawn below the law's grid (`law_ui`): its fields take the panel's whole width.
+            signal_editor(ui, id, &label, &mut sig, factor, unit, &mut out);
             ParamValue::Signal(sig)
         }
     };
@@ -588,6 +589,18 @@ fn number(ui: &mut Ui, v: &mut f64, e: &Edit) -> Response {
     ui.add(s)
 }
 
+/// The width of a signal or disturbance field's label ("amplitude [mm]") [points].
+const FIELD_LABEL_PT: f32 = 104.0;
+
+/// The room a field's value box takes right of its rail, with the spacing ("600.000") [points].
+const FIELD_VALUE_PT: f32 = 72.0;
+
+/// The narrowest rail of a field; below it the panel scrolls sideways [points].
+const MIN_SLIDER_PT: f32 = 50.0;
+
+/// The widest rail of a field [points].
+const MAX_SLIDER_PT: f32 = 160.0;
+
 /// How a signal or disturbance field is shown.
 #[derive(Debug, Clone, Copy)]
 struct Field {
@@ -617,7 +630,13 @@ fn number_row(
     let mut shown = *v * scale;
     let mut edited = shown;
     let r = ui.horizontal(|ui| {
-        let l = ui.label(label);
+        let l = ui.add_sized(
+            [FIELD_LABEL_PT, ui.spacing().interact_size.y],
+            egui::Label::new(label).truncate(),
+        );
+        // The rail takes the room its value field leaves, so that the value is never cut.
+        ui.spacing_mut().slider_width =
+            (ui.available_width() - FIELD_VALUE_PT).clamp(MIN_SLIDER_PT, MAX_SLIDER_PT);
         ui.add(
             slider(&mut edited, range.clone())
                 .logarithmic(log)
@@ -696,7 +715,7 @@ fn signal_of_kind(kind: &str, from: &Signal, default_amp: f64) -> Signal {
 fn signal_editor(
     ui: &mut Ui,
     id: impl std::hash::Hash + std::fmt::Debug,
-    label: egui::Id,
+    label: &str,
     sig: &mut Signal,
     scale: f64,
     unit: &str,
@@ -704,16 +723,19 @@ fn signal_editor(
 ) {
     ui.vertical(|ui| {
         let mut kind = sig.kind();
-        egui::ComboBox::from_id_salt(id)
-            .selected_text(kind)
-            .width(90.0)
-            .show_ui(ui, |ui| {
-                for k in SIGNAL_KINDS {
-                    ui.selectable_value(&mut kind, k, k);
-                }
-            })
-            .response
-            .labelled_by(label);
+        ui.horizontal(|ui| {
+            let l = ui.label(label);
+            egui::ComboBox::from_id_salt(id)
+                .selected_text(kind)
+                .width(90.0)
+                .show_ui(ui, |ui| {
+                    for k in SIGNAL_KINDS {
+                        ui.selectable_value(&mut kind, k, k);
+                    }
+                })
+                .response
+                .labelled_by(l.id);
+        });
         if kind != sig.kind() {
             *sig = signal_of_kind(kind, sig, 5.0 / scale);
             out.commit = true;
@@ -819,13 +841,13 @@ fn disturbance_kind(d: &Disturbance) -> &'static str {
 fn disturbance_editor(
     ui: &mut Ui,
     axis: usize,
-    label: egui::Id,
     d: &mut Disturbance,
     last_hz: &mut f64,
     out: &mut Edits,
 ) {
     ui.vertical(|ui| {
         ui.horizontal(|ui| {
+            let label = ui.label(format!("Wheel {}", axis + 1)).id;
             let mut on = !matches!(d, Disturbance::Off);
             if ui
                 .checkbox(&mut on, "on")
@@ -1155,6 +1177,73 @@ mod tests {
             other => panic!("{other:?}"),
         }
         assert!(h.state().undo_stack().is_empty());
+    }
+
+    fn disturbances_sent(rx: &Receiver<LoopCommand>) -> Vec<(usize, Disturbance)> {
+        rx.try_iter()
+            .filter_map(|c| match c {
+                LoopCommand::SetDisturbance { axis, disturbance } => Some((axis, disturbance)),
+                _ => None,
+            })
+            .collect()
+    }
+
+    /// Issue 26 item 8: one wheel-speed drag logged two "M1 disturbance set". The press lands
+    /// away from the knob, so the value jumps on the press frame already: still one command,
+    /// sent on release, with the value released at.
+    #[test]
+    fn one_wheel_speed_drag_sends_one_disturbance_on_release() {
+        let (mut h, rx) = harness();
+        h.run_steps(2);
+        let rail = h.get_by_role_and_label(Role::Slider, "speed 1 [Hz]").rect();
+        let y = rail.center().y;
+        let at = |f: f32| egui::pos2(rail.left() + f * rail.width(), y);
+        h.hover_at(at(0.5));
+        h.run_steps(1);
+        h.drag_at(at(0.5));
+        h.run_steps(1);
+        let pressed = match h.state().tuning.disturbance[0] {
+            Disturbance::Wheel { speed_hz } => speed_hz,
+            other => panic!("{other:?}"),
+        };
+        assert!(
+            pressed > 8.0,
+            "the press moved the value from 6 Hz: {pressed}"
+        );
+        assert!(
+            disturbances_sent(&rx).is_empty(),
+            "nothing sent on the press"
+        );
+        for f in [0.55, 0.6, 0.65, 0.7] {
+            h.hover_at(at(f));
+            h.run_steps(1);
+        }
+        assert!(
+            disturbances_sent(&rx).is_empty(),
+            "nothing sent while dragged"
+        );
+        h.drop_at(at(0.7));
+        h.run_steps(3);
+        let sent = disturbances_sent(&rx);
+        let released = match h.state().tuning.disturbance[0] {
+            Disturbance::Wheel { speed_hz } => speed_hz,
+            other => panic!("{other:?}"),
+        };
+        assert!(released > pressed, "{released} after {pressed}");
+        assert_eq!(
+            sent,
+            vec![(0, Disturbance::Wheel { speed_hz: released })],
+            "one command, on release"
+        );
+        assert_eq!(h.state().undo_stack().len(), 1, "one undo step");
+        // A click on the rail (press and release, no move) sends once too.
+        h.hover_at(at(0.3));
+        h.run_steps(1);
+        h.drag_at(at(0.3));
+        h.run_steps(1);
+        h.drop_at(at(0.3));
+        h.run_steps(3);
+        assert_eq!(disturbances_sent(&rx).len(), 1, "one command per click");
     }
 
     #[test]
