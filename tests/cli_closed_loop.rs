@@ -67,6 +67,26 @@ fn closed_loop_identification_recovers_the_plant_poles_and_names_the_method() {
         s.contains("closed-loop output error (CLOE) with the scenario's fixed_rst law"),
         "{s}"
     );
+    // The closed-loop warning points at the CLOE fit beside it, not at a new open-loop run.
+    assert!(
+        s.contains("closed-loop data:") && s.contains("corrects for the loop"),
+        "{s}"
+    );
+    assert!(!s.contains("identify from an open-loop"), "{s}");
+    // The design's margins with their Monte Carlo spread, on screen and in the JSON report.
+    assert!(
+        s.contains("Margins of the paper's design") && s.contains("Monte Carlo"),
+        "{s}"
+    );
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(cl_out.with_extension("json")).unwrap())
+            .unwrap();
+    let dm = &report["uncertainty"]["margins"]["modulus_margin"];
+    assert!(
+        dm["sigma"].as_f64().is_some_and(|v| v > 0.0) && dm["nominal"].as_f64().is_some(),
+        "{report}"
+    );
+    assert_eq!(report["uncertainty"]["margin_design"]["draws"], 200);
     let truth = diagonal_poles(&ArxModel::from_toml_file(&model).unwrap(), TICK_S);
     let ls = diagonal_poles(&ArxModel::from_toml_file(&ls_out).unwrap(), TICK_S);
     let cloe = diagonal_poles(&ArxModel::from_toml_file(&cl_out).unwrap(), TICK_S);

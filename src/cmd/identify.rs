@@ -285,6 +285,7 @@ pub fn run(args: &IdentifyArgs) -> Result<()> {
             holdout: args.holdout,
             validate: vtrace.as_ref().zip(args.validate.as_deref()),
             orders: true,
+            closed_loop_method: args.closed_loop.is_some(),
         },
     )
     .with_context(|| format!("identifying from {}", args.data.display()))?;
@@ -376,8 +377,11 @@ pub fn run(args: &IdentifyArgs) -> Result<()> {
     }
     println!();
     println!("Model written to {}", out.display());
+    let unc = uncertainty(id);
     let json = out.with_extension("json");
-    std::fs::write(&json, report_json(&analysis, args).to_string() + "\n")
+    let mut report = report_json(&analysis, args);
+    report["uncertainty"] = serde_json::to_value(&unc).unwrap_or_default();
+    std::fs::write(&json, report.to_string() + "\n")
         .with_context(|| format!("writing {}", json.display()))?;
     println!("Report written to {}", json.display());
     if !args.no_plot {
@@ -515,18 +519,152 @@ pub fn run(args: &IdentifyArgs) -> Result<()> {
             p.freq_hz, p.abs, p.decay_per_s
         );
     }
-    let sig = sim::identify::uncertainty::pole_sigmas(&id.model, &id.theta_covariance);
+    print_uncertainty(&unc);
+    Ok(())
+}
+
+/// The paper's design (ζ 0.7, ωn 200 rad/s, d 2: `rig design`'s defaults), whose margins
+/// `rig identify` reports with their spread.
+const MARGIN_DESIGN: (f64, f64, usize) = (0.7, 200.0, 2);
+/// Monte Carlo draws of θ for the margins' spread (seeded: the report is reproducible).
+const MARGIN_DRAWS: usize = 200;
+
+/// σ's of what the fit says: the modes (first-order), the FRF at each mode (first-order), the
+/// paper design's margins (Monte Carlo over θ); docs/identification.md §3.
+#[derive(serde::Serialize)]
+struct Uncertainty {
+    modes: Vec<sim::identify::uncertainty::PoleSigma>,
+    /// |G_ij| [dB re 1 mm/V] and its σ at each mode's frequency, row-major per path.
+    frf_at_modes: Vec<FrfPoint>,
+    margin_design: MarginDesign,
+    margins: Option<sim::identify::uncertainty::MarginSpread>,
+}
+
+#[derive(serde::Serialize)]
+struct FrfPoint {
+    f_hz: f64,
+    magnitude_db: [[f64; 2]; 2],
+    sigma_db: [[f64; 2]; 2],
+}
+
+#[derive(serde::Serialize)]
+struct MarginDesign {
+    zeta: f64,
+    wn_rad_per_s: f64,
+    d: usize,
+    draws: usize,
+}
+
+fn uncertainty(id: &sim::identify::Identified) -> Uncertainty {
+    use sim::identify::uncertainty::{arx_frf, frf_sigma_db, margin_spread, pole_sigmas};
+    let modes = pole_sigmas(&id.model, &id.theta_covariance);
+    let frf_at_modes = modes
+        .iter()
+        .filter(|p| p.freq_hz > 0.0 && p.freq_hz < id.model.sample_rate_hz() / 2.0)
+        .filter_map(|p| {
+            let g = arx_frf(&id.model, p.freq_hz)?;
+            let s = frf_sigma_db(&id.model, &id.theta_covariance, p.freq_hz)?;
+            (g.nrows() == 2 && s.nrows() == 2).then(|| FrfPoint {
+                f_hz: p.freq_hz,
+                magnitude_db: [0, 1]
+                    .map(|i| [0, 1].map(|j| 20.0 * g[(i, j)].norm().max(1e-300).log10())),
+                sigma_db: [0, 1].map(|i| [0, 1].map(|j| s[(i, j)])),
+            })
+        })
+        .collect();
+    let (zeta, wn, d) = MARGIN_DESIGN;
+    let spec = controller::design::DesignSpec {
+        poles: vec![
+            controller::design::AxisPoles {
+                zeta,
+                wn_rad_per_s: wn,
+            };
+            id.model.outputs()
+        ],
+        d,
+        dt_s: 1.0 / id.model.sample_rate_hz(),
+        condition_limit: controller::design::DEFAULT_CONDITION_LIMIT,
+    };
+    Uncertainty {
+        modes,
+        frf_at_modes,
+        margin_design: MarginDesign {
+            zeta,
+            wn_rad_per_s: wn,
+            d,
+            draws: MARGIN_DRAWS,
+        },
+        margins: margin_spread(&id.model, &id.theta_covariance, &spec, MARGIN_DRAWS, 1),
+    }
+}
+
+fn print_uncertainty(u: &Uncertainty) {
     println!(
         "\nModes with 1σ (first-order propagation of θ's LS covariance; valid for white equation \
          errors in open loop, see docs/identification.md §3):"
     );
-    for p in &sig {
+    for p in &u.modes {
         println!(
             "  f {:8.4} ± {:.4} Hz   ζ {:.4} ± {:.4}",
             p.freq_hz, p.sigma_freq_hz, p.damping, p.sigma_damping
         );
     }
-    Ok(())
+    if !u.frf_at_modes.is_empty() {
+        println!("\nFrequency response at each mode, |G| ± 1σ [dB re 1 mm/V] (first-order):");
+        println!(
+            "  {:>9}  {:>17} {:>17} {:>17} {:>17}",
+            "f [Hz]", "G11", "G12", "G21", "G22"
+        );
+        for p in &u.frf_at_modes {
+            let cell = |i: usize, j: usize| {
+                format!("{:+.2} ± {:.2}", p.magnitude_db[i][j], p.sigma_db[i][j])
+            };
+            println!(
+                "  {:>9.4}  {:>17} {:>17} {:>17} {:>17}",
+                p.f_hz,
+                cell(0, 0),
+                cell(0, 1),
+                cell(1, 0),
+                cell(1, 1)
+            );
+        }
+    }
+    let md = &u.margin_design;
+    let Some(m) = &u.margins else {
+        println!(
+            "\nMargins of the paper's design (ζ {}, ωn {} rad/s, d {}) on this model: the design \
+             failed (see `rig design --model`)",
+            md.zeta, md.wn_rad_per_s, md.d
+        );
+        return;
+    };
+    println!(
+        "\nMargins of the paper's design (ζ {}, ωn {} rad/s, d {}) made from this model, with \
+         their spread over {} Monte Carlo draws of θ (each draw designed and analysed anew; \
+         mean ± σ, 5–95 %):",
+        md.zeta, md.wn_rad_per_s, md.d, m.draws
+    );
+    let line = |name: &str, s: &Option<sim::identify::uncertainty::Spread>, unit: &str| match s {
+        Some(s) => println!(
+            "  {name:<26} {:8.3}{unit}   draws {:8.3} ± {:.3}   [{:.3}, {:.3}]",
+            s.nominal, s.mean, s.sigma, s.p05, s.p95
+        ),
+        None => println!("  {name:<26} n/a"),
+    };
+    line("modulus margin ΔM", &m.modulus_margin, "");
+    line("max |S| [dB]", &m.max_sensitivity_db, "");
+    for (i, d) in m.delay_margin_samples.iter().enumerate() {
+        line(&format!("delay margin y{} [samples]", i + 1), d, "");
+    }
+    println!(
+        "  the design made from θ̂ keeps the loop stable on {:.1} % of the draws{}",
+        100.0 * m.nominal_design_stable_fraction,
+        if m.failed_draws > 0 {
+            format!(" ({} draws' own designs failed)", m.failed_draws)
+        } else {
+            String::new()
+        }
+    );
 }
 
 /// `line` wrapped at `width` characters, continuation lines indented 4 past its own indent.

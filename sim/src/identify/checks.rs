@@ -58,8 +58,13 @@ pub struct Warning {
 }
 
 /// The closed-loop warning: from the residuals' correlation with future inputs, and `law_seen`,
-/// what the trace's law columns say (from [`law_columns`]).
-pub fn closed_loop(test: &ResidualTest, law_seen: Option<String>) -> Option<Warning> {
+/// what the trace's law columns say (from [`law_columns`]). `corrected`: the caller fits with a
+/// closed-loop method (CLOE), so the advice is about the ARX fit beside it, not a new run.
+pub fn closed_loop(
+    test: &ResidualTest,
+    law_seen: Option<String>,
+    corrected: bool,
+) -> Option<Warning> {
     let feedback = test.feedback_seen();
     if !feedback && law_seen.is_none() {
         return None;
@@ -82,13 +87,23 @@ pub fn closed_loop(test: &ResidualTest, law_seen: Option<String>) -> Option<Warn
     }
     Some(Warning {
         kind: WarningKind::ClosedLoop,
-        text: format!(
-            "closed-loop data: {}. The input answers the output's noise, so least squares is \
-             biased and the fit can be poor however long the run; identify from an open-loop \
-             PRBS run (assets/scenarios/paper/01-identification.toml) or add an independent \
-             excitation to the reference",
-            seen.join("; ")
-        ),
+        text: if corrected {
+            format!(
+                "closed-loop data: {}. The input answers the output's noise, so the direct \
+                 least-squares (ARX) fit is biased; the closed-loop output-error fit (CLOE, \
+                 --closed-loop) corrects for the loop: read its figures, not the ARX ones",
+                seen.join("; ")
+            )
+        } else {
+            format!(
+                "closed-loop data: {}. The input answers the output's noise, so least squares \
+                 is biased and the fit can be poor however long the run; identify from an \
+                 open-loop PRBS run (assets/scenarios/paper/01-identification.toml), add an \
+                 independent excitation to the reference, or fit with --closed-loop SCENARIO \
+                 (CLOE, for a fixed law)",
+                seen.join("; ")
+            )
+        },
     })
 }
 
@@ -116,7 +131,11 @@ pub fn law_columns(r: [Option<&[f64]>; AXES], estimator: bool) -> Option<String>
         }
     }
     if estimator {
-        s.push("the trace has an adaptive law's estimator columns (a11 …)".into());
+        s.push(
+            "the trace has a model-based law's parameter columns (a11 …: a self-tuning or \
+                fixed RST loop)"
+                .into(),
+        );
     }
     (!s.is_empty()).then(|| s.join(", "))
 }

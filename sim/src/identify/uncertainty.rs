@@ -157,6 +157,196 @@ pub fn frf_sigma_db(model: &ArxModel, cov: &[DMatrix<f64>], f_hz: f64) -> Option
     Some(var.map(|v| v.max(0.0).sqrt()))
 }
 
+/// Mean, σ and the 5 % / 95 % quantiles of one figure over the Monte Carlo draws of
+/// [`margin_spread`], beside its value at θ̂.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Spread {
+    /// The figure at θ̂ (what `rig design --model` prints for the identified model).
+    pub nominal: f64,
+    /// Mean over the draws.
+    pub mean: f64,
+    /// Standard deviation over the draws.
+    pub sigma: f64,
+    /// 5 % quantile.
+    pub p05: f64,
+    /// 95 % quantile.
+    pub p95: f64,
+    /// Draws the figure exists for.
+    pub n: usize,
+}
+
+impl Spread {
+    fn of(nominal: f64, mut xs: Vec<f64>) -> Option<Spread> {
+        xs.retain(|x| x.is_finite());
+        if xs.len() < 2 {
+            return None;
+        }
+        xs.sort_by(f64::total_cmp);
+        let n = xs.len();
+        let mean = xs.iter().sum::<f64>() / n as f64;
+        let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
+        let q = |p: f64| xs[((p * (n - 1) as f64).round() as usize).min(n - 1)];
+        Some(Spread {
+            nominal,
+            mean,
+            sigma: var.sqrt(),
+            p05: q(0.05),
+            p95: q(0.95),
+            n,
+        })
+    }
+}
+
+/// The design's margins with their spread, by **Monte Carlo** over θ's distribution
+/// (θᵢ ~ N(θ̂ᵢ, Cov θᵢ) per output row, rows independent as in [`pole_sigmas`]; a ChaCha8 stream
+/// of `seed`, so a report is reproducible). Monte Carlo rather than first-order propagation:
+/// a margin is a minimum over frequency of a function of a pole-placement solve, whose
+/// gradient jumps where the worst frequency moves.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct MarginSpread {
+    /// Draws made.
+    pub draws: usize,
+    /// The modulus margin ΔM = 1 / max σ_max(S) of the design made from each draw, on that draw.
+    pub modulus_margin: Option<Spread>,
+    /// max σ_max(S) [dB] of the same (the water bed's peak).
+    pub max_sensitivity_db: Option<Spread>,
+    /// Per loop (output i broken, the other closed): the delay margin [samples] of the same.
+    pub delay_margin_samples: Vec<Option<Spread>>,
+    /// The share of draws on which the controller designed from θ̂ (the one a user would run)
+    /// gives a stable closed loop (every root of det(A R + B_d S̃) inside the unit circle).
+    pub nominal_design_stable_fraction: f64,
+    /// Draws whose own design failed (a singular Sylvester matrix, a pole on the unit circle).
+    pub failed_draws: usize,
+}
+
+/// θ drawn from N(θ̂, Cov) row by row (`chol[i]` the lower Cholesky factor of row i's
+/// covariance).
+fn draw_theta(
+    theta: &DMatrix<f64>,
+    chol: &[DMatrix<f64>],
+    rng: &mut rand_chacha::ChaCha8Rng,
+) -> DMatrix<f64> {
+    use rand_distr::{Distribution, StandardNormal};
+    let mut t = theta.clone();
+    for (i, l) in chol.iter().enumerate().take(theta.nrows()) {
+        let z = nalgebra::DVector::<f64>::from_fn(l.ncols(), |_, _| StandardNormal.sample(rng));
+        let dz = l * z;
+        for j in 0..theta.ncols().min(dz.len()) {
+            t[(i, j)] += dz[j];
+        }
+    }
+    t
+}
+
+/// The lower Cholesky factor of a covariance, with a jitter of 10⁻¹² of its largest diagonal
+/// when it is only semi-definite.
+fn cholesky_lower(c: &DMatrix<f64>) -> DMatrix<f64> {
+    let scale = c
+        .diagonal()
+        .iter()
+        .fold(0.0f64, |a, &b| a.max(b))
+        .max(1e-300);
+    let mut jitter = 0.0;
+    for _ in 0..6 {
+        let m = c + DMatrix::<f64>::identity(c.nrows(), c.ncols()) * jitter;
+        if let Some(ch) = nalgebra::Cholesky::new(m) {
+            return ch.l();
+        }
+        jitter = if jitter == 0.0 {
+            1e-12 * scale
+        } else {
+            jitter * 100.0
+        };
+    }
+    // Not even close to positive definite: the diagonal's σ's alone.
+    DMatrix::from_diagonal(&c.diagonal().map(|v| v.max(0.0).sqrt()))
+}
+
+/// ΔM, max σ_max(S) [dB] and each loop's delay margin [samples] of the design of `spec` made
+/// from `model`, on `model`; `None` when the design or its analysis fails.
+fn own_margins(
+    model: &ArxModel,
+    spec: &controller::design::DesignSpec,
+    grid: &[f64],
+) -> Option<(controller::design::DesignReport, f64, f64, Vec<Option<f64>>)> {
+    let report = controller::design::design(model, spec).ok()?;
+    let la = controller::freq::analyse_loop(model, &report.rst, spec.d, grid).ok()?;
+    let dm = la.modulus_margin;
+    let peak_db = -20.0 * dm.log10();
+    let delays = la
+        .loops
+        .iter()
+        .map(|l| l.delay_margin_s.map(|s| s / spec.dt_s))
+        .collect();
+    Some((report, dm, peak_db, delays))
+}
+
+/// The margins of the design of `spec` made from the identified `model`, with their spread over
+/// `draws` Monte Carlo draws of θ ([`MarginSpread`]); `cov[i]` is the covariance of θ's row i.
+/// `None` when the nominal design itself fails.
+pub fn margin_spread(
+    model: &ArxModel,
+    cov: &[DMatrix<f64>],
+    spec: &controller::design::DesignSpec,
+    draws: usize,
+    seed: u64,
+) -> Option<MarginSpread> {
+    use rand::SeedableRng;
+    let grid = controller::freq::log_grid(
+        controller::freq::F_MIN_HZ,
+        model.sample_rate_hz(),
+        controller::freq::POINTS_PER_DECADE,
+    );
+    let (nominal, dm0, peak0, delay0) = own_margins(model, spec, &grid)?;
+    let chol: Vec<DMatrix<f64>> = cov.iter().map(cholesky_lower).collect();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let loops = delay0.len();
+    let (mut dms, mut peaks) = (Vec::with_capacity(draws), Vec::with_capacity(draws));
+    let mut delays = vec![Vec::with_capacity(draws); loops];
+    let (mut stable, mut failed) = (0usize, 0usize);
+    for _ in 0..draws {
+        let mut m = model.clone();
+        if m.set_theta(draw_theta(model.theta(), &chol, &mut rng))
+            .is_err()
+        {
+            failed += 1;
+            continue;
+        }
+        let on_draw = controller::design::analyse(&m, spec, nominal.rst.clone());
+        if !on_draw.closed_loop_poles.is_empty()
+            && on_draw.closed_loop_poles.iter().all(|z| z.norm() < 1.0)
+        {
+            stable += 1;
+        }
+        match own_margins(&m, spec, &grid) {
+            Some((_, dm, peak, d)) => {
+                dms.push(dm);
+                peaks.push(peak);
+                for (k, v) in d.into_iter().enumerate().take(loops) {
+                    delays[k].push(v.unwrap_or(f64::NAN));
+                }
+            }
+            None => failed += 1,
+        }
+    }
+    Some(MarginSpread {
+        draws,
+        modulus_margin: Spread::of(dm0, dms),
+        max_sensitivity_db: Spread::of(peak0, peaks),
+        delay_margin_samples: delays
+            .into_iter()
+            .zip(delay0)
+            .map(|(xs, d0)| Spread::of(d0.unwrap_or(f64::NAN), xs))
+            .collect(),
+        nominal_design_stable_fraction: if draws > 0 {
+            stable as f64 / draws as f64
+        } else {
+            0.0
+        },
+        failed_draws: failed,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -255,5 +445,95 @@ mod tests {
         let (a, b) = (sig_at(2000), sig_at(8000));
         // σ ∝ 1/√N: four times the data, about half the σ.
         assert!(b < 0.7 * a && b > 0.3 * a, "{a} {b}");
+    }
+
+    /// Table 1's design (ζ 0.9, ωn 100 rad/s: a design that is stable on Table 1) as the figure
+    /// under test.
+    fn test_spec() -> controller::design::DesignSpec {
+        controller::design::DesignSpec {
+            poles: vec![
+                controller::design::AxisPoles {
+                    zeta: 0.9,
+                    wn_rad_per_s: 100.0,
+                };
+                2
+            ],
+            d: 2,
+            dt_s: 0.0025,
+            condition_limit: controller::design::DEFAULT_CONDITION_LIMIT,
+        }
+    }
+
+    /// The Monte Carlo σ of the design's modulus margin is calibrated: over 40 noise seeds the
+    /// true ΔM (the design made from Table 1 itself, on Table 1) lies within ±3σ of the
+    /// identified model's ΔM nearly always and within ±1σ about two times in three; the
+    /// nominal design is stable on (nearly) every draw for this well-damped design; and the
+    /// same seed gives the same report.
+    #[test]
+    fn margin_sigmas_are_calibrated_over_noise_seeds() {
+        let spec = test_spec();
+        let truth = table1();
+        let grid = controller::freq::log_grid(
+            controller::freq::F_MIN_HZ,
+            400.0,
+            controller::freq::POINTS_PER_DECADE,
+        );
+        let (_, dm_true, _, _) = own_margins(&truth, &spec, &grid).unwrap();
+        let (mut in1, mut in3, runs) = (0, 0, 40);
+        for seed in 100..100 + runs {
+            let (y, u) = noisy_run(seed, 4000, 0.02);
+            let id = identify([&y[0], &y[1]], [&u[0], &u[1]], None, 2, 2, 0.0025, 0).unwrap();
+            let ms = margin_spread(&id.model, &id.theta_covariance, &spec, 60, 1).unwrap();
+            let dm = ms.modulus_margin.unwrap();
+            assert!(dm.sigma > 0.0 && dm.sigma.is_finite(), "{dm:?}");
+            assert!(ms.nominal_design_stable_fraction >= 0.95, "{ms:?}");
+            if (dm.nominal - dm_true).abs() <= dm.sigma {
+                in1 += 1;
+            }
+            if (dm.nominal - dm_true).abs() <= 3.0 * dm.sigma {
+                in3 += 1;
+            }
+        }
+        println!("ΔM true {dm_true:.4}: {in1}/{runs} inside 1σ, {in3}/{runs} inside 3σ");
+        assert!((18..=36).contains(&in1), "inside 1σ: {in1} of {runs}");
+        assert!(in3 >= runs - 2, "inside 3σ: {in3} of {runs}");
+        // Reproducible: the same draws for the same seed.
+        let (y, u) = noisy_run(5, 4000, 0.02);
+        let id = identify([&y[0], &y[1]], [&u[0], &u[1]], None, 2, 2, 0.0025, 0).unwrap();
+        let a = margin_spread(&id.model, &id.theta_covariance, &spec, 30, 9).unwrap();
+        let b = margin_spread(&id.model, &id.theta_covariance, &spec, 30, 9).unwrap();
+        assert_eq!(a, b);
+    }
+
+    /// The first-order FRF σ agrees with a Monte Carlo over θ's distribution (an independent
+    /// estimate of the same spread) to within 25 % on every path at the first mode.
+    #[test]
+    fn frf_sigma_matches_a_monte_carlo_over_theta() {
+        use rand::SeedableRng;
+        let (y, u) = noisy_run(11, 4000, 0.02);
+        let id = identify([&y[0], &y[1]], [&u[0], &u[1]], None, 2, 2, 0.0025, 0).unwrap();
+        let f = 3.0;
+        let lin = frf_sigma_db(&id.model, &id.theta_covariance, f).unwrap();
+        let chol: Vec<DMatrix<f64>> = id.theta_covariance.iter().map(cholesky_lower).collect();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
+        let n = 2000;
+        let mut acc = vec![Vec::with_capacity(n); 4];
+        for _ in 0..n {
+            let mut m = id.model.clone();
+            m.set_theta(draw_theta(id.model.theta(), &chol, &mut rng))
+                .unwrap();
+            let g = arx_frf(&m, f).unwrap();
+            for p in 0..4 {
+                acc[p].push(20.0 * g[(p / 2, p % 2)].norm().log10());
+            }
+        }
+        for p in 0..4 {
+            let mc = Spread::of(0.0, acc[p].clone()).unwrap().sigma;
+            let fo = lin[(p / 2, p % 2)];
+            assert!(
+                (fo / mc - 1.0).abs() < 0.25,
+                "path {p}: first order {fo} dB, MC {mc} dB"
+            );
+        }
     }
 }

@@ -71,6 +71,9 @@ pub struct Options<'a> {
     pub validate: Option<(&'a TraceReader, &'a std::path::Path)>,
     /// Compute the order and delay table (48 fits).
     pub orders: bool,
+    /// The caller corrects for the loop itself (`rig identify --closed-loop`, CLOE): the
+    /// closed-loop warning then says so instead of asking for an open-loop run.
+    pub closed_loop_method: bool,
 }
 
 /// Everything `rig identify` reports.
@@ -211,7 +214,7 @@ pub fn analyse_trace(trace: &TraceReader, opts: &Options) -> Result<Analysis, Id
     let r_cols = [trace.column("r1_m"), trace.column("r2_m")]
         .map(|c| c.map(|c| &c[skip.min(c.len())..split.min(c.len())]));
     let law = checks::law_columns(r_cols, trace.column("a11").is_some());
-    warnings.extend(checks::closed_loop(&est_res, law));
+    warnings.extend(checks::closed_loop(&est_res, law, opts.closed_loop_method));
     warnings.extend(excitation);
     warnings.extend(checks::saturation(&est));
     let missing: u64 = ticks
