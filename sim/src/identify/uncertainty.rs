@@ -302,7 +302,7 @@ pub fn margin_spread(
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     let loops = delay0.len();
     let (mut dms, mut peaks) = (Vec::with_capacity(draws), Vec::with_capacity(draws));
-    let mut delays = vec![Vec::with_capacity(draws); loops];
+    let mut delays: Vec<Vec<f64>> = (0..loops).map(|_| Vec::with_capacity(draws)).collect();
     let (mut stable, mut failed) = (0usize, 0usize);
     for _ in 0..draws {
         let mut m = model.clone();
@@ -517,7 +517,7 @@ mod tests {
         let chol: Vec<DMatrix<f64>> = id.theta_covariance.iter().map(cholesky_lower).collect();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
         let n = 2000;
-        let mut acc = vec![Vec::with_capacity(n); 4];
+        let mut acc: Vec<Vec<f64>> = (0..4).map(|_| Vec::with_capacity(n)).collect();
         for _ in 0..n {
             let mut m = id.model.clone();
             m.set_theta(draw_theta(id.model.theta(), &chol, &mut rng))
