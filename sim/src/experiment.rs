@@ -199,6 +199,17 @@ pub struct Columns {
     pub rejection: crate::rejection_metrics::RejectionColumns,
 }
 
+impl Columns {
+    /// The times, true positions and wheel angles the attenuation metrics read.
+    pub fn tone_positions(&self) -> crate::rejection_metrics::TonePositions<'_> {
+        crate::rejection_metrics::TonePositions {
+            t_s: &self.t_s,
+            x_true_m: [&self.x_true_m[0], &self.x_true_m[1]],
+            wheel_rad: [&self.wheel_rad[0], &self.wheel_rad[1]],
+        }
+    }
+}
+
 impl Recorder for Columns {
     fn record(&mut self, rec: &TickRecord<'_>) -> Result<(), RecordError> {
         self.tick.push(rec.sample.tick);
@@ -537,8 +548,8 @@ pub fn run(loaded: &LoadedScenario, opts: RunOptions<'_>) -> Result<RunOutput, R
         // the improved set keep the metrics their documents record).
         if sc.law.rejection().is_some() {
             metrics.extend(crate::rejection_metrics::attenuation_metrics(
-                &cols,
-                &bcols,
+                &cols.tone_positions(),
+                &bcols.tone_positions(),
                 sc.metrics.window,
                 &[sc.plant.disturbance.m1, sc.plant.disturbance.m2],
                 [

@@ -22,8 +22,16 @@
 //! * `m{i}.attenuation_min_2s_db`: the smallest attenuation over the window's consecutive 2 s
 //!   windows (runs with a window of at least 4 s);
 //! * `m{i}.rejection_transient_s` (wheel i on a speed step): the time from the step until every
-//!   0.5 s window (sliding by 0.125 s, measured at its end) is within 3 dB of the attenuation over
-//!   the settled tail (the last 40 % of the time after the step).
+//!   0.5 s window (sliding by 0.125 s, measured at its end) is within 3 dB of the settled
+//!   attenuation, where the settled attenuation is the one over the tail (the last 40 % of the
+//!   time after the step) **but at most the one-count level 20·log10(A/q)** of the new speed (A
+//!   the uncontrolled tone over the tail, q the encoder count). Below one count the loop has no
+//!   information: the residual there wanders by ±10 dB from one 0.5 s window to the next with the
+//!   quantisation (scenario 02 at 9 Hz: M2 between 3 and 50 µm for the whole tail, with the law
+//!   and with a fixed RST alike), so "within 3 dB" of a figure beyond it measures quantisation,
+//!   not the transient. The cap is the issue's own convention where the encoder binds (targets
+//!   within 6 dB of the half-count floor 20·log10(A/(q/2)), that is at the one-count level);
+//!   `m{i}.rejection_transient_strict_s` is the same time against the uncapped tail figure.
 //!
 //! And from the law's own report (`[law.rejection]`): `m{i}.tone_hz` and `m{i}.im_gain` at the
 //! run's end, `rejection.max_amplification_db`, `rejection.min_modulus_margin` and
@@ -31,11 +39,10 @@
 //! second), and `rejection.max_input_sensitivity_db`.
 
 use crate::config::Disturbance;
-use crate::experiment::{Columns, Metrics};
 use controller::control_loop::TickRecord;
 use controller::io::AXES;
 use controller::law::LawDiagnostics;
-use controller::metrics::Window;
+use controller::metrics::{Metrics, Window};
 use nalgebra::{Matrix3, Vector3};
 
 /// One analysis of the design in force: (t [s], max amplification [dB], ΔM, delay margin
@@ -87,6 +94,18 @@ impl RejectionColumns {
     }
 }
 
+/// What the attenuation metrics read of a run: the sample times, true positions and wheel angles
+/// (borrowed from the experiment's columns, which depend on this module, not the other way).
+#[derive(Clone, Copy, Debug)]
+pub struct TonePositions<'a> {
+    /// Sample times [s].
+    pub t_s: &'a [f64],
+    /// True positions [m] per mass.
+    pub x_true_m: [&'a [f64]; AXES],
+    /// The wheels' angles [rad].
+    pub wheel_rad: [&'a [f64]; AXES],
+}
+
 /// The amplitude of the component of `x` at the angle `theta` (module docs); `None` with fewer
 /// than 3 finite samples or a singular fit (a wheel standing still).
 pub fn tone_amplitude(x: &[f64], theta: &[f64]) -> Option<f64> {
@@ -135,8 +154,8 @@ pub fn tone_wheel(i: usize, disturbances: &[Disturbance; AXES]) -> Option<usize>
 }
 
 fn attenuation(
-    ctl: &Columns,
-    base: &Columns,
+    ctl: &TonePositions<'_>,
+    base: &TonePositions<'_>,
     i: usize,
     w: usize,
     lo_s: f64,
@@ -146,8 +165,8 @@ fn attenuation(
         start_s: lo_s,
         end_s: Some(hi_s),
     };
-    let rc = win.range(&ctl.t_s);
-    let rb = win.range(&base.t_s);
+    let rc = win.range(ctl.t_s);
+    let rb = win.range(base.t_s);
     let ac = tone_amplitude(&ctl.x_true_m[i][rc.clone()], &ctl.wheel_rad[w][rc])?;
     let ab = tone_amplitude(&base.x_true_m[i][rb.clone()], &base.wheel_rad[w][rb])?;
     (ac > 0.0).then(|| (20.0 * (ab / ac).log10(), ac, ab))
@@ -156,8 +175,8 @@ fn attenuation(
 /// The attenuation metrics of a run `ctl` against its uncontrolled baseline `base` (module docs),
 /// with the encoder counts `q_m` [m] per axis.
 pub fn attenuation_metrics(
-    ctl: &Columns,
-    base: &Columns,
+    ctl: &TonePositions<'_>,
+    base: &TonePositions<'_>,
     window: Window,
     disturbances: &[Disturbance; AXES],
     q_m: [f64; AXES],
@@ -192,24 +211,30 @@ pub fn attenuation_metrics(
                 m.insert(k("attenuation_min_2s_db"), worst);
             }
         }
-        if let Disturbance::WheelStep { at_s, .. } = disturbances[w]
-            && let Some(tr) = transient_s(ctl, base, i, w, at_s, end)
-        {
-            m.insert(k("rejection_transient_s"), tr);
+        if let Disturbance::WheelStep { at_s, .. } = disturbances[w] {
+            if let Some(tr) = transient_s(ctl, base, i, w, at_s, end, q_m[i]) {
+                m.insert(k("rejection_transient_s"), tr);
+            }
+            if let Some(tr) = transient_s(ctl, base, i, w, at_s, end, 0.0) {
+                m.insert(k("rejection_transient_strict_s"), tr);
+            }
         }
     }
     m
 }
 
-/// The transient after a speed step at `at_s` (module docs); `None` when the run ends too soon
-/// after the step (under 4 s).
+/// The transient after a speed step at `at_s` (module docs), with the settled figure capped at
+/// the one-count level of the encoder count `q_m` [m] (0: uncapped, the strict figure); `None`
+/// when the run ends too soon after the step (under 4 s) or never settles.
+#[allow(clippy::too_many_arguments)]
 fn transient_s(
-    ctl: &Columns,
-    base: &Columns,
+    ctl: &TonePositions<'_>,
+    base: &TonePositions<'_>,
     i: usize,
     w: usize,
     at_s: f64,
     end_s: f64,
+    q_m: f64,
 ) -> Option<f64> {
     const LEN_S: f64 = 0.5;
     const STEP_S: f64 = 0.125;
@@ -217,7 +242,12 @@ fn transient_s(
         return None;
     }
     let tail = end_s - 0.4 * (end_s - at_s);
-    let (fin, _, _) = attenuation(ctl, base, i, w, tail, end_s)?;
+    let (tail_db, _, ab) = attenuation(ctl, base, i, w, tail, end_s)?;
+    let fin = if q_m > 0.0 {
+        tail_db.min(20.0 * (ab / q_m).log10())
+    } else {
+        tail_db
+    };
     let mut windows = Vec::new();
     let mut t = at_s;
     while t + LEN_S <= end_s {
@@ -300,5 +330,69 @@ mod tests {
         let amp = tone_amplitude(&x, &a).unwrap();
         assert!((amp - 1.5e-3).abs() < 2e-5, "{amp}");
         assert!(tone_amplitude(&x, &vec![0.3; n]).is_none());
+    }
+
+    /// A 6 → 9 Hz step at 10 s; the controlled residual decays as 0.3·A·e^{−(t−10)/τ} on top of
+    /// a floor of 10⁻⁴·A, with τ = 0.25 s, and the encoder count q = A/100 (one count at 40 dB).
+    /// Analytically: the capped settled figure is 40 dB, so the residual must reach
+    /// A·10^(−37/20) = 0.0141·A; a 0.5 s window's mean of the decay, 0.1297·A·e^{−t₀/τ}, gets there
+    /// for t₀ ≥ 0.558 s, that is the window [0.625, 1.125] s on the 0.125 s grid: 1.125 s. The
+    /// strict figure (80 dB, the 10⁻⁴ floor) needs e^{−t₀/τ} ≤ 3.2·10⁻⁴: t₀ ≈ 2.0 s, 2.5 s.
+    #[test]
+    fn the_transient_is_the_analytic_decay_time_to_the_one_count_level() {
+        let (n, dt, at, tau, a) = (8000, 0.0025, 10.0, 0.25, 1e-3);
+        let (mut t_s, mut th, mut xb, mut xc) = (vec![], vec![], vec![], vec![]);
+        let mut angle = 0.0;
+        for k in 0..n {
+            let t = k as f64 * dt;
+            angle += 2.0 * PI * if t < at { 6.0 } else { 9.0 } * dt;
+            let r = if t < at {
+                1e-4
+            } else {
+                0.3 * (-(t - at) / tau).exp() + 1e-4
+            };
+            t_s.push(t);
+            th.push(angle);
+            xb.push(a * angle.cos());
+            xc.push(r * a * (angle + 0.7).cos());
+        }
+        let ctl = TonePositions {
+            t_s: &t_s,
+            x_true_m: [&xc, &xc],
+            wheel_rad: [&th, &th],
+        };
+        let base = TonePositions {
+            t_s: &t_s,
+            x_true_m: [&xb, &xb],
+            wheel_rad: [&th, &th],
+        };
+        let step = Disturbance::WheelStep {
+            speed_hz: 6.0,
+            to_hz: 9.0,
+            at_s: at,
+        };
+        let m = attenuation_metrics(
+            &ctl,
+            &base,
+            Window {
+                start_s: 5.0,
+                end_s: None,
+            },
+            &[step, step],
+            [a / 100.0; AXES],
+        );
+        let tr = m["m1.rejection_transient_s"];
+        assert!(
+            (tr - 1.125).abs() <= 0.125 + 1e-9,
+            "capped transient {tr} s"
+        );
+        let strict = m["m1.rejection_transient_strict_s"];
+        assert!(
+            (strict - 2.5).abs() <= 0.25 + 1e-9,
+            "strict transient {strict} s"
+        );
+        // The attenuation over the tail is the 80 dB of the floor.
+        let (db, _, _) = attenuation(&ctl, &base, 0, 0, 16.0, 20.0).unwrap();
+        assert!((db - 80.0).abs() < 0.1, "{db}");
     }
 }

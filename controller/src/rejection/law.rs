@@ -14,7 +14,8 @@
 //! **Safety.** A tone enters only when its tracker finds it inside the band (not at its edge),
 //! strong and large enough; a section whose tone has gone fades to zero (and holds its last
 //! frequency while it does, instead of following a tracker that is chasing noise). Two outputs
-//! whose tones are closer than `merge_hz` share one section: the second one fades out.
+//! whose tones are closer than `merge_hz` share one section, led by the output whose tracker holds
+//! the tone better (a second on end, [`LEAD_PERSIST_S`]): the other one fades out.
 //!
 //! **With the plant estimator.** The tracker forgets in a quarter second; the constant-trace
 //! estimator's θ moves over tens of seconds, and the observer and Q follow it at each tick. With
@@ -54,6 +55,13 @@ pub struct RejectionDiagnostics {
     pub u_q_v: Axes,
 }
 
+/// How much stronger (tone share, 0..1) a merged output's tone must be than its leader's, for
+/// [`LEAD_PERSIST_S`] on end, to take the shared section over.
+pub const LEAD_MARGIN: f64 = 0.05;
+/// How long a merged output's tone must stay the stronger to take the lead [s]: the lead follows
+/// the better tracker of a steady tone, not a transient's momentary strengths.
+pub const LEAD_PERSIST_S: f64 = 1.0;
+
 /// A pole-placement law with the tones' internal model (module docs).
 pub struct Rejecting {
     base: Box<dyn ControlLaw>,
@@ -73,6 +81,14 @@ pub struct Rejecting {
     x: Vec<[[f64; 2]; 2]>,
     target: Vec<f64>,
     merged: Vec<bool>,
+    /// The section a merged section follows.
+    leader: Vec<usize>,
+    /// When section t last led a merged pair (a counter), so a pair that parts and meets again
+    /// keeps its leader.
+    last_lead: Vec<u64>,
+    lead_count: u64,
+    /// Ticks a merged section's tone has been clearly stronger than its leader's.
+    challenge: Vec<u64>,
     design: Vec<bool>,
     diag: LawDiagnostics,
 }
@@ -153,6 +169,10 @@ impl Rejecting {
             x: vec![[[0.0; 2]; 2]; n],
             target: sections.iter().map(|s| s.gain).collect(),
             merged: vec![false; n],
+            leader: vec![0; n],
+            challenge: vec![0; n],
+            last_lead: vec![0; n],
+            lead_count: 0,
             design: vec![true; n],
             sections,
             config,
@@ -209,10 +229,43 @@ impl Rejecting {
     /// Follows the trackers: targets, merges, frequencies.
     fn follow(&mut self, est: &[ToneEstimate; AXES]) {
         let fade = (self.dt_s / self.config.fade_time_s).min(1.0);
-        for t in 0..self.sections.len() {
+        let n = self.sections.len();
+        // Who leads a merged pair: decided on last tick's roles, before any is updated.
+        let persist = (LEAD_PERSIST_S / self.dt_s).round() as u64;
+        let mut prev = [(false, 0); AXES];
+        for (t, p) in prev.iter_mut().enumerate().take(n) {
+            *p = (self.merged[t], self.leader[t]);
+        }
+        for t in 0..n {
             let e = est[t];
-            let merged = (0..t)
-                .any(|s| est[s].present && (est[s].f_hz - e.f_hz).abs() < self.config.merge_hz);
+            let mut merged = false;
+            for s in (0..n).filter(|&s| s != t) {
+                if !(est[s].present && (est[s].f_hz - e.f_hz).abs() < self.config.merge_hz) {
+                    continue;
+                }
+                let s_leads = if prev[t] == (true, s) {
+                    // t follows s: it takes the lead only after a clearly stronger tone for
+                    // LEAD_PERSIST_S (not on a transient's momentary strengths).
+                    self.challenge[t] < persist
+                } else if prev[s] == (true, t) {
+                    self.challenge[s] >= persist
+                } else {
+                    // A new pair: the output that led last keeps the lead.
+                    !e.present
+                        || self.last_lead[s] > self.last_lead[t]
+                        || (self.last_lead[s] == self.last_lead[t] && s < t)
+                };
+                if s_leads {
+                    merged = true;
+                    self.leader[t] = s;
+                    self.lead_count += 1;
+                    self.last_lead[s] = self.lead_count;
+                    break;
+                }
+            }
+            if self.merged[t] != merged {
+                self.challenge[t] = 0;
+            }
             self.merged[t] = merged;
             let want = e.present && !merged;
             self.target[t] = if want { self.config.depth_gain() } else { 0.0 };
@@ -228,6 +281,16 @@ impl Rejecting {
                 s.q0 *= 1.0 - fade;
                 s.q1 *= 1.0 - fade;
             }
+        }
+        // A follower whose tone is clearly the stronger counts towards taking the lead.
+        for t in 0..n {
+            let l = self.leader[t];
+            self.challenge[t] = if self.merged[t] && est[t].strength > est[l].strength + LEAD_MARGIN
+            {
+                self.challenge[t].saturating_add(1)
+            } else {
+                0
+            };
         }
     }
 
@@ -317,6 +380,9 @@ impl ControlLaw for Rejecting {
         for x in &mut self.x {
             *x = [[0.0; 2]; 2];
         }
+        self.merged.fill(false);
+        self.leader.fill(0);
+        self.challenge.fill(0);
         self.sync_theta();
         if !self.trackers.is_empty() {
             for s in &mut self.sections {
@@ -498,5 +564,37 @@ mod tests {
         // Two seconds after the tones stop, the models have faded out.
         let r = rej.diagnostics().rejection.unwrap();
         assert!(r.gain.iter().all(|g| *g < 0.05), "{r:?}");
+    }
+
+    /// One tone on both outputs, output 0's observer buried in noise: after the lead rule's second,
+    /// the shared section follows output 1's cleaner tracker (output 0's section merged) and sits
+    /// on the true frequency. Before the rule the lower index always led.
+    #[test]
+    fn a_shared_tone_follows_the_cleaner_tracker() {
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, Normal};
+        let mut rej = law(RejectionConfig::adaptive());
+        let noise: Vec<f64> = {
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+            let n = Normal::new(0.0, 0.012).unwrap();
+            (0..4000).map(|_| n.sample(&mut rng)).collect()
+        };
+        let d = move |t: f64| {
+            let k = ((t / 0.0025).round() as usize).min(noise.len() - 1);
+            [
+                0.01 * (2.0 * PI * 6.0 * t).sin() + noise[k],
+                0.02 * (2.0 * PI * 6.0 * t + 1.0).cos(),
+            ]
+        };
+        closed_loop(&mut rej, d, 10.0);
+        let r = rej.diagnostics().rejection.unwrap();
+        assert!(
+            r.strength[1] > r.strength[0] + LEAD_MARGIN,
+            "the test needs output 0's tone to be the weaker: {r:?}"
+        );
+        assert!(r.present[0] && r.present[1], "{r:?}");
+        assert_eq!(r.gain[0], 0.0, "output 0's section should follow: {r:?}");
+        assert!(r.gain[1] > 0.99, "output 1's section should lead: {r:?}");
+        assert!((r.tone_hz[1] - 6.0).abs() < 0.02, "{r:?}");
     }
 }
