@@ -66,6 +66,9 @@ fn check_link_metrics(m: &serde_json::Value) -> serde_json::Map<String, serde_js
         "rtt_median_us",
         "rtt_p99_us",
         "rtt_max_us",
+        "host_answer_median_us",
+        "host_answer_p99_us",
+        "host_answer_max_us",
         "watchdog_ticks",
         "watchdog_ms",
         "stale_ms",
@@ -75,6 +78,12 @@ fn check_link_metrics(m: &serde_json::Value) -> serde_json::Map<String, serde_js
     assert!(n("samples") > 0.0 && n("rtt_count") > 0.0, "{link:?}");
     assert!(n("rtt_median_us") <= n("rtt_p99_us") && n("rtt_p99_us") <= n("rtt_max_us"));
     assert!(n("rtt_max_us") > 0.0);
+    assert!(
+        n("host_answer_median_us") <= n("host_answer_p99_us")
+            && n("host_answer_p99_us") <= n("host_answer_max_us")
+            && n("host_answer_max_us") > 0.0,
+        "{link:?}"
+    );
     assert_eq!(
         n("host_late_ticks"),
         n("host_late_answers") + n("host_skipped_samples")
@@ -155,6 +164,25 @@ fn self_tuning_closes_the_loop_on_the_emulated_rig_for_10_s() {
         assert!(
             median > 0.0 && median < 0.0025,
             "measured, not a 0 placeholder, and well within a tick: median {median} s"
+        );
+        // The host's whole answer to each sample includes the law's compute on it.
+        let answer = column(&trace, "host_answer_s");
+        let answered: Vec<(f64, f64)> = answer
+            .iter()
+            .zip(&compute)
+            .filter_map(|(a, c)| a.parse::<f64>().ok().map(|a| (a, *c)))
+            .collect();
+        assert!(
+            answered.len() * 10 >= compute.len() * 9,
+            "{} of {} rows answered",
+            answered.len(),
+            compute.len()
+        );
+        // (The answer is timed in whole µs from the sample's decoding, the compute in f64
+        // from the law's call: allow the one µs of rounding.)
+        assert!(
+            answered.iter().all(|(a, c)| *a + 1e-6 >= *c),
+            "an answer shorter than the law's compute"
         );
         let header = trace.lines().next().unwrap();
         assert!(

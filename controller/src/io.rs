@@ -111,6 +111,10 @@ pub struct LinkInfo {
     pub rtt_us: Option<u32>,
     /// Arrival jitter of this sample against the rig's tick interval [µs].
     pub jitter_us: u32,
+    /// The host's whole answer to this sample: from its arrival (decoded) to its command
+    /// handed to the port, the law's compute included [µs]; `None` when the host did not
+    /// answer this sample (yet).
+    pub answer_us: Option<u32>,
     /// `frame_errors`: frames rejected so far (CRC, length, COBS, unknown type).
     pub frame_errors: u64,
     /// `link_lost_samples`: samples lost on the link so far (sequence gaps).
@@ -164,6 +168,13 @@ pub struct LinkSummary {
     pub rtt_p99_us: u64,
     /// Longest round trip [µs].
     pub rtt_max_us: u64,
+    /// Median of the host's whole answer (a sample's arrival to its command handed to the
+    /// port) [µs].
+    pub host_answer_median_us: u64,
+    /// 99th percentile of the host's whole answer [µs].
+    pub host_answer_p99_us: u64,
+    /// Longest host answer [µs].
+    pub host_answer_max_us: u64,
     /// The rig's watchdog [ticks] (HELLO_ACK).
     pub watchdog_ticks: u32,
     /// The rig's watchdog [ms].

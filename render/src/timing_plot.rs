@@ -1,7 +1,9 @@
 //! `timing.png`, written beside `metrics.json` by every run against a serial rig: the loop's
 //! timing as histograms, the way QUARC and Simulink Real-Time show task execution time (TET).
-//! Left, the law's compute time per tick (`law_compute_s`); right, the rig-measured round trip
-//! (`rtt_s`: the rig's tick → its command's arrival, the host's whole answer included). Both on
+//! Left, the law's compute time per tick (`law_compute_s`); middle, the host's whole answer
+//! (`host_answer_s`: a sample's arrival to its command handed to the port, the law included);
+//! right, the rig-measured round trip (`rtt_s`: the rig's tick → its command's arrival, the
+//! link both ways and the host's answer included). All three on
 //! a log time axis from 1 µs to 20 ms with log-spaced bins, log counts, and two lines: the
 //! 2.5 ms tick (the deadline) and the rig's watchdog (10 ms by default). The title counts the
 //! overruns per cause in the timing vocabulary (docs/design.md §11): `host_late_ticks` (host
@@ -14,7 +16,7 @@ use sim::trace::TraceReader;
 use std::path::Path;
 
 /// The PNG's size [px].
-pub const TIMING_PLOT_SIZE: (u32, u32) = (1400, 560);
+pub const TIMING_PLOT_SIZE: (u32, u32) = (1800, 560);
 /// Bins per decade of the histograms.
 const BINS_PER_DECADE: usize = 10;
 /// The time axis [µs]: 1 µs to 20 ms.
@@ -25,6 +27,9 @@ const X_RANGE_US: (f64, f64) = (1.0, 20_000.0);
 pub struct TimingData {
     /// The law's compute time per tick [µs].
     pub compute_us: Vec<f64>,
+    /// The host's whole answer per answered sample [µs] (empty for a trace written before the
+    /// `host_answer_s` column).
+    pub answer_us: Vec<f64>,
     /// The rig-measured round trip per tick that started a command [µs].
     pub rtt_us: Vec<f64>,
     /// The counters of the trace's last sample row: host late, link lost, rig late, rig missed.
@@ -60,6 +65,10 @@ impl TimingData {
         };
         Ok(TimingData {
             compute_us: finite_us(compute),
+            answer_us: trace
+                .column("host_answer_s")
+                .map(finite_us)
+                .unwrap_or_default(),
             rtt_us: finite_us(rtt),
             host_late_ticks: last("host_late_ticks"),
             link_lost_samples: last("link_lost_samples"),
@@ -147,17 +156,22 @@ pub fn timing_plot(
     ))
     .map_err(&err)?;
     let edges = edges_us();
-    let panels = body.split_evenly((1, 2));
+    let panels = body.split_evenly((1, 3));
     let period_us = period_s * 1e6;
     let watchdog_us = watchdog_s * 1e6;
     let groups = [
         (
-            "law compute time per tick (law_compute_s)",
+            "law compute per tick (law_compute_s)",
             &data.compute_us,
             RGBColor(31, 119, 180),
         ),
         (
-            "round trip, the rig's tick to its command's arrival (rtt_s)",
+            "host answer: arrival to command out (host_answer_s)",
+            &data.answer_us,
+            RGBColor(44, 160, 44),
+        ),
+        (
+            "round trip: rig tick to command in (rtt_s)",
             &data.rtt_us,
             RGBColor(214, 39, 40),
         ),
@@ -165,8 +179,9 @@ pub fn timing_plot(
     for (area, (name, values, colour)) in panels.iter().zip(groups) {
         let counts = bin_counts(values, &edges);
         let y_max = counts.iter().copied().max().unwrap_or(1).max(1) as f64 * 2.0;
-        let caption = format!(
-            "{name}: n {}, p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs",
+        let caption = name.to_string();
+        let figures = format!(
+            "n {}, p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs",
             values.len(),
             quantile(values, 0.5),
             quantile(values, 0.99),
@@ -204,7 +219,11 @@ pub fn timing_plot(
                         )
                     }),
             )
-            .map_err(&err)?;
+            .map_err(&err)?
+            .label(figures)
+            .legend(move |(x, y)| {
+                Rectangle::new([(x, y - 6), (x + 20, y + 6)], colour.mix(0.7).filled())
+            });
         for (x, label, style) in [
             (
                 period_us,
@@ -282,6 +301,7 @@ mod tests {
         let p = d.join("timing.png");
         let data = TimingData {
             compute_us: vec![20.0, 25.0, 30.0, 900.0],
+            answer_us: vec![40.0, 45.0, 60.0, 1000.0],
             rtt_us: vec![200.0, 250.0, 3000.0],
             host_late_ticks: 1,
             ticks: 4,

@@ -251,6 +251,9 @@ pub struct SerialRig {
     last_error: Option<String>,
     /// ARM at the start of the next [`RigIo::exchange`] ([`SerialRig::arm_at_next_exchange`]).
     arm_pending: bool,
+    /// The host's answer time to the sample the loop took last [µs], once answered
+    /// ([`crate::io::LinkInfo::answer_us`]).
+    answered_us: Option<u32>,
     buf: Box<[u8; 4096]>,
 }
 
@@ -276,6 +279,7 @@ impl SerialRig {
             decode_base: DecodeStats::default(),
             last_error: None,
             arm_pending: false,
+            answered_us: None,
             buf: Box::new([0; 4096]),
         }
     }
@@ -785,6 +789,7 @@ impl RigIo for SerialRig {
             health: self.session.state(),
             rtt_us: last.rtt_us,
             jitter_us: last.arrival_jitter_us,
+            answer_us: self.answered_us,
             frame_errors: self.decode_totals().errors(),
             link_lost_samples: stats.link_lost_samples,
             reconnects: stats.reconnects,
@@ -818,6 +823,9 @@ impl RigIo for SerialRig {
             rtt_median_us: rtt.median_us,
             rtt_p99_us: rtt.p99_us,
             rtt_max_us: rtt.max_us,
+            host_answer_median_us: s.answer.quantile_us(0.5),
+            host_answer_p99_us: s.answer.quantile_us(0.99),
+            host_answer_max_us: s.answer.max_us(),
             watchdog_ticks,
             watchdog_ms: self.watchdog_us() as f64 * 1e-3,
             stale_ms: self.session.config().stale_after_us as f64 * 1e-3,
@@ -829,6 +837,7 @@ impl RigIo for SerialRig {
     fn submit(&mut self, command: &Command) -> Result<(), RigIoError> {
         let now = self.now_us();
         if self.session.answer(now, command.volts) {
+            self.answered_us = Some(self.session.stats().last.answer_us);
             self.flush().map_err(RigIoError::from)?;
         }
         Ok(())
@@ -864,6 +873,8 @@ impl RigIo for SerialRig {
     }
 
     fn exchange(&mut self, command: &Command) -> Result<Sample, RigIoError> {
+        // A new sample: not answered yet.
+        self.answered_us = None;
         self.pump();
         let _ = self.next_event(|_| None::<()>);
         match self.session.state() {

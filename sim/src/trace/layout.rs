@@ -488,7 +488,7 @@ impl TraceLayout {
                  interrupted, 259 invalid plant state, 260 other)",
                 AT_SAMPLE,
             );
-            let link: [(&str, &'static str, &str, &'static str); 7] = [
+            let link: [(&str, &'static str, &str, &'static str); 8] = [
                 (
                     "link_state",
                     "1",
@@ -507,6 +507,14 @@ impl TraceLayout {
                     "jitter_s",
                     "s",
                     "arrival jitter of this sample against the rig's tick interval",
+                    AT_SAMPLE,
+                ),
+                (
+                    "host_answer_s",
+                    "s",
+                    "the host's whole answer to this sample: from its arrival (decoded) to its \
+                     command handed to the port, the law's compute included (empty when the \
+                     host did not answer it)",
                     AT_SAMPLE,
                 ),
                 (

@@ -107,12 +107,14 @@ pub use writer::{TraceWriter, units_beside};
 
 /// The link columns of a rig trace: state (0 disconnected, 1 handshaking, 2 up, 3 stale), the
 /// rig-measured round trip [s] (empty on ticks that started no command), arrival jitter [s], and
-/// the host's cumulative `frame_errors`, `link_lost_samples`, `reconnects` and `host_late_ticks`
+/// the host's whole answer to the sample [s] (empty when it did not answer it), and the host's
+/// cumulative `frame_errors`, `link_lost_samples`, `reconnects` and `host_late_ticks`
 /// (docs/design.md §11).
-pub const LINK_COLUMNS: [&str; 7] = [
+pub const LINK_COLUMNS: [&str; 8] = [
     "link_state",
     "rtt_s",
     "jitter_s",
+    "host_answer_s",
     "frame_errors",
     "link_lost_samples",
     "reconnects",

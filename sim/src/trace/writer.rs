@@ -283,6 +283,10 @@ impl TraceWriter {
                     r.push(k.health.code().to_string());
                     r.push(k.rtt_us.map_or(String::new(), |v| fmt(f64::from(v) / 1e6)));
                     r.push(fmt(f64::from(k.jitter_us) / 1e6));
+                    r.push(
+                        k.answer_us
+                            .map_or(String::new(), |v| fmt(f64::from(v) / 1e6)),
+                    );
                     r.push(k.frame_errors.to_string());
                     r.push(k.link_lost_samples.to_string());
                     r.push(k.reconnects.to_string());
