@@ -7,7 +7,10 @@
 //!   redesign);
 //! * `frozen`: data the model predicts exactly (the dead zone holds θ, no redesign);
 //! * `solve`: the Diophantine solve alone, TICKS times;
-//! * `timed`: the mean wall time per tick over TICKS ticks of the redesign data.
+//! * `timed`: the mean wall time per tick over TICKS ticks of the redesign data;
+//! * `rejection`, `rejection_frozen`: the `redesign` and `frozen` ticks with the narrow-band
+//!   rejection around the law ([`controller::rejection::Rejecting`], tones estimated, defaults):
+//!   observer, two trackers, the Q sections' design and filters on top of the self-tuning tick.
 //!
 //! The data are always the same 4000 samples, cycled (the law is reset at each wrap, as the
 //! criterion bench does), so the set-up costs the same whatever TICKS is: the difference of two
@@ -22,6 +25,7 @@ use common::{TABLE1, samples};
 use controller::arx::ArxModel;
 use controller::design::{DesignSpec, Designer};
 use controller::law::{ControlLaw, SelfTuning, SelfTuningConfig};
+use controller::rejection::{Rejecting, RejectionConfig};
 use std::hint::black_box;
 
 /// Samples per pass of the data.
@@ -50,9 +54,29 @@ fn main() {
                 );
             }
         }
-        "redesign" | "frozen" | "timed" => {
-            let data = samples(&model, mode != "frozen", PASS);
-            let mut law = SelfTuning::new(model.clone(), cfg).expect("law");
+        "redesign" | "frozen" | "timed" | "rejection" | "rejection_frozen" => {
+            let data = samples(&model, mode != "frozen" && mode != "rejection_frozen", PASS);
+            let st = SelfTuning::new(model.clone(), cfg).expect("law");
+            let (mut plain, mut rejecting) = if mode.starts_with("rejection") {
+                let r = Rejecting::new(
+                    Box::new(st),
+                    RejectionConfig::adaptive(),
+                    (model.outputs(), model.na(), model.nb()),
+                    DesignSpec::default().d,
+                    controller::io::TICK_S,
+                    1000.0,
+                    9.0,
+                )
+                .expect("rejection");
+                (None, Some(r))
+            } else {
+                (Some(st), None)
+            };
+            let law: &mut dyn ControlLaw = match (&mut plain, &mut rejecting) {
+                (Some(p), _) => p,
+                (None, Some(r)) => r,
+                (None, None) => unreachable!("one law is built"),
+            };
             let mut redesigns = 0usize;
             let t0 = std::time::Instant::now();
             for k in 0..n {
@@ -67,15 +91,22 @@ fn main() {
             if mode == "timed" {
                 eprintln!("timed: {:.3} µs per tick (mean of {n} ticks)", per * 1e6);
             } else {
-                let (solves, skipped) = law.redesign_counts();
-                eprintln!(
-                    "{mode}: {n} ticks, {redesigns} redesigns due ({solves} solves, {skipped} \
-                     skipped by the redesign rule)"
-                );
+                match &plain {
+                    Some(st) => {
+                        let (solves, skipped) = st.redesign_counts();
+                        eprintln!(
+                            "{mode}: {n} ticks, {redesigns} redesigns due ({solves} solves, \
+                             {skipped} skipped by the redesign rule)"
+                        );
+                    }
+                    None => eprintln!("{mode}: {n} ticks, {redesigns} redesigns due"),
+                }
             }
         }
         other => {
-            eprintln!("tick_profile: unknown mode `{other}` (redesign, frozen, solve or timed)");
+            eprintln!(
+                "tick_profile: unknown mode `{other}` (redesign, frozen, solve, timed, rejection or rejection_frozen)"
+            );
             std::process::exit(2);
         }
     }
