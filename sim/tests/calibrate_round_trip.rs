@@ -254,3 +254,75 @@ fn on_the_linear_plant_every_parameter_is_within_its_3_sigma() {
     // 3σ covers 99.7 % of a calibrated Gaussian: allow one miss in the 30.
     assert!(inside + 1 >= total, "{inside} of {total} within 3σ");
 }
+
+/// A rig whose M2 encoder counts the wrong way (its positions recorded negated): the sign
+/// search finds it (encoder_sign [1, −1]), and the masses and springs still come back within
+/// 5 %, on the linear plant with encoder, DAC and noise.
+#[test]
+fn a_reversed_encoder_is_found_and_the_parameters_still_come_back() {
+    let preset = common::paper();
+    let truth = true_rig();
+    let p = plan(
+        &preset,
+        &ExciteRequest {
+            resolution_hz: 0.5,
+            periods: 4,
+            design: Design::Hadamard,
+            ..ExciteRequest::default()
+        },
+    )
+    .unwrap();
+    let rows = linear_experiment(&truth, &p.signals, p.duration_s, 4);
+    let col = |a: usize, i: usize| rows.iter().map(|r| r[a][i]).collect::<Vec<f64>>();
+    let (y1, u1, u2) = (col(0, 0), col(1, 0), col(1, 1));
+    let y2: Vec<f64> = col(0, 1).iter().map(|v| -v).collect();
+    let cal = calibrate(
+        [&y1, &y2],
+        [&u1, &u2],
+        0,
+        &preset,
+        &CalibrateOptions {
+            friction: false,
+            rapier_check: false,
+            ..CalibrateOptions::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(cal.encoder_sign, [1, -1], "{:?}", cal.notes);
+    assert!(
+        cal.notes
+            .iter()
+            .any(|n| n.contains("encoder_sign = [1, -1]")),
+        "{:?}",
+        cal.notes
+    );
+    let want = params_of(&truth);
+    for (j, e) in cal.estimates.iter().enumerate().take(4) {
+        println!(
+            "{:<32} true {:>10.4} fit {:>10.4}",
+            e.name, want[j], e.value
+        );
+        assert!(
+            (e.value - want[j]).abs() < 0.05 * want[j],
+            "{}: {} vs {}",
+            e.name,
+            e.value,
+            want[j]
+        );
+    }
+    // Recorded the right way round, the search is not even tried and the sign stays [1, 1].
+    let y2_ok = col(0, 1);
+    let plain = calibrate(
+        [&y1, &y2_ok],
+        [&u1, &u2],
+        0,
+        &preset,
+        &CalibrateOptions {
+            friction: false,
+            rapier_check: false,
+            ..CalibrateOptions::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(plain.encoder_sign, [1, 1]);
+}

@@ -86,6 +86,16 @@ pub fn run(args: &CalibrateArgs) -> Result<()> {
         OrNa(cal.fit_before[0].map(|f| (f * 100.0).round() / 100.0)),
         OrNa(cal.fit_before[1].map(|f| (f * 100.0).round() / 100.0)),
     );
+    let header = if cal.encoder_sign == [1, 1] {
+        header
+    } else {
+        format!(
+            "{header}# The data fit with encoder_sign = [{}, {}] (an encoder counts the wrong way): \
+             put it into the scenario's [serial] section;\n# the parameters below are for the \
+             corrected positions.\n",
+            cal.encoder_sign[0], cal.encoder_sign[1]
+        )
+    };
     let mut rig = cal.rig.clone();
     if let Some(stem) = args.out.file_stem() {
         rig.name = stem.to_string_lossy().into_owned();

@@ -146,6 +146,10 @@ pub struct Calibration {
     pub rows: usize,
     /// What the user should know (the scale anchor, a reversed sign, a parameter at a bound).
     pub notes: Vec<String>,
+    /// The encoder signs the data fit best with (+1, or −1 for an encoder that counts the wrong
+    /// way): the fit above is on the positions multiplied by them. A rig file holds no sign:
+    /// it goes into the scenario's `[serial] encoder_sign` (what `rig commission` measures).
+    pub encoder_sign: [i8; AXES],
 }
 
 /// The grey-box parameters a rig file implies (friction as in the file, offsets 0).
@@ -201,9 +205,82 @@ pub fn apply(base: &RigParams, p: &[f64; N_PARAMS]) -> Result<RigParams, Calibra
     Ok(r)
 }
 
+/// Below this simulated fit [%] on an output, [`calibrate`] also tries that the encoders count
+/// the other way.
+pub const SIGN_SEARCH_FIT_PERCENT: f64 = 80.0;
+/// A reversed encoder is reported only when it raises the worst output's fit by this much [%].
+const SIGN_GAIN_PERCENT: f64 = 10.0;
+
 /// Calibrates from per-row columns: `y_m[i][k]` the measured position [m], `u_applied_v[i][k]`
 /// the voltage over (k−1, k] [V], rows from the rig at rest (module docs).
+///
+/// When an output fits below [`SIGN_SEARCH_FIT_PERCENT`] it also fits the data with each
+/// encoder reversed (the model's motor gains may be negative, so a reversed motor needs no
+/// search; a reversed encoder flips one output's response to both motors, which no parameter
+/// of eq. (1) can): the best of the four sign hypotheses is kept when it raises the worst
+/// output's fit by at least 10 points, and [`Calibration::encoder_sign`] says which.
 pub fn calibrate(
+    y_m: [&[f64]; AXES],
+    u_applied_v: [&[f64]; AXES],
+    skip: usize,
+    base: &RigParams,
+    opts: &CalibrateOptions,
+) -> Result<Calibration, CalibrateError> {
+    let worst = |c: &Calibration| {
+        c.fit_after
+            .iter()
+            .map(|f| f.unwrap_or(f64::NEG_INFINITY))
+            .fold(f64::INFINITY, f64::min)
+    };
+    // A fit that fails as recorded (a reversed encoder can drive a parameter out of the rig
+    // file's range) still gets the sign search; its error stands if no sign does better.
+    let (mut best, as_is_err) = match calibrate_signed(y_m, u_applied_v, skip, base, opts) {
+        Ok(c) if worst(&c) >= SIGN_SEARCH_FIT_PERCENT => return Ok(c),
+        Ok(c) => (Some(c), None),
+        Err(e) => (None, Some(e)),
+    };
+    let base_worst = best.as_ref().map_or(f64::NEG_INFINITY, worst);
+    for sign in [[1i8, -1], [-1, 1], [-1, -1]] {
+        let flipped: [Vec<f64>; AXES] =
+            [0, 1].map(|i| y_m[i].iter().map(|v| v * f64::from(sign[i])).collect());
+        let Ok(mut c) = calibrate_signed([&flipped[0], &flipped[1]], u_applied_v, skip, base, opts)
+        else {
+            continue;
+        };
+        let better = best.as_ref().is_none_or(|b| worst(&c) > worst(b));
+        if better && worst(&c) >= base_worst + SIGN_GAIN_PERCENT {
+            c.encoder_sign = sign;
+            best = Some(c);
+        }
+    }
+    let mut best = match (best, as_is_err) {
+        (Some(b), _) => b,
+        (None, Some(e)) => return Err(e),
+        (None, None) => return data_err("no sign hypothesis could be fitted".to_string()),
+    };
+    if best.encoder_sign != [1, 1] {
+        best.notes.push(format!(
+            "the data fit with encoder_sign = [{}, {}] (worst output's fit {:.1} %; as recorded: \
+             {}): an encoder counts the wrong way. The fit and the rig file are for the \
+             corrected positions; put `encoder_sign = [{}, {}]` into the scenario's [serial] \
+             section (or check with `rig commission`)",
+            best.encoder_sign[0],
+            best.encoder_sign[1],
+            worst(&best),
+            if base_worst.is_finite() {
+                format!("{base_worst:.1} %")
+            } else {
+                "no valid fit".to_string()
+            },
+            best.encoder_sign[0],
+            best.encoder_sign[1]
+        ));
+    }
+    Ok(best)
+}
+
+/// [`calibrate`] on the positions as given.
+fn calibrate_signed(
     y_m: [&[f64]; AXES],
     u_applied_v: [&[f64]; AXES],
     skip: usize,
@@ -484,6 +561,7 @@ pub fn calibrate(
         iterations: first.iterations + fit.iterations,
         rows: m,
         notes,
+        encoder_sign: [1, 1],
     })
 }
 
