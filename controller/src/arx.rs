@@ -71,13 +71,13 @@ pub enum ModelError {
     /// The file could not be read or written: its path and the OS's error.
     #[error(transparent)]
     Io(#[from] FileError),
-    /// A model named in a scenario is in none of the places looked at.
-    #[error("{file}: not found; {tried}")]
+    /// A model named in a scenario is in none of the places looked at, or is not a built-in.
+    #[error("{file}: {why}")]
     NotFound {
         /// The name as written (shortened when very long).
         file: String,
-        /// Every path tried, in order.
-        tried: String,
+        /// `not found; tried A (beside the scenario), then B (…)`, or the built-ins.
+        why: String,
     },
     /// The file is not valid TOML for a model (syntax, a missing or unknown key, a wrong type).
     #[error("{file}:{line}:{column}: {message}")]

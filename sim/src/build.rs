@@ -11,10 +11,12 @@ use crate::rapier::RapierPlant;
 use controller::arx::ArxModel;
 
 impl PlantConfig {
-    /// Builds the plant, reading the ARX model file when kind = "arx".
+    /// Builds the plant, reading the ARX model (a file, or a built-in name) when kind = "arx".
     pub fn build(&self, params: &RigParams) -> Result<Box<dyn SimPlant>, ConfigError> {
         let model = match (&self.kind, &self.arx_model) {
-            (PlantKind::Arx, Some(path)) => Some(ArxModel::from_toml_file(path)?),
+            (PlantKind::Arx, Some(path)) => {
+                Some(crate::scenario::files::load_model_arg(&path.to_string_lossy())?.0)
+            }
             (PlantKind::Arx, None) => {
                 return Err(ConfigError::Inconsistent(
                     "kind = \"arx\" needs arx_model = \"<model file>\"".into(),

@@ -44,7 +44,7 @@ fn rig_files_traces_and_models_that_cannot_be_read() {
     assert!(matches!(&e, crate::ParamError::Io(f) if f.op() == FileOp::Read));
     assert_io(&e, &missing, &nf);
 
-    let model = crate::scenario::law::load_model_in("no-such.toml", &d, None);
+    let model = crate::scenario::files::load_model("no-such.toml", &d, None);
     // Nowhere to be found is not an I/O error: the paths tried are named instead.
     let e = model.unwrap_err();
     assert!(e.source().is_none(), "{e}");

@@ -54,6 +54,15 @@ pub enum ParamError {
     /// The file could not be read: its path and the OS's error.
     #[error(transparent)]
     Io(#[from] controller::FileError),
+    /// A rig file named in a scenario or on the command line is in none of the places looked
+    /// at, or is not a built-in.
+    #[error("{file}: {why}")]
+    NotFound {
+        /// The name as written (shortened when very long).
+        file: String,
+        /// `not found; tried A (beside the scenario), then B (…)`, or the built-ins.
+        why: String,
+    },
     /// The text is not valid TOML for rig parameters (syntax, an unknown key, a wrong type).
     #[error("{file}:{line}:{column}: {message}")]
     Parse {

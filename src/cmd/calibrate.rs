@@ -14,7 +14,8 @@ pub struct CalibrateArgs {
     /// The trace of an open-loop experiment from rest (rig excite, then rig run).
     #[arg(long, value_name = "TRACE.csv")]
     pub data: PathBuf,
-    /// The rig file to start from and to keep the unfitted values of (default: the paper preset).
+    /// The rig file to start from and to keep the unfitted values of: a path or `paper` (default:
+    /// the paper preset).
     #[arg(long, value_name = "BASE.toml")]
     pub rig: Option<PathBuf>,
     /// Where to write the calibrated rig file.
@@ -43,7 +44,7 @@ pub struct CalibrateArgs {
 /// Runs `rig calibrate`.
 pub fn run(args: &CalibrateArgs) -> Result<()> {
     let base = match &args.rig {
-        Some(p) => RigParams::from_toml_file(p)?,
+        Some(p) => sim::scenario::files::load_rig_arg(&p.to_string_lossy())?.0,
         None => RigParams::paper()?,
     };
     let mut known = Vec::new();

@@ -484,27 +484,19 @@ pub fn load_model(
     path: Option<&PathBuf>,
     assets: Option<&std::path::Path>,
 ) -> Result<(ArxModel, String)> {
-    use sim::scenario::{BUILTIN_PAPER_RIG, BUILTIN_TABLE1, DEFAULT_MODEL};
-    match path {
-        Some(p) => {
-            let name = p.to_string_lossy();
-            if name == BUILTIN_TABLE1 || name == BUILTIN_PAPER_RIG {
-                let m = sim::scenario::load_model(&name, std::path::Path::new("."))?;
-                return Ok((m, name.into_owned()));
-            }
-            Ok((ArxModel::from_toml_file(p)?, p.display().to_string()))
-        }
+    use sim::scenario::files;
+    use sim::scenario::{BUILTIN_PAPER_RIG, DEFAULT_MODEL};
+    let (model, named) = match path {
+        Some(p) => files::load_model_arg(&p.to_string_lossy())?,
         None => match assets
             .map(|d| d.join(DEFAULT_MODEL))
             .filter(|p| p.is_file())
         {
-            Some(p) => Ok((ArxModel::from_toml_file(&p)?, p.display().to_string())),
-            None => Ok((
-                sim::scenario::load_model(BUILTIN_PAPER_RIG, std::path::Path::new("."))?,
-                BUILTIN_PAPER_RIG.to_string(),
-            )),
+            Some(p) => files::load_model_arg(&p.to_string_lossy())?,
+            None => files::load_model_arg(BUILTIN_PAPER_RIG)?,
         },
-    }
+    };
+    Ok((model, named.label()))
 }
 
 fn spec_from(args: &DesignArgs, dt_s: f64) -> Result<DesignSpec> {

@@ -6,6 +6,7 @@ use controller::multisine::PhaseRule;
 use sim::PlantKind;
 use sim::excite::{Design, ExcitationKind, ExciteRequest, Limit, ScenarioOptions, plan};
 use sim::params::RigParams;
+use sim::scenario::Named;
 use std::path::{Path, PathBuf};
 
 /// The signal family on the command line.
@@ -42,7 +43,8 @@ pub enum PlantArg {
 /// Arguments of `rig excite`.
 #[derive(Args, Debug)]
 pub struct ExciteArgs {
-    /// The rig file the stroke is predicted on (default: the paper preset).
+    /// The rig file the stroke is predicted on: a path, or `paper` / `builtin:paper` (default:
+    /// the paper preset).
     #[arg(long, value_name = "RIG.toml")]
     pub rig: Option<PathBuf>,
     /// Signal family.
@@ -102,9 +104,14 @@ pub struct ExciteArgs {
 
 /// Runs `rig excite`.
 pub fn run(args: &ExciteArgs) -> Result<()> {
-    let params = match &args.rig {
-        Some(p) => RigParams::from_toml_file(p)?,
-        None => RigParams::paper()?,
+    // The scenario names the rig as the user did: a built-in by its name, a file relative to
+    // the scenario written.
+    let (params, rig_ref) = match &args.rig {
+        Some(p) => match sim::scenario::files::load_rig_arg(&p.to_string_lossy())? {
+            (params, Named::Builtin { name, .. }) => (params, name.to_string()),
+            (params, Named::File(_)) => (params, relative_to(p, &args.out)),
+        },
+        None => (RigParams::paper()?, "paper".to_string()),
     };
     let kind = match args.signal {
         SignalArg::Multisine => ExcitationKind::Multisine {
@@ -137,10 +144,6 @@ pub fn run(args: &ExciteArgs) -> Result<()> {
         seed: args.seed,
     };
     let plan = plan(&params, &req)?;
-    let rig_ref = match &args.rig {
-        Some(p) => relative_to(p, &args.out),
-        None => "paper".to_string(),
-    };
     let name = args
         .out
         .file_stem()

@@ -24,8 +24,8 @@ pub struct FrfArgs {
     /// Welch: highest frequency [Hz].
     #[arg(long, default_value_t = 40.0)]
     pub f_max_hz: f64,
-    /// Draw this rig file's linear model (exact FRF) beside the estimate (default: the paper
-    /// preset; `none` for no model).
+    /// Draw this rig file's linear model (exact FRF) beside the estimate: a path or `paper`
+    /// (default: the paper preset; `none` for no model).
     #[arg(long, value_name = "RIG.toml")]
     pub rig: Option<String>,
     /// Output prefix: PREFIX.csv and PREFIX.png (default: beside the trace, `frf`).
@@ -73,7 +73,7 @@ pub fn run(args: &FrfArgs) -> Result<()> {
     }
     let rig = match args.rig.as_deref() {
         Some("none") => None,
-        Some(p) => Some(RigParams::from_toml_file(std::path::Path::new(p))?),
+        Some(p) => Some(sim::scenario::files::load_rig_arg(p)?.0),
         None => Some(RigParams::paper()?),
     };
     let prefix = args.out.clone().unwrap_or_else(|| {

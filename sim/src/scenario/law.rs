@@ -23,61 +23,16 @@ use controller::rejection::{Rejecting, RejectionError};
 use controller::signal::Signal;
 use std::path::Path;
 
-/// The paper's Table 1, built in (`model = "builtin:table1"`).
-pub const TABLE1_TOML: &str = include_str!("../../../assets/models/table1.toml");
-
-/// The name of the built-in Table 1 model.
-pub const BUILTIN_TABLE1: &str = "builtin:table1";
-
-/// The paper rig's identified model, built in (`model = "builtin:paper-rig"`): a copy of
-/// `assets/models/paper-rig.toml` as it was when the binary was built.
-pub const PAPER_RIG_MODEL_TOML: &str = include_str!("../../../assets/models/paper-rig.toml");
-
-/// The name of the built-in paper-rig model.
-pub const BUILTIN_PAPER_RIG: &str = "builtin:paper-rig";
-
 /// The default model of every command that needs one and is given none (`rig design`, the
 /// viewer's θ(0) when switching to a law that needs one, a replay's design without a scenario):
 /// the paper rig's identified model `models/paper-rig.toml`, which the paper scenarios name as
-/// their θ(0). Looked for in the assets directory; [`BUILTIN_PAPER_RIG`] when there is none.
+/// their θ(0). Looked for in the assets directory; [`BUILTIN_PAPER_RIG`](super::files::BUILTIN_PAPER_RIG) when there is none.
 pub const DEFAULT_MODEL: &str = "models/paper-rig.toml";
 
-/// Reads a model named in a scenario: [`BUILTIN_TABLE1`], or a path, looked for beside the
-/// scenario (`base_dir`, its directory) and then in this process's assets directory
-/// ([`crate::assets::find`]: `models/<file name>`).
+/// Reads a model named in a scenario whose folder is `base_dir`, with this process's assets
+/// directory ([`super::files::load_model`] has the rules).
 pub fn load_model(name: &str, base_dir: &Path) -> Result<ArxModel, ModelError> {
-    load_model_in(name, base_dir, crate::assets::dir().as_deref())
-}
-
-/// [`load_model`] with the assets directory given (`None`: beside the scenario only).
-pub fn load_model_in(
-    name: &str,
-    base_dir: &Path,
-    assets: Option<&Path>,
-) -> Result<ArxModel, ModelError> {
-    if name == BUILTIN_TABLE1 {
-        return ArxModel::from_toml_str(TABLE1_TOML, BUILTIN_TABLE1);
-    }
-    if name == BUILTIN_PAPER_RIG {
-        return ArxModel::from_toml_str(PAPER_RIG_MODEL_TOML, BUILTIN_PAPER_RIG);
-    }
-    let path = find_model(name, base_dir, assets)?;
-    ArxModel::from_toml_file(&path)
-}
-
-/// Where the model `name` of a scenario in `base_dir` is (see [`load_model`]); a model found
-/// nowhere is a [`ModelError::NotFound`] naming every path tried.
-pub fn find_model(
-    name: &str,
-    base_dir: &Path,
-    assets: Option<&Path>,
-) -> Result<std::path::PathBuf, ModelError> {
-    crate::assets::find(name, base_dir, crate::assets::Kind::Model, assets).map_err(|e| {
-        ModelError::NotFound {
-            file: crate::assets::short_path(name),
-            tried: e.tried_text(),
-        }
-    })
+    super::files::load_model(name, base_dir, crate::assets::dir().as_deref()).map(|(m, _)| m)
 }
 
 /// Why a law section gives no law. [`LawError::key_path`] says where in the scenario file.
@@ -581,6 +536,7 @@ pub fn default_pid(axis: usize) -> PidGains {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::scenario::files::BUILTIN_TABLE1;
 
     #[test]
     fn switching_kinds_carries_the_design_over() {

@@ -2,9 +2,7 @@
 //! models it names, and errors that name the file, the line and the column.
 
 use super::diag::{self, ScenarioError};
-use super::law::{
-    BUILTIN_PAPER_RIG, BUILTIN_TABLE1, PAPER_RIG_MODEL_TOML, TABLE1_TOML, find_model, load_model_in,
-};
+use super::files::{self, Named};
 use super::ranges::{self, Context, excerpt};
 use super::schema::{LawSection, STALE_MS_MAX, STALE_MS_MIN, Scenario};
 use crate::assets::{self, Kind};
@@ -15,9 +13,6 @@ use controller::io::{RATE_HZ, TICK_S};
 use controller::law::ControlLaw;
 use controller::toml_pos::line_col;
 use std::path::{Path, PathBuf};
-
-/// The paper preset, built in (`preset = "paper"` when no file is found).
-pub const PAPER_RIG_TOML: &str = include_str!("../../../assets/rigs/paper.toml");
 
 /// What a TOML file that is not a scenario is, by its top-level keys: an ARX model file
 /// (`na`, `nb`, `theta`) or a rig preset (`m1`, `m2` with `mass_kg`), with what to do with it.
@@ -189,76 +184,37 @@ impl LoadedScenario {
         self.assets.as_deref()
     }
 
-    /// Reads a model named as in this scenario: `builtin:table1` or a path, looked for relative
-    /// to the scenario's directory and then in the assets' `models/`.
+    /// Reads a model named as in this scenario ([`files::load_model`]: a built-in, or a path
+    /// relative to the scenario's folder, then in the assets' `models/`).
     pub fn load_model(&self, name: &str) -> Result<ArxModel, ModelError> {
-        load_model_in(name, &self.base_dir(), self.assets.as_deref())
+        files::load_model(name, &self.base_dir(), self.assets.as_deref()).map(|(m, _)| m)
     }
 
-    /// Where a file named in this scenario is: beside it, then in the assets (`kind` decides
-    /// the subdirectory); `None` when it is nowhere.
-    fn found(&self, written: &str, kind: Kind) -> Option<PathBuf> {
-        assets::find(written, &self.base_dir(), kind, self.assets.as_deref()).ok()
+    /// Resolves a name of `kind` written in this scenario ([`files::find`]).
+    pub fn find(&self, written: &str, kind: Kind) -> Result<Named, files::FindError> {
+        files::find(written, kind, &self.base_dir(), self.assets.as_deref())
     }
 
     fn load_rig(&self) -> Result<RigParams, ScenarioError> {
         let preset = &self.scenario.rig.preset;
         let at = ["rig", "preset"];
-        let base = if preset == "paper" {
-            // The shipped preset, built in so that scenarios run from anywhere.
-            RigParams::from_toml_str(PAPER_RIG_TOML, "builtin:paper")
-                .map_err(|e| self.error_at(&at, e.to_string()))?
-        } else {
-            let p = if Path::new(preset).extension().is_some() {
-                assets::find(preset, &self.base_dir(), Kind::Rig, self.assets.as_deref())
-                    .map_err(|e| self.error_at(&at, format!("rig.preset: {e}")))?
-            } else {
-                // A bare name: assets/rigs/NAME.toml or rigs/NAME.toml next to the scenarios
-                // tree, else rigs/NAME.toml in the assets directory.
-                let mut dir = self.base_dir();
-                let mut found = None;
-                for _ in 0..4 {
-                    let cand = dir.join("assets/rigs").join(format!("{preset}.toml"));
-                    let cand2 = dir.join("rigs").join(format!("{preset}.toml"));
-                    if cand.exists() {
-                        found = Some(cand);
-                        break;
-                    }
-                    if cand2.exists() {
-                        found = Some(cand2);
-                        break;
-                    }
-                    if !dir.pop() {
-                        break;
-                    }
-                }
-                let in_assets = self
-                    .assets
-                    .as_ref()
-                    .map(|a| a.join("rigs").join(format!("{preset}.toml")))
-                    .filter(|p| p.is_file());
-                found.or(in_assets).ok_or_else(|| {
-                    self.error_at(
-                        &at,
-                        format!(
-                            "rig.preset: no rig preset `{preset}`: expected `paper`, a path to a rig TOML file, \
-                             or a name under assets/rigs/ (looked in assets/rigs/ and rigs/ in \
-                             {} and 3 levels above, then in {})",
-                            self.base_dir().display(),
-                            self.assets.as_ref().map_or(
-                                "the assets directory (none found)".to_string(),
-                                |a| a.join("rigs").display().to_string()
-                            ),
-                        ),
-                    )
-                })?
-            };
-            // Read here: a file of unreasonable size or not UTF-8 is refused with its position.
-            let text = diag::read_text(&p, "rig preset")
-                .map_err(|e| self.error_at(&at, format!("rig.preset: {e}")))?;
-            RigParams::from_toml_str(&text, &p.display().to_string())
-                .map_err(|e| self.error_at(&at, e.to_string()))?
-        };
+        let named = self.find(preset, Kind::Rig).map_err(|e| {
+            self.error_at(
+                &at,
+                format!(
+                    "rig.preset: `{}` {}: expected `paper`, a path to a rig TOML file (relative \
+                     to the scenario) or a name under the assets' rigs/",
+                    assets::short_path(preset),
+                    e.why()
+                ),
+            )
+        })?;
+        // Read here: a file of unreasonable size or not UTF-8 is refused with its position.
+        let text = named
+            .text("rig preset")
+            .map_err(|e| self.error_at(&at, format!("rig.preset: {e}")))?;
+        let base = RigParams::from_toml_str(&text, &named.label())
+            .map_err(|e| self.error_at(&at, e.to_string()))?;
         if self.scenario.rig.overrides.is_empty() {
             return Ok(base);
         }
@@ -285,16 +241,15 @@ impl LoadedScenario {
         if let Some(m) = &plant.arx_model {
             let at = ["plant", "arx_model"];
             self.check_model(&m.display().to_string(), &at)?;
-            let p = find_model(
-                &m.display().to_string(),
-                &self.base_dir(),
-                self.assets.as_deref(),
-            )
-            .map_err(|e| self.error_at(&at, format!("plant.arx_model: {e}")))?;
-            let p = std::fs::canonicalize(&p).unwrap_or(p);
-            let model =
-                ArxModel::from_toml_file(&p).map_err(|e| self.error_at(&at, e.to_string()))?;
-            plant.arx_model = Some(p);
+            let written = m.display().to_string();
+            let (model, named) =
+                files::load_model(&written, &self.base_dir(), self.assets.as_deref())
+                    .map_err(|e| self.error_at(&at, format!("plant.arx_model: {e}")))?;
+            // The resolved scenario names the file absolutely (a built-in by its name).
+            plant.arx_model = Some(match named {
+                Named::File(p) => std::fs::canonicalize(&p).unwrap_or(p),
+                Named::Builtin { name, .. } => PathBuf::from(name),
+            });
             self.plant_model = Some(model);
         }
         plant.validate().map_err(|e| {
@@ -431,21 +386,13 @@ impl LoadedScenario {
     /// file's own position. A model that cannot be read is left to its loader.
     fn check_model(&mut self, name: &str, at: &[&str]) -> Result<(), ScenarioError> {
         let dotted = at.join(".");
-        let (file, text) = if name == BUILTIN_TABLE1 {
-            (BUILTIN_TABLE1.to_string(), TABLE1_TOML.to_string())
-        } else if name == BUILTIN_PAPER_RIG {
-            (
-                BUILTIN_PAPER_RIG.to_string(),
-                PAPER_RIG_MODEL_TOML.to_string(),
-            )
-        } else {
-            let Ok(p) = find_model(name, &self.base_dir(), self.assets.as_deref()) else {
-                return Ok(());
-            };
-            let text = diag::read_text(&p, "model")
-                .map_err(|e| self.error_at(at, format!("{dotted}: {e}")))?;
-            (p.display().to_string(), text)
+        let Ok(named) = self.find(name, Kind::Model) else {
+            return Ok(());
         };
+        let text = named
+            .text("model")
+            .map_err(|e| self.error_at(at, format!("{dotted}: {e}")))?;
+        let file = named.label();
         let s = &self.scenario;
         let ctx = Context::new(&self.params, s.law.u_max_v(), s.duration_s);
         for f in ranges::check_text(&text, ranges::MODEL_KEYS, &ctx) {
@@ -494,20 +441,16 @@ impl LoadedScenario {
     /// absolute, resolved against this scenario's directory.
     pub fn resolve_paths(&self, mut s: Scenario) -> Scenario {
         let abs = |p: PathBuf| std::fs::canonicalize(&p).unwrap_or(p);
-        if let Some(model) = s.law.model_mut()
-            && model != BUILTIN_TABLE1
-            && model != BUILTIN_PAPER_RIG
-        {
-            // The file actually loaded (beside the scenario or in the assets).
-            let p = self
-                .found(model, Kind::Model)
-                .unwrap_or_else(|| self.resolve(model));
-            *model = abs(p).display().to_string();
+        // The file actually loaded (beside the scenario or in the assets); a built-in keeps
+        // its name.
+        if let Some(model) = s.law.model_mut() {
+            match self.find(model, Kind::Model) {
+                Ok(Named::Builtin { .. }) => {}
+                Ok(Named::File(p)) => *model = abs(p).display().to_string(),
+                Err(_) => *model = abs(self.resolve(model)).display().to_string(),
+            }
         }
-        if s.rig.preset != "paper"
-            && Path::new(&s.rig.preset).extension().is_some()
-            && let Some(p) = self.found(&s.rig.preset, Kind::Rig)
-        {
+        if let Ok(Named::File(p)) = self.find(&s.rig.preset, Kind::Rig) {
             s.rig.preset = abs(p).display().to_string();
         }
         if let Some(id) = &mut s.identify
@@ -529,6 +472,7 @@ fn config_field(e: &ConfigError) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::scenario::files::BUILTIN_TABLE1;
     use controller::signal::Signal;
 
     fn parse(text: &str) -> Result<LoadedScenario, ScenarioError> {

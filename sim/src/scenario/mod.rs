@@ -53,23 +53,27 @@
 //! Relative paths are relative to the scenario file.
 //!
 //! The module is split by concept: [`schema`] (the sections and their defaults), [`load`]
-//! ([`LoadedScenario`]: parsing, checks, the rig preset and models, errors with positions) and
+//! ([`LoadedScenario`]: parsing, checks, the rig preset and models, errors with positions),
+//! [`files`] (the one route from a name in a scenario to a model or rig file: built-ins, paths
+//! relative to the scenario, the assets directory) and
 //! [`law`] (how the `[law]` section becomes a law, and the catalogue of laws), with [`ranges`]
 //! (the range of every key, docs/scenario-ranges.md) and [`diag`] (messages that name the key and
 //! point at it).
 
 pub mod diag;
+pub mod files;
 pub mod law;
 pub mod load;
 pub mod ranges;
 pub mod schema;
 
 pub use diag::ScenarioError;
-pub use law::{
-    BUILTIN_PAPER_RIG, BUILTIN_TABLE1, DEFAULT_MODEL, LawError, LawKind, PAPER_RIG_MODEL_TOML,
-    TABLE1_TOML, default_pid, load_model,
+pub use files::{
+    BUILTIN_PAPER, BUILTIN_PAPER_RIG, BUILTIN_TABLE1, Named, PAPER_RIG_MODEL_TOML, PAPER_RIG_TOML,
+    TABLE1_TOML,
 };
-pub use load::{LoadedScenario, PAPER_RIG_TOML};
+pub use law::{DEFAULT_MODEL, LawError, LawKind, default_pid, load_model};
+pub use load::LoadedScenario;
 pub use schema::{
     IdentifySection, LawSection, MAX_DURATION_S, MetricsSection, MissPolicySetting, OutputsSection,
     PerAxis, ReferenceSection, RigSection, STALE_MS_MAX, STALE_MS_MIN, Scenario, SerialSection,

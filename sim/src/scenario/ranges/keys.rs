@@ -86,7 +86,8 @@ pub static SCENARIO_KEYS: &[KeyRange] = &[
     KeyRange {
         key: "plant.arx_model",
         max_chars: Some(PATH_CHARS),
-        values: "a path (at most 4096 characters) to a model file, see the model keys",
+        values: "`builtin:table1`, `builtin:paper-rig` or a path (at most 4096 characters) to a model \
+                 file, relative to the scenario; see the model keys",
         reason: "kind = \"arx\" only",
         ..E
     },
