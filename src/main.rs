@@ -5,6 +5,8 @@
 
 mod cmd;
 mod error_text;
+#[cfg(test)]
+mod flag_docs;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;

@@ -5,7 +5,8 @@
 //! Nyquist. The title carries the modulus margin and each loop's gain, phase and delay margins.
 
 use crate::report::{
-    AxisTicks, PALETTE, ReportError, draw_err, linear_axis, log_axis, log_ticks, register_font,
+    AxisTicks, BodeAxes, PALETTE, ReportError, bode_chart, db, draw_err, draw_legend, log_ticks,
+    register_font,
 };
 use controller::freq::LoopAnalysis;
 use plotters::prelude::*;
@@ -16,10 +17,6 @@ pub const FREQ_PLOT_SIZE: (u32, u32) = (1400, 900);
 
 /// One curve: legend label, values [dB], colour, dashed.
 type Curve<'a> = (&'a str, &'a Vec<f64>, RGBColor, bool);
-
-fn db(v: f64) -> f64 {
-    20.0 * v.max(1e-12).log10()
-}
 
 /// One margin line of the title: "loop 1: GM 6.1 dB at 80 Hz, PM 41° at 31 Hz, delay 3.6 ms".
 pub fn margins_text(an: &LoopAnalysis) -> Vec<String> {
@@ -125,25 +122,16 @@ pub fn frequency_plot(an: &LoopAnalysis, title: &str, path: &Path) -> Result<(),
             .max(-120.0);
         let hi = all.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         let y_axis = AxisTicks::new(lo.min(hi), hi.max(lo), 6.0, 8);
-        let mut chart = ChartBuilder::on(area)
-            .margin(14)
-            .x_label_area_size(44)
-            .y_label_area_size(70)
-            .build_cartesian_2d(
-                log_axis(f0, f1, &x_ticks),
-                linear_axis(y_axis.lo, y_axis.hi, &y_axis.ticks),
-            )
-            .map_err(&err)?;
-        chart
-            .configure_mesh()
-            .x_label_formatter(&|v: &f64| crate::report::log_label(*v))
-            .y_label_formatter(&|v: &f64| y_axis.label(*v))
-            .x_desc("frequency [Hz]")
-            .y_desc(*y_desc)
-            .label_style(("sans-serif", 15))
-            .axis_desc_style(("sans-serif", 17))
-            .draw()
-            .map_err(&err)?;
+        let axes = BodeAxes {
+            f_hz: (f0, f1),
+            x_ticks: &x_ticks,
+            y: &y_axis,
+            caption: None,
+            x_desc: Some("frequency [Hz]"),
+            y_desc: Some(y_desc),
+            compact: false,
+        };
+        let mut chart = bode_chart(area, &axes, path)?;
         for (label, values, color, dashed) in series {
             let pts: Vec<(f64, f64)> = an
                 .f_hz
@@ -177,14 +165,7 @@ pub fn frequency_plot(an: &LoopAnalysis, title: &str, path: &Path) -> Result<(),
                 .label(format!("max σ(S) = 1/{:.3}", an.modulus_margin))
                 .legend(|(x, y)| Circle::new((x + 10, y), 5, PALETTE[3].filled()));
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK.mix(0.3))
-            .label_font(("sans-serif", 15))
-            .position(SeriesLabelPosition::UpperLeft)
-            .draw()
-            .map_err(&err)?;
+        draw_legend(&mut chart, SeriesLabelPosition::UpperLeft, 15, path)?;
     }
     root.present().map_err(&err)?;
     Ok(())

@@ -4,7 +4,8 @@
 //! ±σ band (thin lines) and, when given, the parametric model's response (a line).
 
 use crate::report::{
-    AxisTicks, PALETTE, ReportError, draw_err, linear_axis, log_axis, log_ticks, register_font,
+    AxisTicks, BodeAxes, PALETTE, ReportError, bode_chart, draw_err, draw_legend, log_ticks,
+    register_font,
 };
 use nalgebra::Complex;
 use plotters::prelude::*;
@@ -113,37 +114,28 @@ pub fn frf_plot(
             }
         };
         let y_axis = AxisTicks::new(lo, hi, 5.0, 6);
-        let mut chart = ChartBuilder::on(area)
-            .margin(8)
-            .x_label_area_size(30)
-            .y_label_area_size(60)
-            .caption(
-                format!(
-                    "G{}{} (u{} to y{}) {}",
-                    i + 1,
-                    j + 1,
-                    j + 1,
-                    i + 1,
-                    if phase {
-                        "phase [°]"
-                    } else {
-                        "|G| [dB re 1 mm/V]"
-                    }
-                ),
-                ("sans-serif", 16),
-            )
-            .build_cartesian_2d(
-                log_axis(f0, f1, &x_ticks),
-                linear_axis(y_axis.lo, y_axis.hi, &y_axis.ticks),
-            )
-            .map_err(&err)?;
-        chart
-            .configure_mesh()
-            .x_label_formatter(&|v: &f64| crate::report::log_label(*v))
-            .y_label_formatter(&|v: &f64| y_axis.label(*v))
-            .label_style(("sans-serif", 13))
-            .draw()
-            .map_err(&err)?;
+        let caption = format!(
+            "G{}{} (u{} to y{}) {}",
+            i + 1,
+            j + 1,
+            j + 1,
+            i + 1,
+            if phase {
+                "phase [°]"
+            } else {
+                "|G| [dB re 1 mm/V]"
+            }
+        );
+        let axes = BodeAxes {
+            f_hz: (f0, f1),
+            x_ticks: &x_ticks,
+            y: &y_axis,
+            caption: Some((caption, 16)),
+            x_desc: None,
+            y_desc: None,
+            compact: true,
+        };
+        let mut chart = bode_chart(area, &axes, path)?;
         for (m, vals) in models.iter().zip(&model_vals) {
             let color = PALETTE[1];
             chart
@@ -181,14 +173,7 @@ pub fn frf_plot(
             }))
             .map_err(&err)?;
         if pi == 0 {
-            chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK.mix(0.3))
-                .label_font(("sans-serif", 13))
-                .position(SeriesLabelPosition::LowerLeft)
-                .draw()
-                .map_err(&err)?;
+            draw_legend(&mut chart, SeriesLabelPosition::LowerLeft, 13, path)?;
         }
     }
     root.present().map_err(&err)?;

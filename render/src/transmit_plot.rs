@@ -6,7 +6,7 @@
 //! is the 0 dB line by definition.
 
 use crate::report::{
-    AxisTicks, PALETTE, ReportError, draw_err, linear_axis, log_axis, log_label, log_ticks,
+    AxisTicks, BodeAxes, PALETTE, ReportError, bode_chart, db, draw_err, draw_legend, log_ticks,
     register_font,
 };
 use plotters::prelude::*;
@@ -18,10 +18,6 @@ pub const TRANSMIT_PLOT_SIZE: (u32, u32) = (1400, 1000);
 
 /// Saturation above which a measured point is drawn open (fraction of the window's ticks).
 pub const SATURATED_FRACTION: f64 = 0.01;
-
-fn db(v: f64) -> f64 {
-    20.0 * v.max(1e-12).log10()
-}
 
 fn law_label(law: TransmitLaw) -> &'static str {
     match law {
@@ -95,29 +91,19 @@ pub fn transmissibility_plot(
         let lo = vals.iter().copied().fold(0.0f64, f64::min).max(-60.0);
         let hi = vals.iter().copied().fold(0.0f64, f64::max).min(100.0);
         let y_axis = AxisTicks::new(lo - 2.0, hi + 2.0, 10.0, 10);
-        let mut chart = ChartBuilder::on(area)
-            .margin(14)
-            .x_label_area_size(44)
-            .y_label_area_size(70)
-            .caption(
+        let axes = BodeAxes {
+            f_hz: (f0, f1),
+            x_ticks: &x_ticks,
+            y: &y_axis,
+            caption: Some((
                 format!("M{}: suppression ratio y_open / y_controlled", mass + 1),
-                ("sans-serif", 19),
-            )
-            .build_cartesian_2d(
-                log_axis(f0, f1, &x_ticks),
-                linear_axis(y_axis.lo, y_axis.hi, &y_axis.ticks),
-            )
-            .map_err(&err)?;
-        chart
-            .configure_mesh()
-            .x_label_formatter(&|v: &f64| log_label(*v))
-            .y_label_formatter(&|v: &f64| y_axis.label(*v))
-            .x_desc("wheel frequency [Hz]")
-            .y_desc("ratio [dB]")
-            .label_style(("sans-serif", 15))
-            .axis_desc_style(("sans-serif", 17))
-            .draw()
-            .map_err(&err)?;
+                19,
+            )),
+            x_desc: Some("wheel frequency [Hz]"),
+            y_desc: Some("ratio [dB]"),
+            compact: false,
+        };
+        let mut chart = bode_chart(area, &axes, path)?;
         let clamp = |v: f64| db(v).clamp(y_axis.lo, y_axis.hi);
         for &law in &res.laws {
             let color = law_color(law);
@@ -169,14 +155,7 @@ pub fn transmissibility_plot(
                     });
             }
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK.mix(0.3))
-            .label_font(("sans-serif", 15))
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()
-            .map_err(&err)?;
+        draw_legend(&mut chart, SeriesLabelPosition::UpperRight, 15, path)?;
     }
     root.present().map_err(&err)?;
     Ok(())

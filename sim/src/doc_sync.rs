@@ -28,6 +28,6 @@ pub(crate) fn check_generated_section(doc: &str, marker: &str, want: &str, test:
     assert_eq!(
         inside.as_deref(),
         Some(want),
-        "docs/{doc} is out of date: RIG_UPDATE_DOCS=1 cargo test -p sim --lib {test}"
+        "docs/{doc} is out of date: RIG_UPDATE_DOCS=1 cargo test --release --workspace --all-features --lib {test}"
     );
 }

@@ -27,42 +27,35 @@ fn experiment(
     duration_s: f64,
     seed: u64,
 ) -> Vec<[[f64; 2]; 2]> {
-    let mut cfg = PlantConfig::new(PlantKind::Rapier).with_sensors(SensorConfig {
-        encoder: true,
-        dac: true,
-        noise_std_m: 1e-5,
-    });
-    cfg.nonlinearities.friction = true;
-    cfg.seed = seed;
-    let mut plant = cfg.build(rig).unwrap();
-    let mut src = [
-        signals[0].source(TICK_S).unwrap(),
-        signals[1].source(TICK_S).unwrap(),
-    ];
-    let n = (duration_s / TICK_S).round() as usize;
-    let mut cmd = Command::ZERO;
-    let mut rows = Vec::with_capacity(n);
-    for _ in 0..n {
-        let s = plant.exchange(&cmd).unwrap();
-        rows.push([s.y_m, s.applied_v]);
-        cmd = Command {
-            volts: [src[0].next_value(), src[1].next_value()],
-        };
-    }
-    rows
+    played(PlantKind::Rapier, true, rig, signals, duration_s, seed)
 }
 
+/// The same experiment on the exact linear plant (no friction: it has none).
 fn linear_experiment(
     rig: &RigParams,
     signals: &[Signal; 2],
     duration_s: f64,
     seed: u64,
 ) -> Vec<[[f64; 2]; 2]> {
-    let mut cfg = PlantConfig::new(PlantKind::Linear).with_sensors(SensorConfig {
+    played(PlantKind::Linear, false, rig, signals, duration_s, seed)
+}
+
+/// Plays `signals` [V] open loop on a `kind` plant with encoder, DAC and 10 µm of noise:
+/// (y_m, applied_v) per tick.
+fn played(
+    kind: PlantKind,
+    friction: bool,
+    rig: &RigParams,
+    signals: &[Signal; 2],
+    duration_s: f64,
+    seed: u64,
+) -> Vec<[[f64; 2]; 2]> {
+    let mut cfg = PlantConfig::new(kind).with_sensors(SensorConfig {
         encoder: true,
         dac: true,
         noise_std_m: 1e-5,
     });
+    cfg.nonlinearities.friction = friction;
     cfg.seed = seed;
     let mut plant = cfg.build(rig).unwrap();
     let mut src = [

@@ -9,11 +9,13 @@
 //! - `runs`: the plots of one run, of an identification and of a comparison;
 //! - `sweep`: the line plots and heatmaps of a parameter sweep.
 
+mod bode;
 mod figure;
 mod runs;
 mod sweep;
 mod ticks;
 
+pub(crate) use bode::{BodeAxes, bode_chart, db, draw_legend};
 pub use figure::*;
 pub use runs::*;
 pub use sweep::*;

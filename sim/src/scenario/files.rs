@@ -188,19 +188,29 @@ pub fn find_arg(written: &str, kind: Kind) -> Result<Named, FindError> {
 
 /// [`load_model`] of a command-line argument ([`find_arg`]).
 pub fn load_model_arg(written: &str) -> Result<(ArxModel, Named), ModelError> {
-    let named = find_arg(written, Kind::Model).map_err(|e| ModelError::NotFound {
-        file: assets::short_path(written),
-        why: e.why(),
-    })?;
-    Ok((read_model(&named)?, named))
+    model_from(find_arg(written, Kind::Model), written)
 }
 
 /// [`load_rig`] of a command-line argument ([`find_arg`]).
 pub fn load_rig_arg(written: &str) -> Result<(RigParams, Named), ParamError> {
-    let named = find_arg(written, Kind::Rig).map_err(|e| ParamError::NotFound {
-        file: assets::short_path(written),
-        why: e.why(),
-    })?;
+    rig_from(find_arg(written, Kind::Rig), written)
+}
+
+fn model_from(
+    found: Result<Named, FindError>,
+    written: &str,
+) -> Result<(ArxModel, Named), ModelError> {
+    let file = assets::short_path(written);
+    let named = found.map_err(|e| ModelError::NotFound { file, why: e.why() })?;
+    Ok((read_model(&named)?, named))
+}
+
+fn rig_from(
+    found: Result<Named, FindError>,
+    written: &str,
+) -> Result<(RigParams, Named), ParamError> {
+    let file = assets::short_path(written);
+    let named = found.map_err(|e| ParamError::NotFound { file, why: e.why() })?;
     Ok((read_rig(&named)?, named))
 }
 
@@ -225,11 +235,7 @@ pub fn load_model(
     base_dir: &Path,
     assets: Option<&Path>,
 ) -> Result<(ArxModel, Named), ModelError> {
-    let named = find(written, Kind::Model, base_dir, assets).map_err(|e| ModelError::NotFound {
-        file: assets::short_path(written),
-        why: e.why(),
-    })?;
-    Ok((read_model(&named)?, named))
+    model_from(find(written, Kind::Model, base_dir, assets), written)
 }
 
 /// Reads and validates the rig file `written` (see [`find`]). A file found nowhere is a
@@ -239,11 +245,7 @@ pub fn load_rig(
     base_dir: &Path,
     assets: Option<&Path>,
 ) -> Result<(RigParams, Named), ParamError> {
-    let named = find(written, Kind::Rig, base_dir, assets).map_err(|e| ParamError::NotFound {
-        file: assets::short_path(written),
-        why: e.why(),
-    })?;
-    Ok((read_rig(&named)?, named))
+    rig_from(find(written, Kind::Rig, base_dir, assets), written)
 }
 
 #[cfg(test)]

@@ -102,6 +102,7 @@ fn all_layouts() -> Vec<TraceLayout> {
         TraceLayout::for_arx(2, 2, 2, dt).without_estimator(),
         TraceLayout::for_arx(2, 3, 1, dt).with_output_unit(OutputUnit::M),
         TraceLayout::for_arx(2, 2, 2, dt).with_pole_analysis(false),
+        TraceLayout::for_arx(2, 2, 2, dt).with_rejection(true),
     ] {
         v.push(base.clone());
         v.push(base.clone().with_compute_time());
@@ -192,6 +193,49 @@ fn every_column_written_is_in_the_dictionary_with_a_unit_named_by_rule() {
             let k = header.iter().position(|h| *h == "law_compute_s").unwrap();
             assert_eq!(row[k].parse::<f64>().unwrap(), 12e-6);
         }
+    }
+}
+
+/// The reader's aliases, the text and link vocabularies and the exporters' superset all name
+/// columns of the one dictionary: an alias that points at no column, or a vocabulary name no
+/// layout writes, fails here.
+#[test]
+fn every_alias_and_every_named_column_is_a_dictionary_column() {
+    let full = crate::export::columns::full_layout().dictionary();
+    let unit_of = |name: &str| full.iter().find(|c| c.name == name).map(|c| c.unit);
+    for (old, new, k) in LEGACY_COLUMNS {
+        assert!(
+            unit_of(new).is_some(),
+            "alias `{old}` → `{new}`: no such column"
+        );
+        assert!(
+            unit_of(old).is_none(),
+            "`{old}` is both an alias and a column"
+        );
+        assert_eq!(legacy_rename(old), Some((new.to_string(), k)), "{old}");
+        assert!(k > 0.0 && k.is_finite(), "{old}: divisor {k}");
+    }
+    // The paper's θ names, renamed by rule, are the b columns of a 2x2 ARX(2,2) in mm.
+    for i in 1..=4 {
+        for j in 1..=2 {
+            let old = format!("b{i}{j}");
+            let (new, k) = legacy_rename(&old).expect("renamed");
+            assert_eq!(unit_of(&new), Some("mm/V"), "{old} → {new}");
+            assert_eq!(k, 1.0);
+        }
+    }
+    for t in TEXT_COLUMNS {
+        assert_eq!(unit_of(t), Some("text"), "{t}");
+    }
+    for l in LINK_COLUMNS {
+        assert!(
+            unit_of(l).is_some(),
+            "link column `{l}` is in no dictionary"
+        );
+    }
+    // Every column a current name: none of them is renamed on reading.
+    for c in &full {
+        assert_eq!(legacy_rename(&c.name), None, "{} would be renamed", c.name);
     }
 }
 
