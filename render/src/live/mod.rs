@@ -14,6 +14,7 @@
 
 pub mod channels;
 pub mod command;
+pub mod rejection;
 pub mod replay;
 pub mod runner;
 pub mod snapshot;

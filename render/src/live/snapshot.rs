@@ -269,4 +269,8 @@ pub struct LiveSnapshot {
     pub stops: StopCounts,
     /// Whether the loop waits for the window before its first exchange (arming a serial rig).
     pub arm_wait: ArmWait,
+    /// The rejection's live figures (laws with `[law.rejection]` only).
+    pub rejection: Option<super::rejection::RejectionView>,
+    /// The design in force analysed with the tones' model (laws with `[law.rejection]` only).
+    pub rejection_curve: Option<Arc<super::rejection::RejectionCurve>>,
 }

@@ -33,6 +33,8 @@ pub const FLOOR_DB: f64 = -80.0;
 const S_COLOR: Color32 = Color32::from_rgb(0xff, 0x9f, 0x43);
 /// Colour of T.
 const T_COLOR: Color32 = Color32::from_rgb(0x4c, 0x9b, 0xe8);
+/// Colour of S with the tones' internal model, and of the tones' marks.
+const IM_COLOR: Color32 = Color32::from_rgb(0x3c, 0xc0, 0x86);
 /// Colour of the modulus-margin marker.
 const PEAK_COLOR: Color32 = Color32::from_rgb(0xe5, 0x48, 0x4d);
 
@@ -186,6 +188,15 @@ pub struct FreqPanel {
     analyses: u64,
     /// How long the last analysis took [ms] (wall clock, UI thread).
     pub last_analysis_ms: Option<f64>,
+    /// The design in force with the tones' internal model (laws with `[law.rejection]`), from
+    /// the loop thread: its σ_max(S) with the notches, and the tones marked.
+    pub rejection: Option<Arc<crate::live::rejection::RejectionCurve>>,
+    /// Analyse each new design at once, without the rate limit of one analysis per
+    /// [`MIN_INTERVAL_S`] of wall time. Default off; on in deterministic frames (snapshot
+    /// tests), so that what the panel shows does not depend on how long the loop's ticks took
+    /// on the wall clock (viewer_sim_1280x800's Frequency panel differed by ~1,100 pixels
+    /// between runs for that reason).
+    pub analyse_at_once: bool,
 }
 
 impl FreqPanel {
@@ -254,9 +265,10 @@ impl FreqPanel {
     }
 
     fn due(&self, now: Instant) -> bool {
-        self.last_run.is_none_or(|t| {
-            now.saturating_duration_since(t) >= Duration::from_secs_f64(MIN_INTERVAL_S)
-        })
+        self.analyse_at_once
+            || self.last_run.is_none_or(|t| {
+                now.saturating_duration_since(t) >= Duration::from_secs_f64(MIN_INTERVAL_S)
+            })
     }
 
     /// The z-plane picture followed last.
@@ -307,7 +319,42 @@ impl FreqPanel {
                 .on_hover_text(self.desired_label.clone());
             ui.colored_label(PEAK_COLOR, RichText::new("● peak").monospace())
                 .on_hover_text("max σ_max(S) = 1 / modulus margin");
+            if self.rejection.is_some() {
+                ui.colored_label(IM_COLOR, "σ(S) + IM").on_hover_text(
+                    "σ_max of the output sensitivity of the loop in force with the tones' \
+                         internal model (the Q filter): notched at each tone (dotted lines)",
+                );
+            }
         });
+        if let Some(r) = &self.rejection {
+            let tones: Vec<String> = r
+                .tones
+                .iter()
+                .map(|(f, a)| {
+                    if *a > -FLOOR_DB {
+                        format!("{f:.2} Hz < {FLOOR_DB:.0} dB")
+                    } else {
+                        format!("{f:.2} Hz −{a:.0} dB")
+                    }
+                })
+                .collect();
+            ui.label(
+                RichText::new(format!(
+                    "with IM: max |S| {:+.1} dB @ {:.0} Hz · ΔM {:.3}{}{}",
+                    r.max_amplification.0,
+                    r.max_amplification.1,
+                    r.modulus_margin,
+                    if tones.is_empty() { "" } else { " · " },
+                    tones.join(", ")
+                ))
+                .monospace()
+                .color(IM_COLOR),
+            )
+            .on_hover_text(
+                "The design in force with the tones' internal model: the water bed's peak \
+                 (Landau's benchmark: ≤ 6 dB), the modulus margin (≥ 0.5), and S at each tone",
+            );
+        }
         let current = match &self.current {
             Some(Ok(c)) => Some(c.clone()),
             Some(Err(e)) => {
@@ -410,6 +457,30 @@ impl FreqPanel {
                             .style(dashed)
                             .width(1.0),
                     );
+                }
+            }
+            if let Some(r) = &self.rejection {
+                let pts: Vec<[f64; 2]> = r
+                    .f_hz
+                    .iter()
+                    .zip(&r.sigma_s_db)
+                    .filter(|(f, s)| **f > 0.0 && s.is_finite())
+                    .map(|(f, s)| [f.log10(), s.max(FLOOR_DB)])
+                    .collect();
+                p.line(
+                    Line::new("σmax S with the tones' model", pts)
+                        .color(IM_COLOR)
+                        .width(1.5),
+                );
+                for (f, _) in &r.tones {
+                    if *f > 0.0 {
+                        p.vline(
+                            egui_plot::VLine::new(format!("tone {f:.2} Hz"), f.log10())
+                                .color(IM_COLOR.gamma_multiply(0.8))
+                                .style(LineStyle::dotted_dense())
+                                .width(1.0),
+                        );
+                    }
                 }
             }
             let Some(c) = c else {

@@ -484,6 +484,7 @@ impl ViewerApp {
     /// deterministic (snapshot tests, headless frames).
     pub fn set_deterministic(&mut self, on: bool) {
         self.status.show_timing = !on;
+        self.freq.analyse_at_once = on;
         self.status.ui_ms = None;
         self.status.frames = None;
         self.ui_ms = if on { -1.0 } else { 0.0 };
@@ -565,6 +566,8 @@ impl ViewerApp {
                 if resync && let Some(t) = &snap.tuning {
                     l.tuning.resync(t);
                 }
+                l.tuning.rejection = snap.rejection;
+                self.freq.rejection = snap.rejection_curve.clone();
                 let st = l.handle.stores();
                 // The loop's next store chunks are allocated here, never on the loop thread.
                 st.signals.prepare_spare();

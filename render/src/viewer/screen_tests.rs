@@ -256,14 +256,10 @@ fn the_simulated_viewer_at_1280x800_keeps_the_status_and_every_plots_scale() {
         .expect("the ticks run");
     h.run_steps(4);
     save_screenshot(&mut h, "viewer-sim");
-    // The Frequency panel's curves and margins (bottom left) differed by about 1,100 pixels
-    // between two runs of the same code on a clean clone; the rest of the screen matched. Until
-    // that is pinned down the snapshot allows as many failing pixels as the replay's; the status
-    // line and every plot's ticks are still checked exactly below.
-    h.snapshot_options(
-        "viewer_sim_1280x800",
-        &egui_kittest::SnapshotOptions::new().max_failed_pixels(3000),
-    );
+    // The Frequency panel showed whichever design its wall-clock rate limit had let it analyse
+    // (about 1,100 pixels between runs); deterministic frames now analyse each design at once,
+    // so the snapshot is exact again.
+    h.snapshot("viewer_sim_1280x800");
     let n = check_screen(&mut h, "link: simulated");
     assert_eq!(n, 5, "the default plots under the self-tuning law");
     // The message row cuts the message inside the window.
@@ -470,4 +466,148 @@ fn the_tuning_panel_cuts_no_value_at_1280x800() {
     }
     let cut = super::painted::cut_texts_in(h.output(), area);
     assert!(cut.is_empty(), "cut in the tuning panel: {cut:?}");
+}
+
+/// The numbers painted on the row of the label `row` (right of it), left to right.
+fn row_numbers(all: &[super::painted::PaintedText], row: &str) -> Vec<f64> {
+    let Some(label) = all.iter().find(|t| t.text == row && t.whole()) else {
+        return Vec::new();
+    };
+    let y = label.rect.center().y;
+    let mut cells: Vec<&super::painted::PaintedText> = all
+        .iter()
+        .filter(|t| {
+            t.whole() && (t.rect.center().y - y).abs() < 3.0 && t.rect.left() > label.rect.right()
+        })
+        .collect();
+    cells.sort_by(|a, b| a.rect.left().total_cmp(&b.rect.left()));
+    cells
+        .iter()
+        .filter_map(|t| {
+            t.text
+                .split_whitespace()
+                .next()
+                .and_then(|w| w.parse::<f64>().ok())
+        })
+        .collect()
+}
+
+/// Issue 21's viewer, on scenario rejection/01 (wheels at 6 Hz, the law not told): after 8 s of
+/// virtual time the law panel shows, per mass, the law's tone beside the wheel's true speed and
+/// the attenuation against the law-off twin; the frequency view marks the tone on σ(S) with the
+/// tones' model. Then the wheels are moved to 9 Hz through the Disturbance sliders while the loop
+/// runs, and 8 s later the tone readout has followed them.
+#[test]
+fn the_rejection_follows_the_wheels_in_the_law_panel_and_the_frequency_view() {
+    let p = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../assets/scenarios/rejection/01-unknown-speed.toml"
+    );
+    let p = std::fs::canonicalize(p).expect("scenario rejection/01");
+    let loaded = LoadedScenario::load(&p).expect("loads");
+    let mut cfg = LoopConfig::new(loaded.clone());
+    cfg.start_paused = true;
+    cfg.speed = Speed::Max;
+    let handle = LoopHandle::spawn(cfg).expect("the loop starts");
+    let mut app = ViewerApp::live(
+        handle,
+        &loaded,
+        ViewerSettings::default(),
+        sim::scenario::BUILTIN_PAPER_RIG.into(),
+    );
+    app.set_deterministic(true);
+    all_panels(&mut app);
+    app.status.frames = Some(FRAMES);
+    let mut h = harness(app);
+    h.run_steps(2);
+    let run = |h: &mut Harness<'_, ViewerApp>, s: f64| {
+        h.state()
+            .handle()
+            .expect("live")
+            .step_blocking((s * 400.0) as u64, WAIT)
+            .expect("the ticks run");
+        h.run_steps(4);
+    };
+    run(&mut h, 8.0);
+    save_screenshot(&mut h, "viewer-rejection");
+    let all = super::painted::painted(h.output());
+    let wheel = row_numbers(&all, "wheel [Hz]");
+    let tone = row_numbers(&all, "tone [Hz]");
+    let att = row_numbers(&all, "attenuation");
+    assert_eq!(wheel.len(), 2, "the wheel row: {wheel:?}");
+    assert_eq!(tone.len(), 2, "the tone row: {tone:?}");
+    assert_eq!(att.len(), 2, "the attenuation row: {att:?}");
+    for i in 0..2 {
+        assert!(
+            (wheel[i] - 6.0).abs() < 0.02,
+            "wheel {}: {}",
+            i + 1,
+            wheel[i]
+        );
+        assert!(
+            (tone[i] - 6.0).abs() < 0.1,
+            "M{}: the law's tone {} Hz for a 6 Hz wheel",
+            i + 1,
+            tone[i]
+        );
+        // Issue 21's target for scenario 01: at least 30 dB on both masses.
+        assert!(att[i] >= 30.0, "M{}: attenuation {} dB", i + 1, att[i]);
+    }
+    // The shown figures are the loop's (not a stale copy).
+    let v = h
+        .state()
+        .snapshot()
+        .rejection
+        .expect("the rejection's figures");
+    for (i, t) in tone.iter().enumerate() {
+        assert!((v.tone_hz[i] - t).abs() < 0.006, "{v:?}");
+    }
+    // The frequency view: σ(S) with the tones' model, notched at the tone, which is marked.
+    let curve = h
+        .state()
+        .freq
+        .rejection
+        .clone()
+        .expect("the design with the tones' model");
+    assert!(
+        curve
+            .tones
+            .iter()
+            .any(|(f, a)| (f - 6.0).abs() < 0.1 && *a > 40.0),
+        "a notch at the tone: {:?}",
+        curve.tones
+    );
+    assert!(
+        all.iter().any(|t| t.whole()
+            && t.text.starts_with("with IM: max |S|")
+            && t.text.contains(" Hz −")),
+        "the frequency view names the tone"
+    );
+    // The wheels to 9 Hz through the sliders, the loop running on.
+    for s in ["speed 1 [Hz]", "speed 2 [Hz]"] {
+        h.get_by_role_and_label(eframe::egui::accesskit::Role::Slider, s)
+            .set_value_accesskit(9.0);
+        h.run_steps(2);
+    }
+    run(&mut h, 8.0);
+    let all = super::painted::painted(h.output());
+    let wheel = row_numbers(&all, "wheel [Hz]");
+    let tone = row_numbers(&all, "tone [Hz]");
+    let att = row_numbers(&all, "attenuation");
+    assert_eq!((wheel.len(), tone.len(), att.len()), (2, 2, 2));
+    for i in 0..2 {
+        assert!(
+            (wheel[i] - 9.0).abs() < 0.02,
+            "wheel {}: {}",
+            i + 1,
+            wheel[i]
+        );
+        assert!(
+            (tone[i] - 9.0).abs() < 0.15,
+            "M{}: the law's tone {} Hz for a 9 Hz wheel",
+            i + 1,
+            tone[i]
+        );
+    }
+    println!("after 6 → 9 Hz: tone {tone:?} Hz, attenuation {att:?} dB");
 }

@@ -15,6 +15,7 @@
 //! - **Undo.** Every change sent is kept on a stack of [`UNDO_DEPTH`]; "Undo" (or Ctrl+Z while no
 //!   text field has the keyboard) sends the previous value back through the same command.
 
+use crate::live::rejection::{LOCK_IN_TAU_S, RejectionView};
 use crate::live::{Commands, LoopCommand, Tuning};
 use controller::io::{AXES, TICK_S};
 use controller::law::{Edit, Param, ParamGroup, ParamKey, ParamValue, PidGains, Tunable};
@@ -117,6 +118,8 @@ pub struct TuningPanel {
     /// The loop drives a physical rig (or the emulator), whose wheels the bridge does not
     /// command: the disturbance section says so instead of offering editors.
     pub physical: bool,
+    /// The rejection's live figures (laws with `[law.rejection]`), set by the shell each frame.
+    pub rejection: Option<RejectionView>,
 }
 
 /// A row label and its widget, the widget labelled by the row (for accessibility and tests).
@@ -201,6 +204,7 @@ impl TuningPanel {
             commands,
             fallback_model,
             physical: false,
+            rejection: None,
         }
     }
 
@@ -333,6 +337,11 @@ impl TuningPanel {
                     egui::CollapsingHeader::new("Control law")
                         .default_open(true)
                         .show(ui, |ui| self.law_ui(ui));
+                    if let Some(r) = self.rejection {
+                        egui::CollapsingHeader::new("Rejection (live)")
+                            .default_open(true)
+                            .show(ui, |ui| rejection_ui(ui, &r));
+                    }
                     egui::CollapsingHeader::new("Reference")
                         .default_open(true)
                         .show(ui, |ui| self.reference_ui(ui));
@@ -490,6 +499,15 @@ impl TuningPanel {
             let d = &mut self.tuning.disturbance[axis];
             let mut out = Edits::default();
             disturbance_editor(ui, axis, d, &mut self.last_wheel_hz[axis], &mut out);
+            // The rejection following the wheel: the law's tone beside the speed set.
+            if let Some(r) = &self.rejection {
+                ui.indent(("wheel tone", axis), |ui| {
+                    ui.weak(tone_line(r, axis)).on_hover_text(
+                        "The law's estimate of M's tone (it is not told the speed) and the \
+                         attenuation on M's true position against the law-off twin",
+                    );
+                });
+            }
             if out.commit {
                 commits.push((axis, *d));
             }
@@ -500,6 +518,119 @@ impl TuningPanel {
             self.commit_disturbance(axis, d);
         }
     }
+}
+
+/// One line per wheel under its speed: "M1: law's tone 6.01 Hz · 41.2 dB".
+fn tone_line(r: &RejectionView, axis: usize) -> String {
+    let tone = if r.present[axis] && r.tone_hz[axis] > 0.0 {
+        format!("{:.2} Hz", r.tone_hz[axis])
+    } else {
+        "none".into()
+    };
+    let att = match (r.attenuation_db[axis], r.settled[axis]) {
+        (Some(a), true) => format!(" · {a:.1} dB"),
+        (Some(a), false) => format!(" · {a:.1} dB, settling"),
+        (None, _) => String::new(),
+    };
+    format!("M{}: law's tone {tone}{att}", axis + 1)
+}
+
+/// The rejection's live figures: per mass, the wheel's true speed, the law's tone, the internal
+/// model's gain and the tracker's strength, and the attenuation against the law-off twin.
+fn rejection_ui(ui: &mut Ui, r: &RejectionView) {
+    let cell = |v: Option<String>| v.unwrap_or_else(|| "–".into());
+    egui::Grid::new("rejection live")
+        .num_columns(3)
+        .spacing([12.0, 2.0])
+        .show(ui, |ui| {
+            ui.label("");
+            for i in 0..AXES {
+                ui.strong(format!("M{}", i + 1));
+            }
+            ui.end_row();
+            let rows: [(&str, &str, [String; AXES]); 7] = [
+                (
+                    "wheel [Hz]",
+                    "The true speed of the wheel whose tone the mass sees (its own; with it off, \
+                     the other), from the simulated wheel's angle. The law is not told it.",
+                    std::array::from_fn(|i| cell(r.wheel_hz[i].map(|h| format!("{h:.2}")))),
+                ),
+                (
+                    "tone [Hz]",
+                    "The law's estimated tone on this output (tone{i}_hz): its adaptive notch \
+                     tracker in the band; – when it finds none",
+                    std::array::from_fn(|i| {
+                        cell(
+                            (r.present[i] && r.tone_hz[i] > 0.0)
+                                .then(|| format!("{:.2}", r.tone_hz[i])),
+                        )
+                    }),
+                ),
+                (
+                    "IM gain",
+                    "The internal model's gain, 0 … 1 (im{i}_gain): 1 rejects the tone fully, \
+                     0 has faded out (no tone)",
+                    std::array::from_fn(|i| format!("{:.2}", r.im_gain[i])),
+                ),
+                (
+                    "strength",
+                    "The tone's share of the observed in-band power, 0 … 1 (tone{i}_strength)",
+                    std::array::from_fn(|i| format!("{:.2}", r.strength[i])),
+                ),
+                (
+                    "attenuation",
+                    "20·log10 of the wheel tone's amplitude on the mass's true position with \
+                     the law off over that with the law on. Law off: a twin of the plant run \
+                     alongside with 0 V (the same wheels and seeds, every disturbance change \
+                     applied to both). Each amplitude: a lock-in at the wheel's own angle, \
+                     time constant 1 s. The live counterpart of m{i}.attenuation_db.",
+                    std::array::from_fn(|i| {
+                        cell(r.attenuation_db[i].map(|a| format!("{a:.1} dB")))
+                    }),
+                ),
+                (
+                    "settled",
+                    "Whether 3 time constants (3 s) have passed since the wheel last changed \
+                     speed: before, the attenuation is still settling",
+                    std::array::from_fn(|i| {
+                        if r.wheel_hz[i].is_none() {
+                            "–".to_string()
+                        } else if r.settled[i] {
+                            "yes".to_string()
+                        } else {
+                            "settling".to_string()
+                        }
+                    }),
+                ),
+                (
+                    "tone on/off [mm]",
+                    "The wheel tone's amplitude on the true position, law on / law-off twin [mm]",
+                    std::array::from_fn(|i| {
+                        cell(r.tone_mm[i].map(|on| match r.uncontrolled_mm[i] {
+                            Some(off) => format!("{on:.3}/{off:.2}"),
+                            None => format!("{on:.3}"),
+                        }))
+                    }),
+                ),
+            ];
+            for (label, hover, cells) in rows {
+                ui.label(label).on_hover_text(hover);
+                for c in cells {
+                    ui.label(c);
+                }
+                ui.end_row();
+            }
+        });
+    ui.add(
+        egui::Label::new(
+            egui::RichText::new(format!(
+                "attenuation: against a law-off twin run alongside, on the true positions \
+                 (lock-in τ {LOCK_IN_TAU_S:.0} s)"
+            ))
+            .weak(),
+        )
+        .wrap(),
+    );
 }
 
 /// What one parameter row did: its value when it moved or is to be sent, and refusals.

@@ -201,6 +201,8 @@ impl LoopHandle {
             last_design: None,
             design_dirty: true,
             zplane: None,
+            rejection: None,
+            rejection_curve: None,
             stopped: None,
             arm_gate: cfg
                 .arm_after_window

@@ -72,6 +72,8 @@ impl Runner {
         let loaded = self.with_law(section.clone())?;
         self.law = self.build(&loaded)?;
         self.loaded = loaded;
+        self.rejection = None;
+        self.rejection_curve = None;
         self.note(&format!("law={}", super::save::law_event(&section)));
         Arc::make_mut(&mut self.tuning).law = section;
         Ok(())
@@ -92,6 +94,9 @@ impl Runner {
         let axis = axis.min(AXES - 1);
         d.validate(&format!("disturbance.m{}", axis + 1))?;
         self.source.set_disturbance(axis, d)?;
+        if let Some(m) = &mut self.rejection {
+            m.set_disturbance(axis, d);
+        }
         self.note(&format!(
             "dist_m{}={}",
             axis + 1,
@@ -111,6 +116,8 @@ impl Runner {
         self.law = law;
         self.refs = refs;
         self.lp = ControlLoop::new();
+        self.rejection = None;
+        self.rejection_curve = None;
         if self.estop {
             self.lp.set_pending_command(Command::ZERO);
         }

@@ -6,6 +6,7 @@ use super::pacing::{Pace, Pacer, TimingWindow, WallClock};
 use super::recorder::LiveRecorder;
 use crate::live::channels::{RunningShare, ViewerStores};
 use crate::live::command::{LoopCommand, LoopEvent, Speed};
+use crate::live::rejection::{RejectionCurve, RejectionMonitor};
 use crate::live::snapshot::{
     ArmWait, LiveSnapshot, LoopTiming, RttQuantiles, StopCounts, ZPlaneData,
 };
@@ -84,6 +85,11 @@ pub(super) struct Runner {
     pub(super) arm_gate: Option<ArmGate>,
     /// The end of the hold was reported to the UI.
     pub(super) arm_announced: bool,
+    /// The rejection's live figures and the law-off twin (laws with `[law.rejection]`; built
+    /// at their first tick, dropped when the law or the plant starts over).
+    pub(super) rejection: Option<RejectionMonitor>,
+    /// The last analysis of the design with the tones' model.
+    pub(super) rejection_curve: Option<Arc<RejectionCurve>>,
     pub(super) shared: Arc<Mutex<LiveSnapshot>>,
     pub(super) events: Sender<LoopEvent>,
 }
@@ -243,8 +249,36 @@ impl Runner {
                     self.rtt.record(u64::from(rtt_us));
                 }
                 self.design_dirty = true;
+                self.watch_rejection();
             }
             Err(e) => self.stop_on(e),
+        }
+    }
+
+    /// Feeds the rejection's live figures one tick (laws with `[law.rejection]`): on a simulated
+    /// plant the law-off twin is built at the first such tick, with the plant's disturbances.
+    fn watch_rejection(&mut self) {
+        let Some(diag) = self.law.diagnostics().rejection else {
+            self.rejection = None;
+            self.rejection_curve = None;
+            return;
+        };
+        if self.rejection.is_none() {
+            let twin = match &self.source {
+                Source::Sim(_) => {
+                    let mut cfg = self.loaded.scenario.plant.clone();
+                    cfg.disturbance.m1 = self.tuning.disturbance[0];
+                    cfg.disturbance.m2 = self.tuning.disturbance[1];
+                    cfg.build_with_model(&self.loaded.params, self.loaded.plant_model.clone())
+                        .ok()
+                }
+                Source::Serial(_) => None,
+            };
+            self.rejection = Some(RejectionMonitor::new(twin));
+        }
+        let truth = self.source.true_state();
+        if let Some(m) = &mut self.rejection {
+            m.tick(self.dt_s, &diag, truth.as_ref());
         }
     }
 
@@ -370,6 +404,20 @@ impl Runner {
                     .with_theta(self.law.diagnostics().theta.clone()),
             )
         });
+        // The design with the tones' model, for the frequency panel: once a second of session
+        // time at most (an analysis over the grid takes about a millisecond).
+        if self.rejection.is_some()
+            && self
+                .rejection_curve
+                .as_ref()
+                .is_none_or(|c| t_s - c.t_s >= 1.0 || t_s < c.t_s)
+        {
+            let grid = controller::freq::log_grid(0.5, controller::io::RATE_HZ, 40);
+            self.rejection_curve = match self.law.rejection_analysis(&grid) {
+                Some(Ok(a)) => Some(Arc::new(RejectionCurve::new(t_s, &a))),
+                _ => None,
+            };
+        }
     }
 
     pub(super) fn publish(&mut self) {
@@ -403,6 +451,8 @@ impl Runner {
             arm_wait: self
                 .arm_gate
                 .map_or(ArmWait::NotHeld, |g| g.state(Instant::now())),
+            rejection: self.rejection.as_ref().map(RejectionMonitor::view),
+            rejection_curve: self.rejection_curve.clone(),
         };
         // Never wait for the UI: it may hold the lock while the OS runs something else (a
         // rasteriser's threads), and a real-time loop blocked on it would miss the rig's deadline
@@ -514,6 +564,8 @@ impl Runner {
                     .map_err(Into::into);
                 if r.is_ok() {
                     self.note("reset=rig");
+                    // The twin starts over with the plant.
+                    self.rejection = None;
                 }
                 self.send(reply(r));
             }
