@@ -145,9 +145,11 @@ pub struct LoopTiming {
     pub tick_max_us: f64,
     /// Mean law compute time per tick over the last half second [µs].
     pub law_us: f64,
-    /// `host_late_ticks`: ticks that started more than one tick period after their due time
-    /// (paced speeds of a simulated plant only; a physical rig paces the loop and counts its own
-    /// misses as `rig_missed_cmds`), since the last reset.
+    /// `host_late_ticks`. A simulated plant at a paced speed: ticks that started more than one
+    /// tick period after their due time, since the last reset (virtual time: they cost nothing
+    /// physical). A physical rig: the samples the host answered after the rig's deadline, as the
+    /// serial bridge counts them over the session (whether the rig then missed the command is
+    /// `rig_missed_cmds`).
     pub host_late_ticks: u64,
     /// The rig's deadline slack, the smallest in the last half second [µs]: the tick period
     /// (2500 µs) minus the longest round trip the rig measured from sending a SAMPLE to receiving

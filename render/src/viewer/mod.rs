@@ -1039,6 +1039,19 @@ mod tests {
         h.get_by_label("E-STOP (Esc)").click();
         h.run_steps(1);
         assert!(until(&mut h, |s| s.estop), "the loop received the e-stop");
+        // The loop's reply reaches the status line a frame or two later: wait for it, so that
+        // the snapshot does not depend on the thread's timing.
+        for _ in 0..200 {
+            if h.state()
+                .status
+                .messages()
+                .any(|m| m.text.starts_with("E-STOP"))
+            {
+                break;
+            }
+            h.run_steps(1);
+            std::thread::sleep(Duration::from_millis(10));
+        }
         step(&mut h, 40);
         // The zero command is handed over at the next exchange and shows as the applied voltage
         // one sample later: everything after the first two ticks is 0 V.

@@ -50,6 +50,16 @@ pub struct StatusLine {
     /// 0.4 ms").
     pub throttle: Option<String>,
     messages: VecDeque<Message>,
+    /// A physical rig's `host_late_ticks` as last seen, and when it last grew.
+    host_late: (u64, Option<Instant>),
+}
+
+/// How long the "host late" badge stays lit after the count last grew [s].
+pub const HOST_LATE_LIT_S: f64 = 5.0;
+
+/// The status line's badge while the host answers a physical rig late.
+pub fn host_late_badge(count: u64) -> String {
+    format!(" host late ×{count} ")
 }
 
 impl StatusLine {
@@ -99,6 +109,7 @@ impl StatusLine {
     /// with its age) after it is [`MESSAGE_S`] old, so the plots do not jump as messages come
     /// and go.
     pub fn ui(&mut self, ui: &mut Ui) {
+        self.follow_host_late();
         ui.horizontal_wrapped(|ui| self.items_ui(ui));
         self.message_ui(ui);
     }
@@ -159,6 +170,7 @@ impl StatusLine {
             _ => ui.monospace(link),
         }
         .on_hover_text(s.link.detail());
+        self.host_late_ui(ui);
         if let Some((fps, max_ms)) = self.frames {
             ui.separator();
             let text = match (fps, max_ms) {
@@ -210,6 +222,53 @@ impl StatusLine {
             ui.weak(format!("ui {ms:.1} ms"))
                 .on_hover_text("CPU time of the viewer's last frames (smoothed)");
         }
+    }
+
+    /// Notes when a physical rig's `host_late_ticks` last grew (the badge is lit after it).
+    fn follow_host_late(&mut self) {
+        let s = &self.snapshot;
+        if !matches!(s.link, LinkStatus::Serial { .. }) {
+            self.host_late = (0, None);
+            return;
+        }
+        let n = s.timing.host_late_ticks;
+        if n > self.host_late.0 {
+            self.host_late = (n, Some(Instant::now()));
+        } else if n < self.host_late.0 {
+            self.host_late = (n, None);
+        }
+    }
+
+    /// Over the serial path, beside the link: "host late ×N" the moment the host answers a sample
+    /// after the rig's deadline, lit for [`HOST_LATE_LIT_S`] after the count last grew, then
+    /// dimmed (the count since the session began stays). Not in simulated runs, where a late
+    /// tick costs nothing physical (see the grey "late ticks (sim: no effect)").
+    fn host_late_ui(&self, ui: &mut Ui) {
+        let s = &self.snapshot;
+        let n = s.timing.host_late_ticks;
+        if !matches!(s.link, LinkStatus::Serial { .. }) || n == 0 {
+            return;
+        }
+        let lit = self
+            .host_late
+            .1
+            .is_some_and(|t| t.elapsed().as_secs_f64() < HOST_LATE_LIT_S);
+        ui.separator();
+        let text = RichText::new(host_late_badge(n)).strong();
+        let text = if lit {
+            text.color(Color32::BLACK)
+                .background_color(Color32::from_rgb(0xff, 0x9f, 0x43))
+        } else {
+            text.color(Color32::from_rgb(0xff, 0x9f, 0x43))
+        };
+        ui.label(text).on_hover_text(format!(
+            "The host answered {n} sample(s) after the rig's deadline this session \
+             (host_late_ticks){}. A late answer may arrive after the rig's next tick: the rig \
+             then holds (or decays) the last command and counts rig_missed_cmds; the watchdog \
+             stops it after consecutive misses. Causes: load on this machine, no real-time \
+             priority (rig doctor), the viewer drawing (it throttles itself).",
+            if lit { ", the last one just now" } else { "" }
+        ));
     }
 
     /// The loop's wall-clock figures: real-time factor, tick and law time, late ticks (with
@@ -417,6 +476,46 @@ mod tests {
                 .is_none()
         );
         assert!(h.query_by_label_contains("running").is_some());
+    }
+
+    /// Issue 24: the host late over the serial path says so at once, in the row that never wraps
+    /// away, lit while it grows; a simulated run never shows it.
+    #[test]
+    fn a_late_host_on_a_rig_says_so_at_once_and_a_simulated_run_does_not() {
+        let serial = LinkStatus::Serial {
+            port: "/dev/pts/9".into(),
+            ok: true,
+            rig_missed_cmds: 0,
+            detail: None,
+        };
+        let mut s = line(LiveSnapshot {
+            link: serial.clone(),
+            ..Default::default()
+        });
+        s.frames = Some((Some(30.0), Some(40.0)));
+        let mut h = Harness::builder()
+            .with_size([1280.0, 60.0])
+            .build_ui_state(|ui, s: &mut StatusLine| s.ui(ui), s);
+        h.run_steps(2);
+        assert!(h.query_by_label_contains("host late").is_none(), "none yet");
+        h.state_mut().snapshot.timing.host_late_ticks = 3;
+        h.run_steps(1);
+        let text = host_late_badge(3);
+        let badge = h.get_by_label(&text);
+        let fps = h.get_by_label_contains(" fps");
+        assert!(
+            (badge.rect().center().y - fps.rect().center().y).abs() < 2.0
+                && badge.rect().right() <= 1280.0,
+            "on the first row, beside the link: {:?} {:?}",
+            badge.rect(),
+            fps.rect()
+        );
+        assert!(h.state().host_late.1.is_some(), "lit: the count just grew");
+        // A simulated run: never, whatever the count.
+        h.state_mut().snapshot.link = LinkStatus::Simulated;
+        h.state_mut().snapshot.timing.host_late_ticks = 50;
+        h.run_steps(1);
+        assert!(h.query_by_label_contains("host late").is_none());
     }
 
     #[test]

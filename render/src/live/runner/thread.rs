@@ -244,9 +244,14 @@ impl Runner {
                 self.tick += 1;
                 let law_s = self.rows.1[self.stores.dia.law_us.0] * 1e-6;
                 self.window.add(tick_s, law_s);
-                if let Some(rtt_us) = RigIo::link(&self.source).and_then(|l| l.rtt_us) {
-                    self.window.add_rtt(rtt_us, self.dt_s);
-                    self.rtt.record(u64::from(rtt_us));
+                if let Some(link) = RigIo::link(&self.source) {
+                    if let Some(rtt_us) = link.rtt_us {
+                        self.window.add_rtt(rtt_us, self.dt_s);
+                        self.rtt.record(u64::from(rtt_us));
+                    }
+                    // Over the serial path the bridge counts the samples the host answered
+                    // late: shown at the next publish (the status line says so at once).
+                    self.timing.host_late_ticks = link.host_late_ticks;
                 }
                 self.design_dirty = true;
                 self.watch_rejection();
