@@ -50,6 +50,11 @@ pub struct IdentifyArgs {
     /// the JSON report beside the model).
     #[arg(long)]
     pub orders: bool,
+    /// Print the uncertainty in full: |G| ± 1σ of every path at each mode, and each margin of
+    /// the paper's design at θ̂, its Monte Carlo mean ± σ and 5–95 % range (one summary line
+    /// without it; all of it is always in the JSON report).
+    #[arg(long)]
+    pub sigma: bool,
     /// The trace is closed-loop data recorded by this scenario: identify by closed-loop output
     /// error (CLOE) with the scenario's `[law]` as the known controller (a fixed law: fixed_rst
     /// or pid) and the trace's reference columns r1_m, r2_m as the excitation, started from the
@@ -519,7 +524,7 @@ pub fn run(args: &IdentifyArgs) -> Result<()> {
             p.freq_hz, p.abs, p.decay_per_s
         );
     }
-    print_uncertainty(&unc);
+    print_uncertainty(&unc, args.sigma);
     Ok(())
 }
 
@@ -598,7 +603,7 @@ fn uncertainty(id: &sim::identify::Identified) -> Uncertainty {
     }
 }
 
-fn print_uncertainty(u: &Uncertainty) {
+fn print_uncertainty(u: &Uncertainty, full: bool) {
     println!(
         "\nModes with 1σ (first-order propagation of θ's LS covariance; valid for white equation \
          errors in open loop, see docs/identification.md §3):"
@@ -609,7 +614,7 @@ fn print_uncertainty(u: &Uncertainty) {
             p.freq_hz, p.sigma_freq_hz, p.damping, p.sigma_damping
         );
     }
-    if !u.frf_at_modes.is_empty() {
+    if full && !u.frf_at_modes.is_empty() {
         println!("\nFrequency response at each mode, |G| ± 1σ [dB re 1 mm/V] (first-order):");
         println!(
             "  {:>9}  {:>17} {:>17} {:>17} {:>17}",
@@ -638,6 +643,29 @@ fn print_uncertainty(u: &Uncertainty) {
         );
         return;
     };
+    if !full {
+        let pm = |s: &Option<sim::identify::uncertainty::Spread>, digits: usize| {
+            s.map_or("n/a".to_string(), |s| {
+                format!("{:.*} ± {:.*}", digits, s.mean, digits, s.sigma)
+            })
+        };
+        let delays: Vec<String> = m.delay_margin_samples.iter().map(|d| pm(d, 3)).collect();
+        let line = format!(
+            "Margins of the paper's design (ζ {}, ωn {} rad/s, d {}), mean ± σ over {} Monte \
+             Carlo draws of θ: ΔM {}, max |S| {} dB, delay margins {} samples; the θ̂ design is \
+             stable on {:.1} % of the draws (--sigma: the detail)",
+            md.zeta,
+            md.wn_rad_per_s,
+            md.d,
+            m.draws,
+            pm(&m.modulus_margin, 3),
+            pm(&m.max_sensitivity_db, 2),
+            delays.join(" / "),
+            100.0 * m.nominal_design_stable_fraction
+        );
+        println!("\n{}", wrap(&line, 100));
+        return;
+    }
     println!(
         "\nMargins of the paper's design (ζ {}, ωn {} rad/s, d {}) made from this model, with \
          their spread over {} Monte Carlo draws of θ (each draw designed and analysed anew; \
