@@ -88,6 +88,22 @@ fn run_calibration(rows: &[[[f64; 2]; 2]], base: &RigParams) -> Calibration {
     .unwrap()
 }
 
+/// Calibrates linear-plant data: no friction term, no rapier check (the plant has neither).
+fn calibrate_linear(y: [&[f64]; 2], u: [&[f64]; 2], base: &RigParams) -> Calibration {
+    calibrate(
+        y,
+        u,
+        0,
+        base,
+        &CalibrateOptions {
+            friction: false,
+            rapier_check: false,
+            ..CalibrateOptions::default()
+        },
+    )
+    .unwrap()
+}
+
 #[test]
 fn a_20_s_multisine_on_the_rapier_rig_recovers_masses_springs_and_motor_gains() {
     let preset = common::paper();
@@ -210,18 +226,7 @@ fn on_the_linear_plant_every_parameter_is_within_its_3_sigma() {
         let rows = linear_experiment(&truth, &p.signals, p.duration_s, seed);
         let col = |a: usize, i: usize| rows.iter().map(|r| r[a][i]).collect::<Vec<f64>>();
         let (y1, y2, u1, u2) = (col(0, 0), col(0, 1), col(1, 0), col(1, 1));
-        let cal = calibrate(
-            [&y1, &y2],
-            [&u1, &u2],
-            0,
-            &preset,
-            &CalibrateOptions {
-                friction: false,
-                rapier_check: false,
-                ..CalibrateOptions::default()
-            },
-        )
-        .unwrap();
+        let cal = calibrate_linear([&y1, &y2], [&u1, &u2], &preset);
         for (j, e) in cal.estimates.iter().enumerate() {
             let Some(sigma) = e.sigma else { continue };
             let t = if j >= 11 { 0.0 } else { want[j] };
@@ -269,18 +274,7 @@ fn a_reversed_encoder_is_found_and_the_parameters_still_come_back() {
     let col = |a: usize, i: usize| rows.iter().map(|r| r[a][i]).collect::<Vec<f64>>();
     let (y1, u1, u2) = (col(0, 0), col(1, 0), col(1, 1));
     let y2: Vec<f64> = col(0, 1).iter().map(|v| -v).collect();
-    let cal = calibrate(
-        [&y1, &y2],
-        [&u1, &u2],
-        0,
-        &preset,
-        &CalibrateOptions {
-            friction: false,
-            rapier_check: false,
-            ..CalibrateOptions::default()
-        },
-    )
-    .unwrap();
+    let cal = calibrate_linear([&y1, &y2], [&u1, &u2], &preset);
     assert_eq!(cal.encoder_sign, [1, -1], "{:?}", cal.notes);
     assert!(
         cal.notes
@@ -305,17 +299,6 @@ fn a_reversed_encoder_is_found_and_the_parameters_still_come_back() {
     }
     // Recorded the right way round, the search is not even tried and the sign stays [1, 1].
     let y2_ok = col(0, 1);
-    let plain = calibrate(
-        [&y1, &y2_ok],
-        [&u1, &u2],
-        0,
-        &preset,
-        &CalibrateOptions {
-            friction: false,
-            rapier_check: false,
-            ..CalibrateOptions::default()
-        },
-    )
-    .unwrap();
+    let plain = calibrate_linear([&y1, &y2_ok], [&u1, &u2], &preset);
     assert_eq!(plain.encoder_sign, [1, 1]);
 }
