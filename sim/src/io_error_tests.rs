@@ -72,7 +72,7 @@ fn traces_exports_and_runs_that_cannot_be_written() {
     let under = d.join("plain/sub");
     let not_dir = [io::ErrorKind::NotADirectory];
     let out = under.join("trace.csv");
-    let e = crate::trace::TraceWriter::create(&out, crate::export::columns::full_layout())
+    let e = crate::trace::TraceWriter::create(&out, crate::trace::TraceLayout::full())
         .err()
         .unwrap();
     assert!(matches!(&e, crate::trace::TraceError::Io(f) if f.op() == FileOp::Create));

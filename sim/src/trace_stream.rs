@@ -8,7 +8,7 @@
 //! Only the columns the caller asks for are parsed; a stopped run's end row (module docs of
 //! [`crate::trace`]) is returned like any other row, with NaN in its sample columns.
 
-use crate::trace::{TEXT_COLUMNS, TraceError, TraceHeader};
+use crate::trace::{TraceError, TraceHeader, is_text_column};
 use controller::{FileError, FileOp};
 use std::fs::File;
 use std::io::{BufRead, BufReader};
@@ -102,7 +102,7 @@ impl TraceStream {
             self.slots_by_cell = vec![Vec::new(); self.names.len()];
             for (slot, &c) in cols.iter().enumerate() {
                 if let Some(v) = self.slots_by_cell.get_mut(c)
-                    && !TEXT_COLUMNS.contains(&self.names[c].as_str())
+                    && !is_text_column(&self.names[c])
                 {
                     v.push(slot);
                 }

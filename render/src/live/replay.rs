@@ -2,7 +2,7 @@
 //! stores, with the pose and the z-plane analysis at any time of it.
 //!
 //! Traces of every age replay: the reader gives older column names (`e1_mm`, `compute_us`,
-//! `b11`, …) under the current ones, in the current units ([`sim::trace::LEGACY_COLUMNS`]).
+//! `b11`, …) under the current ones, in the current units ([`sim::trace::legacy_columns`]).
 //!
 //! A recording made in the viewer also has an `event` column (what the user changed, at the tick
 //! it applied from): [`Replay::events`]. Traces without it (every `rig run` trace, and older

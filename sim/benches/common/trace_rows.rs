@@ -63,23 +63,23 @@ pub fn diagnostics(k: u64) -> LawDiagnostics {
     let e = |i: f64| EstimatorDiagnostics {
         trace_p: 1e3 / (1.0 + x) + i,
         prediction_error: (x * 0.37 + i).sin() * 1e-2,
-        dead_zone_active: k % 3 == 0,
+        dead_zone_active: k.is_multiple_of(3),
         ..Default::default()
     };
     LawDiagnostics {
         unsaturated_v: [(x * 0.1).sin() * 12.0, -(x * 0.07).cos() * 3.0],
-        saturated: [k % 5 == 0, k % 7 == 0],
+        saturated: [k.is_multiple_of(5), k.is_multiple_of(7)],
         estimator: Some([e(0.0), e(1.0)]),
         theta: (0..16).map(|j| (x + j as f64).sin() / 7.0).collect(),
         design: Some(DesignStatus {
-            condition: (k % 4 != 0).then_some(1e3 + x / 3.0),
-            held: k % 11 == 0,
-            supervisor_fallback: k % 13 == 0,
-            supervisor_reason: (k % 13 == 0).then_some(FallbackReason::RRoot),
+            condition: (!k.is_multiple_of(4)).then_some(1e3 + x / 3.0),
+            held: k.is_multiple_of(11),
+            supervisor_fallback: k.is_multiple_of(13),
+            supervisor_reason: (k.is_multiple_of(13)).then_some(FallbackReason::RRoot),
             ..Default::default()
         }),
-        state_limited: k % 17 == 0,
-        conditioned: k % 19 == 0,
+        state_limited: k.is_multiple_of(17),
+        conditioned: k.is_multiple_of(19),
         rejection: Some(RejectionDiagnostics {
             tone_hz: [6.0 + x * 1e-3, 9.0 - x * 1e-3],
             gain: [1.0, 0.5],
@@ -107,28 +107,39 @@ pub fn record(w: &mut TraceWriter, law: &FixedRst, diag: &[LawDiagnostics], k: u
         let s = Sample {
             tick: k,
             t_s: x * 0.0025,
-            y_m: [(x * 0.05).sin() * 1e-3, if k % 29 == 0 { f64::NAN } else { -x * 1e-6 }],
+            y_m: [
+                (x * 0.05).sin() * 1e-3,
+                if k.is_multiple_of(29) {
+                    f64::NAN
+                } else {
+                    -x * 1e-6
+                },
+            ],
             applied_v: [(x * 0.1).sin() * 12.0, 0.25],
             status: RigStatus {
                 fault_code: 0,
                 armed: true,
-                end_stop: [k % 23 == 0, false],
+                end_stop: [k.is_multiple_of(23), false],
                 missed_cmds: (k / 50) as u32,
                 late_ticks: (k / 70) as u32,
             },
         };
         let link = LinkInfo {
-            health: if k % 31 == 0 { LinkState::Stale } else { LinkState::Up },
-            rtt_us: (k % 2 == 0).then_some(400 + (k % 9) as u32),
+            health: if k.is_multiple_of(31) {
+                LinkState::Stale
+            } else {
+                LinkState::Up
+            },
+            rtt_us: (k.is_multiple_of(2)).then_some(400 + (k % 9) as u32),
             jitter_us: (k % 13) as u32,
-            answer_us: (k % 3 != 0).then_some(120 + (k % 5) as u32),
+            answer_us: (!k.is_multiple_of(3)).then_some(120 + (k % 5) as u32),
             frame_errors: k / 100,
             link_lost_samples: k / 90,
             reconnects: k / 400,
             host_late_ticks: k / 60,
             ..Default::default()
         };
-        let truth = (k % 37 != 0).then_some(TrueState {
+        let truth = (!k.is_multiple_of(37)).then_some(TrueState {
             x_m: [(x * 0.05).sin() * 1e-3, -x * 1e-6],
             v_m_per_s: [(x * 0.05).cos() * 2e-2, 1e-4],
             wheel_angle_rad: [x * 0.15, x * 0.2],
@@ -149,7 +160,7 @@ pub fn record(w: &mut TraceWriter, law: &FixedRst, diag: &[LawDiagnostics], k: u
             compute_s: 1e-5 + x * 1e-9,
             law,
             link: Some(link),
-            shadow_m: (k % 43 != 0).then_some([1e-4 + x * 1e-7, -1e-4]),
+            shadow_m: (!k.is_multiple_of(43)).then_some([1e-4 + x * 1e-7, -1e-4]),
         })
         .expect("the row is written");
     }

@@ -2,13 +2,13 @@
 //! documents it ([`markdown`]; a test keeps the two equal).
 
 use super::{ExportError, io_err};
-use crate::trace::{ArxShape, TraceLayout, UNIT_SUFFIXES, units_beside};
-use controller::arx::OutputUnit;
+use crate::trace::{Group, UNIT_SUFFIXES, full_dictionary, group_of, units_beside};
 use serde::Deserialize;
 use std::path::Path;
 
 /// One column of an exported trace: name, unit, meaning and timing (owned; read from a
-/// `NAME.units.json` or from [`full_layout`]'s dictionary).
+/// `NAME.units.json` or from the trace dictionary, [`full_dictionary`]), and its export group
+/// (always from the dictionary: [`group_of`]).
 #[derive(Clone, Debug, PartialEq, Deserialize)]
 pub struct Column {
     /// The header name.
@@ -19,31 +19,9 @@ pub struct Column {
     pub meaning: String,
     /// When in the tick it holds.
     pub timing: String,
-}
-
-/// The layout with every group of columns a trace can have: a 2×2 ARX(2,2) self-tuning law in
-/// millimetres with the z-plane analysis, the simulated plant's true state, compute time, link
-/// and shadow-twin columns and the `event` column. No run writes all of them (a rig trace has
-/// no true state); its dictionary is the superset that documents them all.
-pub fn full_layout() -> TraceLayout {
-    TraceLayout {
-        arx: Some(ArxShape {
-            m: 2,
-            na: 2,
-            nb: 2,
-            unit: OutputUnit::Mm,
-        }),
-        dt_s: crate::TICK_S,
-        truth: true,
-        estimator: true,
-        design: true,
-        pole_analysis: true,
-        compute_time: true,
-        link: true,
-        twin: true,
-        events: true,
-        rejection: true,
-    }
+    /// The signal group (MCAP channel) it goes to.
+    #[serde(skip)]
+    pub group: Group,
 }
 
 #[derive(Deserialize)]
@@ -52,7 +30,7 @@ struct UnitsDoc {
 }
 
 /// The dictionary entries of `names`, the columns of the trace at `trace`, in order: from the
-/// `NAME.units.json` beside it when there is one, else from [`full_layout`]'s dictionary; a name
+/// `NAME.units.json` beside it when there is one, else from the dictionary ([`full_dictionary`]); a name
 /// in neither gets the unit of its suffix and the meaning "unknown".
 pub fn trace_columns(trace: &Path, names: &[String]) -> Result<Vec<Column>, ExportError> {
     let units = units_beside(trace);
@@ -67,19 +45,20 @@ pub fn trace_columns(trace: &Path, names: &[String]) -> Result<Vec<Column>, Expo
     } else {
         Vec::new()
     };
-    let full = full_layout().dictionary();
     Ok(names
         .iter()
         .map(|n| {
+            let group = group_of(n);
             if let Some(c) = beside.iter().find(|c| &c.name == n) {
-                return c.clone();
+                return Column { group, ..c.clone() };
             }
-            if let Some(c) = full.iter().find(|c| &c.name == n) {
+            if let Some(c) = full_dictionary().iter().find(|c| &c.name == n) {
                 return Column {
                     name: c.name.clone(),
                     unit: c.unit.to_string(),
                     meaning: c.meaning.clone(),
                     timing: c.timing.to_string(),
+                    group,
                 };
             }
             Column {
@@ -87,6 +66,7 @@ pub fn trace_columns(trace: &Path, names: &[String]) -> Result<Vec<Column>, Expo
                 unit: unit_of_name(n).to_string(),
                 meaning: "unknown (not in the units dictionary)".into(),
                 timing: "unknown".into(),
+                group,
             }
         })
         .collect())
@@ -102,59 +82,33 @@ pub fn unit_of_name(name: &str) -> &'static str {
         .map_or("1", |(u, _)| u)
 }
 
-/// docs/trace-columns.md's table: every column of [`full_layout`] with unit, meaning and timing
-/// (`{i}` for the mass or axis 1, 2; the θ columns of the paper's 2×2 ARX(2,2) named once as a
-/// group).
+/// docs/trace-columns.md's table: every column of the dictionary ([`full_dictionary`]) with
+/// unit, meaning and timing; a per-axis pair once, as its generic entry (`y{i}_m`,
+/// [`crate::trace::ColumnInfo::generic`]), the θ columns of the paper's 2×2 ARX(2,2) one by one.
 pub fn markdown() -> String {
     let mut s = String::from("| column | unit | meaning | timing (row k) |\n|---|---|---|---|\n");
     let esc = |t: &str| t.replace('|', "\\|");
-    let dict = full_layout().dictionary();
-    let mut seen: Vec<String> = Vec::new();
-    for c in &dict {
-        // One row per per-axis pair: `y1_m`, `y2_m` → `y{i}_m` (meaning of axis 1 with i).
-        let (name, meaning) = if let Some(g) = axis_generic(&c.name) {
-            (g, generic_meaning(&c.meaning))
-        } else {
-            (c.name.clone(), c.meaning.clone())
-        };
+    let mut seen: Vec<&str> = Vec::new();
+    for c in full_dictionary() {
+        let (name, meaning) = c
+            .generic
+            .as_ref()
+            .map_or((c.name.as_str(), c.meaning.as_str()), |(n, m)| {
+                (n.as_str(), m.as_str())
+            });
         if seen.contains(&name) {
             continue;
         }
-        seen.push(name.clone());
+        seen.push(name);
         s.push_str(&format!(
             "| `{}` | {} | {} | {} |\n",
             name,
             esc(c.unit),
-            esc(&meaning),
+            esc(meaning),
             esc(c.timing)
         ));
     }
     s
-}
-
-/// The per-axis name with `{i}` for its axis digit (`y1_m` → `y{i}_m`), for columns that come in
-/// an axis pair; `None` for others (θ entries, `model_f1_hz`, single columns).
-fn axis_generic(name: &str) -> Option<String> {
-    const PAIRED: [&str; 12] = [
-        "y", "r", "u", "sat", "x", "v", "wheel", "fd", "end_stop", "trP", "e", "dz",
-    ];
-    let pos = name.find(|c: char| c.is_ascii_digit())?;
-    let (head, rest) = name.split_at(pos);
-    let digit = rest.chars().next()?;
-    let tail = &rest[1..];
-    ((digit == '1' || digit == '2')
-        && PAIRED.contains(&head)
-        && (tail.is_empty() || tail.starts_with('_')))
-    .then(|| format!("{head}{{i}}{tail}"))
-}
-
-/// Axis 1's meaning with `{i}` in place of its axis number.
-fn generic_meaning(m: &str) -> String {
-    m.replace("mass 1", "mass {i}")
-        .replace("motor 1", "motor {i}")
-        .replace("command 1", "command {i}")
-        .replace("estimator 1", "estimator {i}")
-        .replace("y1(k)", "y{i}(k)")
 }
 
 #[cfg(test)]
@@ -172,9 +126,9 @@ mod tests {
 
     #[test]
     fn every_column_has_a_unit_meaning_and_timing() {
-        let dict = full_layout().dictionary();
+        let dict = full_dictionary();
         assert!(dict.len() > 60, "{} columns", dict.len());
-        for c in &dict {
+        for c in dict {
             assert!(!c.meaning.trim().is_empty(), "{}: no meaning", c.name);
             assert!(!c.timing.trim().is_empty(), "{}: no timing", c.name);
             // The unit is the one the name's suffix says (text and θ's b excepted by rule).

@@ -15,7 +15,7 @@
 //! field for a struct, one `miMATRIX` per cell for a cell array.
 
 use super::{ExportError, io_err, trace_columns};
-use crate::trace::{TEXT_COLUMNS, TraceReader};
+use crate::trace::TraceReader;
 use std::path::Path;
 
 /// Data types of the tags.
@@ -177,7 +177,7 @@ pub fn write(trace_path: &Path, out: &Path) -> Result<MatSummary, ExportError> {
                 c.name
             )));
         }
-        let v = if TEXT_COLUMNS.contains(&c.name.as_str()) {
+        let v = if c.unit == "text" {
             let cells = trace.text_column(&c.name).unwrap_or_default();
             MatValue::Cells(cells.iter().map(|s| MatValue::Text(s.clone())).collect())
         } else {

@@ -5,7 +5,7 @@
 //! Both exports read a trace as [`TraceReader`] reads it (older column names already renamed
 //! and converted) and take each column's unit, meaning and timing from the `NAME.units.json`
 //! written beside the trace ([`crate::trace::units_beside`]); a trace without one gets them from
-//! [`columns::full_layout`]'s dictionary, or, for a column that is in neither, the unit its name's
+//! the trace dictionary ([`crate::trace::full_dictionary`]), or, for a column that is in neither, the unit its name's
 //! suffix says ([`crate::trace::UNIT_SUFFIXES`]) and the meaning "unknown".
 
 pub mod columns;

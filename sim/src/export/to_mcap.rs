@@ -1,7 +1,8 @@
 //! A trace as an MCAP file (the `mcap` crate), for Foxglove and PlotJuggler.
 //!
-//! One channel per signal group ([`group_of`]: positions, voltages, plant, estimator, design,
-//! link, events), JSON messages with a JSON Schema (`jsonschema`, Foxglove's and PlotJuggler's
+//! One channel per signal group (each column's [`Group`] in the trace dictionary,
+//! [`crate::trace::group_of`]: positions, voltages, plant, estimator, design, link, events, and
+//! other for a column the dictionary does not know), JSON messages with a JSON Schema (`jsonschema`, Foxglove's and PlotJuggler's
 //! JSON support). Each row of the trace is one message per group, logged (and published) at
 //! `t_s` in nanoseconds, holding `timestamp` (`{sec, nsec}`, Foxglove's time type), `tick`, `t_s`
 //! and the group's columns by their trace names (empty cells: `null`). Each column's schema
@@ -11,82 +12,10 @@
 //! an event. Chunks are not compressed (no C codecs in the build).
 
 use super::{Column, ExportError, io_err, trace_columns};
-use crate::trace::TraceReader;
+use crate::trace::{Group, TraceReader};
 use serde_json::{Map, Value, json};
 use std::collections::BTreeMap;
 use std::path::Path;
-
-/// The channels' topics, in the order they are created; [`group_of`] sends each column to one.
-pub const TOPICS: [&str; 8] = [
-    "/rig/positions",
-    "/rig/voltages",
-    "/rig/plant",
-    "/rig/estimator",
-    "/rig/design",
-    "/rig/link",
-    "/rig/events",
-    "/rig/other",
-];
-
-/// The topic of a trace column ([`TOPICS`]); `None` for `tick` and `t_s`, which every message
-/// carries.
-///
-/// - positions: `y{i}_m`, `r{i}_m`, `x{i}_true_m`, the twin's `y{i}_twin_m`, `y{i}_residual_m`;
-/// - voltages: `u{i}_v`, `u{i}_applied_v`, `u{i}_unsat_v`, `sat{i}`;
-/// - plant: `v{i}_true_m_per_s`, `wheel{i}_rad`, `fd{i}_n`, `end_stop{i}`;
-/// - estimator: θ, `trP{i}`, `e{i}_m`, `dz{i}`;
-/// - design: `cond`, `held`, `supervisor_fallback`, `supervisor_reason`, `state_limited`,
-///   `conditioned`, the z-plane columns;
-/// - link: `law_compute_s`, the rig's counters, the link columns;
-/// - events: `event`; other: anything else.
-pub fn group_of(name: &str) -> Option<&'static str> {
-    let starts = |p: &str| name.starts_with(p);
-    let digit_after = |p: &str| {
-        name.strip_prefix(p)
-            .and_then(|r| r.chars().next())
-            .is_some_and(|c| c.is_ascii_digit())
-    };
-    let theta = {
-        let b = name.as_bytes();
-        (b.len() >= 3
-            && (b[0] == b'a' || b[0] == b'b')
-            && b[1].is_ascii_digit()
-            && b[2].is_ascii_digit()
-            && (b.len() == 3 || b[3] == b'_'))
-            || starts("theta")
-    };
-    Some(match name {
-        "tick" | "t_s" => return None,
-        "event" => TOPICS[6],
-        "cond"
-        | "held"
-        | "supervisor_fallback"
-        | "supervisor_reason"
-        | "state_limited"
-        | "conditioned"
-        | "cl_pole_max_abs"
-        | "ctrl_pole_max_abs" => TOPICS[4],
-        _ if starts("model_f") || starts("model_z") => TOPICS[4],
-        _ if theta || digit_after("trP") || digit_after("dz") => TOPICS[3],
-        // The rejection's internal model (tone{i}_hz, im{i}_gain, tone{i}_strength, w{i}_m).
-        _ if digit_after("tone")
-            || digit_after("im")
-            || (digit_after("w") && name.ends_with("_m")) =>
-        {
-            TOPICS[4]
-        }
-        _ if digit_after("e") && name.ends_with("_m") => TOPICS[3],
-        _ if digit_after("u") && name.ends_with("_v") || digit_after("sat") => TOPICS[1],
-        _ if (digit_after("y") || digit_after("r") || digit_after("x")) && name.ends_with("_m") => {
-            TOPICS[0]
-        }
-        _ if digit_after("v") || digit_after("wheel") || digit_after("fd") => TOPICS[2],
-        _ if digit_after("end_stop") => TOPICS[2],
-        _ if starts("rig_") || name == "law_compute_s" => TOPICS[5],
-        _ if crate::trace::LINK_COLUMNS.contains(&name) => TOPICS[5],
-        _ => TOPICS[7],
-    })
-}
 
 /// What [`write`] wrote.
 #[derive(Clone, Debug, PartialEq)]
@@ -162,15 +91,19 @@ pub fn write(trace_path: &Path, out: &Path) -> Result<McapSummary, ExportError> 
     // One channel per group that has columns.
     struct Chan<'a> {
         id: u16,
+        group: Group,
         topic: &'static str,
         cols: Vec<(&'a Column, &'a [f64])>,
         count: u64,
     }
     let mut chans: Vec<Chan> = Vec::new();
-    for topic in TOPICS {
+    for group in Group::CHANNELS {
+        let Some(topic) = group.topic() else {
+            continue;
+        };
         let members: Vec<(&Column, &[f64])> = cols
             .iter()
-            .filter(|c| group_of(&c.name) == Some(topic))
+            .filter(|c| c.group == group)
             .filter_map(|c| trace.column(&c.name).map(|v| (c, v)))
             .collect();
         if members.is_empty() {
@@ -228,6 +161,7 @@ pub fn write(trace_path: &Path, out: &Path) -> Result<McapSummary, ExportError> 
         let id = w.add_channel(sid, topic, "json", &meta).map_err(&me)?;
         chans.push(Chan {
             id,
+            group,
             topic,
             cols: members,
             count: 0,
@@ -253,7 +187,7 @@ pub fn write(trace_path: &Path, out: &Path) -> Result<McapSummary, ExportError> 
                 },
             );
             m.insert("t_s".into(), json!(t[row]));
-            if ch.topic == TOPICS[6] {
+            if ch.group == Group::Events {
                 let text = events.and_then(|e| e.get(row)).map_or("", |s| s.as_str());
                 if text.is_empty() {
                     continue;
@@ -294,27 +228,37 @@ mod tests {
     use super::*;
 
     #[test]
-    fn every_column_of_the_full_layout_has_a_group() {
-        for c in super::super::columns::full_layout().dictionary() {
-            let g = group_of(&c.name);
+    fn every_column_of_the_dictionary_has_a_channel() {
+        use crate::trace::{full_dictionary, group_of};
+        let topic = |n: &str| group_of(n).topic();
+        for c in full_dictionary() {
             match c.name.as_str() {
-                "tick" | "t_s" => assert_eq!(g, None),
+                "tick" | "t_s" => assert_eq!(topic(&c.name), None),
                 _ => assert!(
-                    g.is_some_and(|g| g != "/rig/other"),
+                    topic(&c.name).is_some_and(|g| g != "/rig/other"),
                     "{} has no group",
                     c.name
                 ),
             }
         }
-        assert_eq!(group_of("y1_m"), Some("/rig/positions"));
-        assert_eq!(group_of("y2_residual_m"), Some("/rig/positions"));
-        assert_eq!(group_of("u1_applied_v"), Some("/rig/voltages"));
-        assert_eq!(group_of("v1_true_m_per_s"), Some("/rig/plant"));
-        assert_eq!(group_of("b42_mm_per_v"), Some("/rig/estimator"));
-        assert_eq!(group_of("e2_m"), Some("/rig/estimator"));
-        assert_eq!(group_of("end_stop1"), Some("/rig/plant"));
-        assert_eq!(group_of("rtt_s"), Some("/rig/link"));
-        assert_eq!(group_of("event"), Some("/rig/events"));
+        assert_eq!(topic("y1_m"), Some("/rig/positions"));
+        assert_eq!(topic("y2_residual_m"), Some("/rig/positions"));
+        assert_eq!(topic("u1_applied_v"), Some("/rig/voltages"));
+        assert_eq!(topic("u2_q_v"), Some("/rig/voltages"));
+        assert_eq!(topic("v1_true_m_per_s"), Some("/rig/plant"));
+        assert_eq!(topic("b42_mm_per_v"), Some("/rig/estimator"));
+        assert_eq!(topic("e2_m"), Some("/rig/estimator"));
+        assert_eq!(topic("end_stop1"), Some("/rig/plant"));
+        assert_eq!(topic("w1_m"), Some("/rig/design"));
+        assert_eq!(topic("rtt_s"), Some("/rig/link"));
+        assert_eq!(topic("law_compute_s"), Some("/rig/link"));
+        assert_eq!(topic("event"), Some("/rig/events"));
+        // θ of other shapes and units (not in the paper-shaped dictionary), and unknown names.
+        assert_eq!(topic("theta2_7_mm_per_v"), Some("/rig/estimator"));
+        assert_eq!(topic("b11_m_per_v"), Some("/rig/estimator"));
+        assert_eq!(topic("theta1_3"), Some("/rig/estimator"));
+        assert_eq!(topic("my_probe"), Some("/rig/other"));
+        assert_eq!(topic("thetax_1"), Some("/rig/other"));
     }
 
     #[test]

@@ -69,7 +69,7 @@
 //! | `law_compute_s` | s | the law's compute time, wall clock (only where measured: rig runs, viewer recordings) |
 //! | `event` | text | what changed before this tick's step, `;`-separated (`law=pid`, `zeta_m1=0.9`, `estop=on`, `reset=rig`); empty on most rows (viewer recordings only) |
 //! | `rig_missed_cmds`, `rig_late_ticks`, `rig_fault_code` | 1 | the rig's own counts of the commands it missed and of its late ticks, its fault code; in an end row the end code (rig traces) |
-//! | link columns | s, 1 | [`LINK_COLUMNS`] (rig traces) |
+//! | `link_state`, `rtt_s`, `jitter_s`, `host_answer_s`, `frame_errors`, `link_lost_samples`, `reconnects`, `host_late_ticks` | 1, s | the link: state, round trip, jitter, the host's answer, the host's counters (rig traces; docs/design.md §11) |
 //! | `y{i}_twin_m`, `y{i}_residual_m` | m | the shadow twin's position and measured minus twin (rig traces) |
 //!
 //! Columns a run cannot fill are left out rather than written empty: a simulated trace has no
@@ -77,71 +77,41 @@
 //! rig trace no true state, a law without an estimator no `trP`/`e`/`dz`. A viewer recording
 //! keeps every law column, since the law can be switched while it records (empty cells then).
 //!
-//! Traces written before these names ([`LEGACY_COLUMNS`]: `e1_mm`, `compute_us`, `b11`,
+//! Traces written before these names ([`legacy_columns`]: `e1_mm`, `compute_us`, `b11`,
 //! `rig_missed_commands`, `samples_lost`, `missed_deadlines`, …) are read under the new names,
 //! converted to the new units. The counters' names are docs/design.md §11's timing vocabulary.
 //!
-//! The one text column, `event` ([`TEXT_COLUMNS`]), is written only by recordings made in the
+//! The one text column, `event` (unit `text`, [`is_text_column`]), is written only by recordings made in the
 //! viewer, where the user changes things while the loop runs; a `rig run` trace has nothing to
 //! note (its settings are the scenario's throughout) and leaves the column out. Traces without
 //! it read as before.
 //!
 //! # Where each part lives
 //!
-//! - this module: the vocabulary every part asks (link, legacy and text columns, units, timing)
-//!   and [`TraceError`];
-//! - `layout`: [`TraceLayout`], the one definition of a trace's columns and their dictionary;
+//! - this module: the vocabulary every part asks (units, timing, the flush rule) and
+//!   [`TraceError`];
+//! - `column`: [`ColumnInfo`], one column of the table: name, unit, meaning, timing, export
+//!   [`Group`], older names, and the getters that fill its cell from a tick's [`Row`] or a
+//!   stopped run's [`EndRow`];
+//! - `layout`: [`TraceLayout`] and its [`TraceLayout::dictionary`], the one table of a trace's
+//!   columns: the writer fills each row from it, the reader renames older names by it, the
+//!   exporters take groups and units from it, and docs/trace-columns.md is generated from it;
 //! - `writer`: [`TraceWriter`], the CSV recorder and its flush rule;
 //! - `reader`: [`TraceReader`] and the header rule shared with the streaming reader.
 
+mod column;
 mod layout;
 mod reader;
 mod writer;
 
+pub use column::{Cell, ColumnInfo, EndRow, Get, GetEnd, Group, PoleRow, Row};
 pub use layout::{
-    ArxShape, ColumnInfo, TraceLayout, theta_column_names, theta_is_b, theta_names, unit_suffix,
+    ArxShape, TraceLayout, column, full_dictionary, group_of, is_text_column, is_theta_column,
+    theta_column_names, theta_is_b, theta_names, unit_suffix,
 };
 pub(crate) use reader::TraceHeader;
-pub use reader::{TraceReader, legacy_rename};
+pub use reader::{TraceReader, legacy_columns, legacy_rename};
 pub use writer::{TraceWriter, units_beside};
-
-/// The link columns of a rig trace: state (0 disconnected, 1 handshaking, 2 up, 3 stale), the
-/// rig-measured round trip [s] (empty on ticks that started no command), arrival jitter [s], and
-/// the host's whole answer to the sample [s] (empty when it did not answer it), and the host's
-/// cumulative `frame_errors`, `link_lost_samples`, `reconnects` and `host_late_ticks`
-/// (docs/design.md §11).
-pub const LINK_COLUMNS: [&str; 8] = [
-    "link_state",
-    "rtt_s",
-    "jitter_s",
-    "host_answer_s",
-    "frame_errors",
-    "link_lost_samples",
-    "reconnects",
-    "host_late_ticks",
-];
-
-/// Column names of older traces, what they are called now, and how many old units make one new
-/// one (the value is divided by it). [`TraceReader`] renames and converts them on reading.
-/// (`b11` … of the paper's θ become `b11_mm_per_v` … by rule, unchanged.) An old
-/// `missed_deadlines` also counted the ticks the rig reported without a fresh command, so read as
-/// `host_late_ticks` it is an upper bound of it.
-pub const LEGACY_COLUMNS: [(&str, &str, f64); 10] = [
-    ("e1_mm", "e1_m", 1e3),
-    ("e2_mm", "e2_m", 1e3),
-    ("compute_us", "law_compute_s", 1e6),
-    ("rtt_us", "rtt_s", 1e6),
-    ("jitter_us", "jitter_s", 1e6),
-    ("missed", "rig_missed_cmds", 1.0),
-    ("rig_missed_commands", "rig_missed_cmds", 1.0),
-    ("samples_lost", "link_lost_samples", 1.0),
-    ("missed_deadlines", "host_late_ticks", 1.0),
-    ("fault", "rig_fault_code", 1.0),
-];
-
-/// Columns that hold text rather than numbers: [`TraceReader::text_column`] reads them (their
-/// numeric [`TraceReader::column`] is all NaN).
-pub const TEXT_COLUMNS: [&str; 1] = ["event"];
 
 /// Rows between flushes at most: 100 ticks = 0.25 s at 400 Hz (an upper bound beside
 /// [`FLUSH_INTERVAL_S`], which decides on a rig running in real time).

@@ -1,6 +1,6 @@
 //! The trace reader: a CSV trace back as columns by name, older names renamed.
 
-use super::{LEGACY_COLUMNS, TEXT_COLUMNS, TraceError};
+use super::{TraceError, full_dictionary, is_text_column};
 use std::path::Path;
 
 /// A trace read back: columns by name.
@@ -9,21 +9,37 @@ pub struct TraceReader {
     path: String,
     names: Vec<String>,
     columns: Vec<Vec<f64>>,
-    /// The text columns ([`TEXT_COLUMNS`]) present: index in `names` and cells.
+    /// The text columns ([`is_text_column`]) present: index in `names` and cells.
     texts: Vec<(usize, Vec<String>)>,
     truncated: bool,
     legacy: usize,
 }
 
-/// The current name of an older trace's column and the divisor to its unit ([`LEGACY_COLUMNS`],
-/// and the paper's `b11` … → `b11_mm_per_v`); `None` for a current name.
+/// Every older column name the reader renames: (old name, current name, how many old units make
+/// one new one), from the dictionary's [`super::ColumnInfo::formerly`] of every column
+/// ([`full_dictionary`]; the paper's `b11` … became `b11_mm_per_v` …, unchanged). An old
+/// `missed_deadlines` also counted the ticks the rig reported without a fresh command, so read as
+/// `host_late_ticks` it is an upper bound of it.
+pub fn legacy_columns() -> Vec<(&'static str, &'static str, f64)> {
+    full_dictionary()
+        .iter()
+        .flat_map(|c| {
+            c.formerly
+                .iter()
+                .map(|(old, k)| (old.as_str(), c.name.as_str(), *k))
+        })
+        .collect()
+}
+
+/// The current name of an older trace's column and the divisor to its unit
+/// ([`legacy_columns`]); `None` for a current name.
 pub fn legacy_rename(name: &str) -> Option<(String, f64)> {
-    if let Some((_, new, k)) = LEGACY_COLUMNS.iter().find(|(old, _, _)| *old == name) {
-        return Some((new.to_string(), *k));
-    }
-    let b = name.as_bytes();
-    (b.len() == 3 && b[0] == b'b' && b[1].is_ascii_digit() && b[2].is_ascii_digit())
-        .then(|| (format!("{name}_mm_per_v"), 1.0))
+    full_dictionary().iter().find_map(|c| {
+        c.formerly
+            .iter()
+            .find(|(old, _)| old == name)
+            .map(|(_, k)| (c.name.clone(), *k))
+    })
 }
 
 /// A trace's header line read: the column names (older ones renamed, [`legacy_rename`]), the
@@ -101,7 +117,7 @@ impl TraceReader {
         let mut texts: Vec<(usize, Vec<String>)> = names
             .iter()
             .enumerate()
-            .filter(|(_, n)| TEXT_COLUMNS.contains(&n.as_str()))
+            .filter(|(_, n)| is_text_column(n))
             .map(|(k, _)| (k, Vec::new()))
             .collect();
         let mut truncated = false;
@@ -158,7 +174,7 @@ impl TraceReader {
         })
     }
 
-    /// A text column ([`TEXT_COLUMNS`], e.g. `event`) by name, one cell per row (empty where
+    /// A text column ([`is_text_column`], e.g. `event`) by name, one cell per row (empty where
     /// nothing was written); `None` when the trace has no such column.
     pub fn text_column(&self, name: &str) -> Option<&[String]> {
         let k = self.names.iter().position(|n| n == name)?;

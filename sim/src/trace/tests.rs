@@ -196,14 +196,43 @@ fn every_column_written_is_in_the_dictionary_with_a_unit_named_by_rule() {
     }
 }
 
-/// The reader's aliases, the text and link vocabularies and the exporters' superset all name
-/// columns of the one dictionary: an alias that points at no column, or a vocabulary name no
-/// layout writes, fails here.
+/// The reader's older names live in the one dictionary, each on the column it became: the
+/// table of renames it gives is the one traces were written with (the table the reader had
+/// before the names moved into the dictionary), every alias points at a column and no current
+/// name is renamed; the text and link columns are dictionary columns of their kind and group.
 #[test]
 fn every_alias_and_every_named_column_is_a_dictionary_column() {
-    let full = crate::export::columns::full_layout().dictionary();
+    let full = full_dictionary();
     let unit_of = |name: &str| full.iter().find(|c| c.name == name).map(|c| c.unit);
-    for (old, new, k) in LEGACY_COLUMNS {
+    let mut expected: Vec<(String, String, f64)> = [
+        ("e1_mm", "e1_m", 1e3),
+        ("e2_mm", "e2_m", 1e3),
+        ("compute_us", "law_compute_s", 1e6),
+        ("rtt_us", "rtt_s", 1e6),
+        ("jitter_us", "jitter_s", 1e6),
+        ("missed", "rig_missed_cmds", 1.0),
+        ("rig_missed_commands", "rig_missed_cmds", 1.0),
+        ("samples_lost", "link_lost_samples", 1.0),
+        ("missed_deadlines", "host_late_ticks", 1.0),
+        ("fault", "rig_fault_code", 1.0),
+    ]
+    .iter()
+    .map(|(o, n, k)| (o.to_string(), n.to_string(), *k))
+    .collect();
+    // The paper's θ names, renamed by rule, are the b columns of a 2x2 ARX(2,2) in mm.
+    for i in 1..=4 {
+        for j in 1..=2 {
+            expected.push((format!("b{i}{j}"), format!("b{i}{j}_mm_per_v"), 1.0));
+        }
+    }
+    let mut got: Vec<(String, String, f64)> = legacy_columns()
+        .into_iter()
+        .map(|(o, n, k)| (o.to_string(), n.to_string(), k))
+        .collect();
+    expected.sort_by(|a, b| a.0.cmp(&b.0));
+    got.sort_by(|a, b| a.0.cmp(&b.0));
+    assert_eq!(got, expected);
+    for (old, new, k) in legacy_columns() {
         assert!(
             unit_of(new).is_some(),
             "alias `{old}` → `{new}`: no such column"
@@ -215,26 +244,31 @@ fn every_alias_and_every_named_column_is_a_dictionary_column() {
         assert_eq!(legacy_rename(old), Some((new.to_string(), k)), "{old}");
         assert!(k > 0.0 && k.is_finite(), "{old}: divisor {k}");
     }
-    // The paper's θ names, renamed by rule, are the b columns of a 2x2 ARX(2,2) in mm.
-    for i in 1..=4 {
-        for j in 1..=2 {
-            let old = format!("b{i}{j}");
-            let (new, k) = legacy_rename(&old).expect("renamed");
-            assert_eq!(unit_of(&new), Some("mm/V"), "{old} → {new}");
-            assert_eq!(k, 1.0);
-        }
-    }
-    for t in TEXT_COLUMNS {
-        assert_eq!(unit_of(t), Some("text"), "{t}");
-    }
-    for l in LINK_COLUMNS {
-        assert!(
-            unit_of(l).is_some(),
-            "link column `{l}` is in no dictionary"
+    assert_eq!(unit_of("b11_mm_per_v"), Some("mm/V"));
+    let text: Vec<&str> = full
+        .iter()
+        .filter(|c| is_text_column(&c.name))
+        .map(|c| c.name.as_str())
+        .collect();
+    assert_eq!(text, ["event"]);
+    for l in [
+        "link_state",
+        "rtt_s",
+        "jitter_s",
+        "host_answer_s",
+        "frame_errors",
+        "link_lost_samples",
+        "reconnects",
+        "host_late_ticks",
+    ] {
+        assert_eq!(
+            column(l).map(|c| c.group),
+            Some(Group::Link),
+            "link column `{l}`"
         );
     }
     // Every column a current name: none of them is renamed on reading.
-    for c in &full {
+    for c in full {
         assert_eq!(legacy_rename(&c.name), None, "{} would be renamed", c.name);
     }
 }

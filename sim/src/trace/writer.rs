@@ -1,10 +1,13 @@
 //! The trace writer: one CSV row per tick, flushed by the rule of the module docs.
 
-use super::{FLUSH_EVERY_TICKS, FLUSH_INTERVAL_S, LINK_COLUMNS, TraceError, TraceLayout};
-use controller::arx::pole_frequency_hz;
+use super::{
+    Cell, ColumnInfo, EndRow, FLUSH_EVERY_TICKS, FLUSH_INTERVAL_S, PoleRow, Row, TraceError,
+    TraceLayout,
+};
 use controller::control_loop::{RecordError, Recorder, RunEnd, TickRecord};
-use controller::io::{AXES, RigStatus};
+use controller::io::RigStatus;
 use controller::{FileError, FileOp};
+use std::fmt::Write as _;
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
@@ -15,9 +18,13 @@ pub struct TraceWriter {
     path: PathBuf,
     out: csv::Writer<BufWriter<File>>,
     layout: TraceLayout,
-    ncols: usize,
+    /// The layout's dictionary: the columns in order, each with its getters.
+    cols: Vec<ColumnInfo>,
     rows: u64,
-    row: Vec<String>,
+    /// The cell being formatted (its capacity kept from row to row).
+    cell: String,
+    /// The tick's z-plane analysis (layouts with it), refilled each row.
+    poles: PoleRow,
     /// Model units per metre (prediction errors are written in metres).
     per_m: f64,
     /// The `event` text of the next row.
@@ -29,16 +36,9 @@ pub struct TraceWriter {
     flushed_at: Instant,
 }
 
-fn fmt(v: f64) -> String {
-    if v.is_finite() {
-        format!("{v}")
-    } else {
-        String::new()
-    }
-}
-
-fn flag(b: bool) -> String {
-    if b { "1".into() } else { "0".into() }
+/// A CSV write error on `path` as a [`TraceError`].
+fn write_err(path: &Path) -> impl Fn(csv::Error) -> TraceError + '_ {
+    move |e| FileError::new(path, FileOp::Write, e.into()).into()
 }
 
 /// The units dictionary written beside a trace: `trace.csv` → `trace.units.json`.
@@ -53,19 +53,21 @@ impl TraceWriter {
         let file = File::create(path).map_err(FileError::at(path, FileOp::Create))?;
         let mut out =
             csv::WriterBuilder::new().from_writer(BufWriter::with_capacity(1 << 16, file));
-        let cols = layout.columns();
-        out.write_record(&cols)
+        let cols = layout.dictionary();
+        out.write_record(cols.iter().map(|c| c.name.as_str()))
             .map_err(|e| FileError::new(path, FileOp::Write, e.into()))?;
         out.flush().map_err(FileError::at(path, FileOp::Flush))?;
         controller::file_error::write(&units_beside(path), layout.dictionary_json())?;
         Ok(TraceWriter {
             path: path.to_path_buf(),
-            ncols: cols.len(),
+            cols,
             out,
             per_m: layout.arx.map_or(1e3, |a| a.unit.per_metre()),
             layout,
             rows: 0,
-            row: Vec::with_capacity(cols.len()),
+            // Longer than any f64 in `{}` form (at most 327 bytes), so numbers never grow it.
+            cell: String::with_capacity(512),
+            poles: PoleRow::default(),
             event: String::new(),
             last: None,
             unflushed: 0,
@@ -129,193 +131,55 @@ impl TraceWriter {
         }
     }
 
-    fn write_row(&mut self) -> Result<(), TraceError> {
+    /// Writes one row: each column's cell, in the dictionary's order, then the record's end.
+    /// The cells are formatted into one buffer kept by the writer, so a row allocates nothing
+    /// once the buffer has its size.
+    fn write_cells(&mut self, cell: impl Fn(&ColumnInfo) -> Cell) -> Result<(), TraceError> {
+        for c in &self.cols {
+            let bytes: &[u8] = match cell(c) {
+                Cell::Num(v) if v.is_finite() => {
+                    self.cell.clear();
+                    // Writing into a String cannot fail.
+                    let _ = write!(self.cell, "{v}");
+                    self.cell.as_bytes()
+                }
+                Cell::Int(n) => {
+                    self.cell.clear();
+                    let _ = write!(self.cell, "{n}");
+                    self.cell.as_bytes()
+                }
+                Cell::Flag(true) => b"1",
+                Cell::Flag(false) => b"0",
+                Cell::Event => self.event.as_bytes(),
+                Cell::Num(_) | Cell::Empty => b"",
+            };
+            self.out.write_field(bytes).map_err(write_err(&self.path))?;
+        }
         self.out
-            .write_record(&self.row)
-            .map_err(|e| FileError::new(&self.path, FileOp::Write, e.into()))?;
+            .write_record(None::<&[u8]>)
+            .map_err(write_err(&self.path))?;
+        self.event.clear();
         self.rows += 1;
         self.unflushed += 1;
         Ok(())
-    }
-
-    /// Fills the end row of a stopped run (module docs, "How a stopped run ends").
-    fn fill_end_row(&mut self, end: &RunEnd<'_>) {
-        let names = self.layout.columns();
-        let mut r = vec![String::new(); names.len()];
-        let mut put = |name: &str, v: String| {
-            if let Some(i) = names.iter().position(|n| n == name) {
-                r[i] = v;
-            }
-        };
-        let (tick, t_s) = match self.last {
-            Some((k, t, _)) => (k + 1, t + self.layout.dt_s),
-            None => (0, 0.0),
-        };
-        put("tick", tick.to_string());
-        put("t_s", fmt(t_s));
-        if let Some((_, _, st)) = &self.last {
-            put("rig_missed_cmds", st.missed_cmds.to_string());
-            put("rig_late_ticks", st.late_ticks.to_string());
-        }
-        put("rig_fault_code", end.code.to_string());
-        if let Some(k) = &end.link {
-            put("link_state", k.health.code().to_string());
-            put("frame_errors", k.frame_errors.to_string());
-            put("link_lost_samples", k.link_lost_samples.to_string());
-            put("reconnects", k.reconnects.to_string());
-            put("host_late_ticks", k.host_late_ticks.to_string());
-        }
-        if self.layout.events {
-            self.note_event(&end.event());
-            put("event", std::mem::take(&mut self.event));
-        }
-        self.row = r;
-    }
-
-    fn fill_row(&mut self, rec: &TickRecord<'_>) {
-        let r = &mut self.row;
-        let l = &self.layout;
-        r.clear();
-        let s = rec.sample;
-        let d = rec.diagnostics;
-        r.push(s.tick.to_string());
-        r.push(fmt(s.t_s));
-        r.extend(s.y_m.iter().map(|v| fmt(*v)));
-        r.extend(rec.reference_m.iter().map(|v| fmt(*v)));
-        r.extend(rec.command.volts.iter().map(|v| fmt(*v)));
-        r.extend(s.applied_v.iter().map(|v| fmt(*v)));
-        r.extend(d.unsaturated_v.iter().map(|v| fmt(*v)));
-        r.extend(d.saturated.iter().map(|b| flag(*b)));
-        if l.truth {
-            match &rec.truth {
-                Some(t) => {
-                    r.extend(t.x_m.iter().map(|v| fmt(*v)));
-                    r.extend(t.v_m_per_s.iter().map(|v| fmt(*v)));
-                    r.extend(t.wheel_angle_rad.iter().map(|v| fmt(*v)));
-                    r.extend(t.disturbance_n.iter().map(|v| fmt(*v)));
-                }
-                None => r.extend(std::iter::repeat_n(String::new(), 4 * AXES)),
-            }
-        }
-        r.extend(s.status.end_stop.iter().map(|b| flag(*b)));
-        if let Some(a) = l.arx {
-            let nth = a.m * a.m * (a.na + a.nb);
-            for k in 0..nth {
-                r.push(d.theta.get(k).map_or(String::new(), |v| fmt(*v)));
-            }
-        }
-        if l.estimator {
-            match &d.estimator {
-                Some(e) => {
-                    r.extend(e.iter().map(|x| fmt(x.trace_p)));
-                    // Model units (mm) to metres.
-                    r.extend(e.iter().map(|x| fmt(x.prediction_error / self.per_m)));
-                    r.extend(e.iter().map(|x| flag(x.dead_zone_active)));
-                }
-                None => r.extend(std::iter::repeat_n(String::new(), 3 * AXES)),
-            }
-        }
-        if l.design {
-            match &d.design {
-                Some(ds) => {
-                    r.push(ds.condition.map_or(String::new(), fmt));
-                    r.push(flag(ds.held));
-                    r.push(flag(ds.supervisor_fallback));
-                    r.push(ds.supervisor_reason.map_or(0, |c| c.code()).to_string());
-                }
-                None => r.extend(std::iter::repeat_n(String::new(), 4)),
-            }
-            r.push(flag(d.state_limited));
-            r.push(flag(d.conditioned));
-        }
-        if l.rejection {
-            match &d.rejection {
-                Some(j) => {
-                    r.extend(j.tone_hz.iter().map(|v| fmt(*v)));
-                    r.extend(j.gain.iter().map(|v| fmt(*v)));
-                    r.extend(j.strength.iter().map(|v| fmt(*v)));
-                    r.extend(j.w_mm.iter().map(|v| fmt(*v / self.per_m)));
-                    r.extend(j.u_q_v.iter().map(|v| fmt(*v)));
-                }
-                None => r.extend(std::iter::repeat_n(String::new(), 5 * AXES)),
-            }
-        }
-        if l.pole_analysis && l.design {
-            let pairs_n = l.model_pole_pairs();
-            match rec.law.design_report() {
-                Some(rep) => {
-                    let max_abs = |v: &[nalgebra::Complex<f64>]| {
-                        v.iter().map(|z| z.norm()).fold(0.0, f64::max)
-                    };
-                    r.push(fmt(max_abs(&rep.closed_loop_poles)));
-                    r.push(fmt(max_abs(&rep.controller_poles)));
-                    // Upper-half-plane (and real) poles, by frequency.
-                    let dt = l.dt_s;
-                    let mut pairs: Vec<(f64, f64)> = rep
-                        .model_poles
-                        .iter()
-                        .filter(|z| z.im >= 0.0)
-                        .map(|z| (pole_frequency_hz(*z, dt), z.norm()))
-                        .collect();
-                    pairs.sort_by(|a, b| a.0.total_cmp(&b.0));
-                    for j in 0..pairs_n {
-                        match pairs.get(j) {
-                            Some((f, a)) => {
-                                r.push(fmt(*f));
-                                r.push(fmt(*a));
-                            }
-                            None => r.extend([String::new(), String::new()]),
-                        }
-                    }
-                }
-                None => r.extend(std::iter::repeat_n(String::new(), 2 + 2 * pairs_n)),
-            }
-        }
-        if l.compute_time {
-            r.push(fmt(rec.compute_s));
-        }
-        if l.link {
-            r.push(s.status.missed_cmds.to_string());
-            r.push(s.status.late_ticks.to_string());
-            r.push(s.status.fault_code.to_string());
-            match &rec.link {
-                Some(k) => {
-                    r.push(k.health.code().to_string());
-                    r.push(k.rtt_us.map_or(String::new(), |v| fmt(f64::from(v) / 1e6)));
-                    r.push(fmt(f64::from(k.jitter_us) / 1e6));
-                    r.push(
-                        k.answer_us
-                            .map_or(String::new(), |v| fmt(f64::from(v) / 1e6)),
-                    );
-                    r.push(k.frame_errors.to_string());
-                    r.push(k.link_lost_samples.to_string());
-                    r.push(k.reconnects.to_string());
-                    r.push(k.host_late_ticks.to_string());
-                }
-                None => r.extend(std::iter::repeat_n(String::new(), LINK_COLUMNS.len())),
-            }
-        }
-        if l.twin {
-            match &rec.shadow_m {
-                Some(t) => {
-                    r.extend(t.iter().map(|v| fmt(*v)));
-                    r.extend((0..AXES).map(|i| fmt(s.y_m[i] - t[i])));
-                }
-                None => r.extend(std::iter::repeat_n(String::new(), 2 * AXES)),
-            }
-        }
-        if l.events {
-            r.push(std::mem::take(&mut self.event));
-        }
-        debug_assert_eq!(r.len(), self.ncols);
     }
 }
 
 impl Recorder for TraceWriter {
     /// Fails with a [`TraceError`] when the row cannot be written.
     fn record(&mut self, rec: &TickRecord<'_>) -> Result<(), RecordError> {
-        self.fill_row(rec);
-        self.write_row().map_err(RecordError::new)?;
+        if self.layout.pole_analysis && self.layout.design {
+            self.poles.update(rec.law, self.layout.dt_s);
+        }
+        let poles = std::mem::take(&mut self.poles);
+        let row = Row {
+            rec,
+            per_m: self.per_m,
+            poles: &poles,
+        };
+        let written = self.write_cells(|c| (c.get)(&row, c.index));
+        self.poles = poles;
+        written.map_err(RecordError::new)?;
         let st = rec.sample;
         self.last = Some((st.tick, st.t_s, st.status));
         self.flush_if_due().map_err(RecordError::new)
@@ -325,8 +189,20 @@ impl Recorder for TraceWriter {
     /// columns, and flushes.
     fn end(&mut self, end: &RunEnd<'_>) -> Result<(), RecordError> {
         if self.layout.link || self.layout.events {
-            self.fill_end_row(end);
-            self.write_row().map_err(RecordError::new)?;
+            self.note_event(&end.event());
+            let (tick, t_s) = match self.last {
+                Some((k, t, _)) => (k + 1, t + self.layout.dt_s),
+                None => (0, 0.0),
+            };
+            let last = self.last.map(|(_, _, st)| st);
+            let row = EndRow {
+                tick,
+                t_s,
+                last: last.as_ref(),
+                end,
+            };
+            self.write_cells(|c| (c.get_end)(&row))
+                .map_err(RecordError::new)?;
         }
         self.flush().map_err(RecordError::new)
     }

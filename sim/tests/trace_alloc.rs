@@ -1,0 +1,99 @@
+//! The trace writer allocates nothing per row once it has written a few: a counting global
+//! allocator counts this thread's allocations while it writes 2000 rows of every layout a run
+//! writes without the z-plane analysis (benches/common/trace_rows.rs: every column group filled,
+//! empty cells, events). The z-plane analysis is left out: the law's `design_report` (an
+//! eigenvalue solve per tick) allocates by design, outside the writer.
+
+#[path = "../benches/common/trace_rows.rs"]
+mod trace_rows;
+
+use sim::trace::{TraceReader, TraceWriter};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+/// Counts the allocations (alloc, alloc_zeroed, realloc) of the calling thread.
+struct Counting;
+
+thread_local! {
+    static ALLOCS: Cell<u64> = const { Cell::new(0) };
+}
+
+fn bump() {
+    // `try_with`: the counter may already be gone while the thread exits.
+    let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
+}
+
+// SAFETY: every call is forwarded to the system allocator unchanged; the counter is a
+// const-initialised thread-local Cell, which itself never allocates.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        bump();
+        // SAFETY: forwarded with the caller's layout.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        bump();
+        // SAFETY: forwarded with the caller's layout.
+        unsafe { System.alloc_zeroed(layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        bump();
+        // SAFETY: forwarded with the caller's pointer, layout and size.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: forwarded with the caller's pointer and layout.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn allocations() -> u64 {
+    ALLOCS.with(Cell::get)
+}
+
+#[test]
+fn a_trace_row_allocates_nothing_after_the_first_rows() {
+    // The premise: the counter sees this thread's allocations.
+    let before = allocations();
+    let v = std::hint::black_box(vec![1u8; 64]);
+    assert!(allocations() > before, "the counting allocator counts");
+    drop(v);
+
+    let law = trace_rows::law();
+    let diag: Vec<_> = (0..64).map(trace_rows::diagnostics).collect();
+    let dir = std::env::temp_dir().join(format!("rig-trace-alloc-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut checked = 0;
+    for (name, layout) in trace_rows::layouts() {
+        if layout.pole_analysis {
+            continue;
+        }
+        let path = dir.join(format!("{name}.csv"));
+        let mut w = TraceWriter::create(&path, layout.clone()).unwrap();
+        // The first rows size the cell buffer and the event text.
+        for k in 0..50 {
+            trace_rows::record(&mut w, &law, &diag, k);
+        }
+        let before = allocations();
+        for k in 50..2050 {
+            trace_rows::record(&mut w, &law, &diag, k);
+        }
+        let per_2000_rows = allocations() - before;
+        trace_rows::end(&mut w, 2050);
+        drop(w);
+        assert_eq!(per_2000_rows, 0, "{name}: allocations in 2000 rows");
+        // The rows are there, every column of the layout in each (the end row too where the
+        // layout has one).
+        let r = TraceReader::open(&path).unwrap();
+        let end_row = usize::from(layout.link || layout.events);
+        assert_eq!(r.len(), 2050 + end_row, "{name}");
+        assert_eq!(r.names(), layout.columns().as_slice(), "{name}");
+        assert_eq!(r.column("t_s").unwrap()[2049], 2049.0 * 0.0025, "{name}");
+        checked += 1;
+    }
+    assert_eq!(checked, 4, "layouts without the z-plane analysis");
+    let _ = std::fs::remove_dir_all(&dir);
+}
