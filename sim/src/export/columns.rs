@@ -131,6 +131,12 @@ mod tests {
         for c in dict {
             assert!(!c.meaning.trim().is_empty(), "{}: no meaning", c.name);
             assert!(!c.timing.trim().is_empty(), "{}: no timing", c.name);
+            // A string continued without its `\` keeps the next line's indentation.
+            assert!(
+                !c.meaning.contains("  "),
+                "{}: a run of spaces in its meaning",
+                c.name
+            );
             // The unit is the one the name's suffix says (text and θ's b excepted by rule).
             if c.unit != "text" {
                 assert_eq!(unit_of_name(&c.name), c.unit, "{}", c.name);

@@ -471,12 +471,18 @@ impl TraceLayout {
                 "Hz",
                 |i| {
                     format!(
-                        "frequency of internal-model section {i} (adaptive: output {i}'s tone                          estimate; docs/rejection.md)"
+                        "frequency of internal-model section {i} (adaptive: output {i}'s tone \
+                         estimate; docs/rejection.md)"
                     )
                 },
                 AFTER_STEP,
                 Design,
-                |r, i| r.rec.diagnostics.rejection.map_or(Empty, |j| Num(j.tone_hz[i])),
+                |r, i| {
+                    r.rec
+                        .diagnostics
+                        .rejection
+                        .map_or(Empty, |j| Num(j.tone_hz[i]))
+                },
             );
             t.axes(
                 |i| format!("im{i}_gain"),
