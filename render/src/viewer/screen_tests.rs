@@ -2,8 +2,18 @@
 //! painted (the frame's text shapes), in the three modes: the simulated viewer, the `--port`
 //! viewer against the emulated rig over a pty, and a replay. Each asserts that the status line's
 //! frame rate and the link's health are on screen, and that every plot shown has at least three
-//! labelled y ticks. With `RIG_UPDATE_SCREENSHOTS=1` each also writes its frame to
-//! `docs/screenshots/viewer-{sim,port,replay}.png` (scripts/screenshots runs them so).
+//! labelled y ticks.
+//!
+//! The committed screenshots are these frames, checked for freshness where the frame is
+//! deterministic: the simulated viewer (the README's picture) and the replay compare their frame
+//! with `docs/screenshots/viewer-{sim,replay}.png` as kittest snapshots ([`screenshot`]), so a
+//! change that alters what the viewer draws fails here until `UPDATE_SNAPSHOTS=1` rewrites them
+//! (then look at them). Two cannot be checked, and `RIG_UPDATE_SCREENSHOTS=1` writes them
+//! ([`save_screenshot`]): `viewer-port.png` shows the emulated rig's measured frame rate, round
+//! trip and timing over a pty, which differ from run to run; `viewer-rejection.png` is not the
+//! same frame from run to run either (the σ(S) plot with the tones' model differed by 306
+//! pixels between a run on one core and one on two, and the committed picture by 5,752 from
+//! either, its IM gains swapped between the masses).
 
 use super::*;
 use crate::live::{LoopCommand, LoopConfig, SerialConnection};
@@ -191,7 +201,22 @@ fn check_key(app: &ViewerApp, title: &str, frame: egui::Rect, all: &[super::pain
     }
 }
 
-/// Writes the frame to docs/screenshots/NAME.png when RIG_UPDATE_SCREENSHOTS is set.
+/// The committed screenshot `docs/screenshots/NAME.png` is this frame: a kittest snapshot kept
+/// there, compared with kittest's default threshold and at most `max_failed_pixels` differing
+/// pixels (on a mismatch kittest writes NAME.new.png and NAME.diff.png beside it, which git
+/// ignores); `UPDATE_SNAPSHOTS=1` rewrites it.
+fn screenshot(h: &mut Harness<'_, ViewerApp>, name: &str, max_failed_pixels: usize) {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/screenshots");
+    h.snapshot_options(
+        name,
+        &egui_kittest::SnapshotOptions::new()
+            .output_path(dir)
+            .max_failed_pixels(max_failed_pixels),
+    );
+}
+
+/// Writes the frame to docs/screenshots/NAME.png when RIG_UPDATE_SCREENSHOTS is set (the one
+/// screen whose frame is not deterministic: `viewer-port`).
 fn save_screenshot(h: &mut Harness<'_, ViewerApp>, name: &str) {
     if std::env::var_os("RIG_UPDATE_SCREENSHOTS").is_none() {
         return;
@@ -255,11 +280,10 @@ fn the_simulated_viewer_at_1280x800_keeps_the_status_and_every_plots_scale() {
         .step_blocking(1600, WAIT)
         .expect("the ticks run");
     h.run_steps(4);
-    save_screenshot(&mut h, "viewer-sim");
     // The Frequency panel showed whichever design its wall-clock rate limit had let it analyse
     // (about 1,100 pixels between runs); deterministic frames now analyse each design at once,
-    // so the snapshot is exact again.
-    h.snapshot("viewer_sim_1280x800");
+    // so the snapshot is exact again. It is the README's picture.
+    screenshot(&mut h, "viewer-sim", 0);
     let n = check_screen(&mut h, "link: simulated");
     assert_eq!(n, 5, "the default plots under the self-tuning law");
     // The message row cuts the message inside the window.
@@ -384,13 +408,9 @@ fn a_replay_at_1280x800_keeps_the_status_and_every_plots_scale() {
         s.playing = false;
     }
     h.run_steps(4);
-    save_screenshot(&mut h, "viewer-replay");
     // The 3D rig of a replay lags its cursor by a frame or so (its pose is read from the trace
     // as the frame starts): a few hundred pixels may differ between runs.
-    h.snapshot_options(
-        "viewer_replay_1280x800",
-        &egui_kittest::SnapshotOptions::new().max_failed_pixels(3000),
-    );
+    screenshot(&mut h, "viewer-replay", 3000);
     check_screen(&mut h, "link: replay");
     let _ = std::fs::remove_dir_all(&dir);
 }
