@@ -7,8 +7,8 @@
 //! 0.2 h).
 
 use crate::report::{
-    AxisTicks, PALETTE, ReportError, draw_err, linear_axis, log_axis, log_label, log_ticks,
-    register_font,
+    AxisTicks, PALETTE, PngBuffer, ReportError, draw_err, linear_axis, log_axis, log_label,
+    log_ticks, register_font,
 };
 use plotters::prelude::*;
 use sim::adaptation_analysis::AdaptationReport;
@@ -147,124 +147,127 @@ pub fn adaptation_plot(r: &AdaptationReport, title: &str, path: &Path) -> Result
     });
 
     let height = TITLE_PX + PANEL_PX * panels.len() as u32;
-    let root = BitMapBackend::new(path, (ADAPTATION_PLOT_WIDTH, height)).into_drawing_area();
-    root.fill(&WHITE).map_err(&err)?;
-    let (top, body) = root.split_vertically(TITLE_PX);
-    top.draw(&Text::new(
-        title.to_string(),
-        (20, 8),
-        ("sans-serif", 24).into_font().color(&BLACK),
-    ))
-    .map_err(&err)?;
-    let sub = format!(
-        "{} rows, one point per {:.3} s; regressor rebuilt from y and u_applied, checked against \
+    let mut png = PngBuffer::new((ADAPTATION_PLOT_WIDTH, height));
+    {
+        let root = png.area();
+        root.fill(&WHITE).map_err(&err)?;
+        let (top, body) = root.split_vertically(TITLE_PX);
+        top.draw(&Text::new(
+            title.to_string(),
+            (20, 8),
+            ("sans-serif", 24).into_font().color(&BLACK),
+        ))
+        .map_err(&err)?;
+        let sub = format!(
+            "{} rows, one point per {:.3} s; regressor rebuilt from y and u_applied, checked against \
          the trace's e: max |Δe| = {:.1e} mm",
-        r.rows,
-        r.points
-            .get(1)
-            .zip(r.points.first())
-            .map_or(0.0, |(b, a)| b.t_s - a.t_s),
-        r.check.max_abs_diff
-    );
-    top.draw(&Text::new(
-        sub,
-        (20, 40),
-        ("sans-serif", 16).into_font().color(&RGBColor(60, 60, 60)),
-    ))
-    .map_err(&err)?;
-    let x_axis = AxisTicks::on_range(x0, x1, 10);
-    let areas = body.split_evenly((panels.len(), 1));
-    for (area, panel) in areas.iter().zip(&panels) {
-        let finite: Vec<f64> = panel
-            .lines
-            .iter()
-            .flat_map(|(_, _, p)| p.iter().map(|(_, y)| *y))
-            .filter(|y| y.is_finite() && (!panel.log_y || *y > 0.0))
-            .collect();
-        let lo = finite.iter().copied().fold(f64::INFINITY, f64::min);
-        let hi = finite.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        let mut builder = ChartBuilder::on(area);
-        builder
-            .margin_left(12)
-            .margin_right(24)
-            .margin_top(6)
-            .caption(panel.title.as_str(), ("sans-serif", 18))
-            .x_label_area_size(40)
-            .y_label_area_size(90);
-        macro_rules! body {
-            ($chart:expr, $label:expr, $desc:expr, $y0:expr, $y1:expr) => {{
-                let mut chart = $chart;
-                chart
-                    .configure_mesh()
-                    .x_label_formatter(&|v: &f64| x_axis.label(*v))
-                    .y_label_formatter($label)
-                    .x_desc(x_desc)
-                    .y_desc($desc)
-                    .label_style(("sans-serif", 14))
-                    .axis_desc_style(("sans-serif", 15))
-                    .bold_line_style(RGBColor(225, 225, 225))
-                    .light_line_style(RGBColor(242, 242, 242))
-                    .draw()
-                    .map_err(&err)?;
-                for (label, c, pts) in &panel.lines {
-                    let c = *c;
-                    let pts: Vec<(f64, f64)> = pts
-                        .iter()
-                        .filter(|(_, y)| y.is_finite() && (!panel.log_y || *y > 0.0))
-                        .map(|(x, y)| (*x, y.clamp($y0, $y1)))
-                        .collect();
+            r.rows,
+            r.points
+                .get(1)
+                .zip(r.points.first())
+                .map_or(0.0, |(b, a)| b.t_s - a.t_s),
+            r.check.max_abs_diff
+        );
+        top.draw(&Text::new(
+            sub,
+            (20, 40),
+            ("sans-serif", 16).into_font().color(&RGBColor(60, 60, 60)),
+        ))
+        .map_err(&err)?;
+        let x_axis = AxisTicks::on_range(x0, x1, 10);
+        let areas = body.split_evenly((panels.len(), 1));
+        for (area, panel) in areas.iter().zip(&panels) {
+            let finite: Vec<f64> = panel
+                .lines
+                .iter()
+                .flat_map(|(_, _, p)| p.iter().map(|(_, y)| *y))
+                .filter(|y| y.is_finite() && (!panel.log_y || *y > 0.0))
+                .collect();
+            let lo = finite.iter().copied().fold(f64::INFINITY, f64::min);
+            let hi = finite.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            let mut builder = ChartBuilder::on(area);
+            builder
+                .margin_left(12)
+                .margin_right(24)
+                .margin_top(6)
+                .caption(panel.title.as_str(), ("sans-serif", 18))
+                .x_label_area_size(40)
+                .y_label_area_size(90);
+            macro_rules! body {
+                ($chart:expr, $label:expr, $desc:expr, $y0:expr, $y1:expr) => {{
+                    let mut chart = $chart;
                     chart
-                        .draw_series(LineSeries::new(pts, c.stroke_width(1)))
-                        .map_err(&err)?
-                        .label(label.as_str())
-                        .legend(move |(x, y)| {
-                            PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
-                        });
-                }
-                chart
-                    .configure_series_labels()
-                    .position(SeriesLabelPosition::UpperLeft)
-                    .label_font(("sans-serif", 13))
-                    .background_style(WHITE.mix(0.85))
-                    .border_style(RGBColor(180, 180, 180))
-                    .draw()
-                    .map_err(&err)?;
-            }};
-        }
-        let x_range = linear_axis(x0, x1, &x_axis.ticks);
-        if panel.log_y {
-            let (lo, hi) = if lo.is_finite() && hi > lo {
-                (lo / 1.5, hi * 1.5)
-            } else if lo.is_finite() {
-                (lo / 10.0, lo * 10.0)
-            } else {
-                (1e-6, 1.0)
-            };
-            let ticks = log_ticks(lo, hi);
-            let chart = builder
-                .build_cartesian_2d(x_range, log_axis(lo, hi, &ticks))
-                .map_err(&err)?;
-            body!(
-                chart,
-                &|v: &f64| log_label(*v),
-                panel.y_label.as_str(),
-                lo,
-                hi
-            );
-        } else {
-            let mut a = AxisTicks::new(lo, hi, panel.min_span, 6);
-            if let Some((b0, b1)) = panel.bounds
-                && (a.lo < b0 || a.hi > b1)
-            {
-                a = AxisTicks::on_range(a.lo.max(b0), a.hi.min(b1), 6);
+                        .configure_mesh()
+                        .x_label_formatter(&|v: &f64| x_axis.label(*v))
+                        .y_label_formatter($label)
+                        .x_desc(x_desc)
+                        .y_desc($desc)
+                        .label_style(("sans-serif", 14))
+                        .axis_desc_style(("sans-serif", 15))
+                        .bold_line_style(RGBColor(225, 225, 225))
+                        .light_line_style(RGBColor(242, 242, 242))
+                        .draw()
+                        .map_err(&err)?;
+                    for (label, c, pts) in &panel.lines {
+                        let c = *c;
+                        let pts: Vec<(f64, f64)> = pts
+                            .iter()
+                            .filter(|(_, y)| y.is_finite() && (!panel.log_y || *y > 0.0))
+                            .map(|(x, y)| (*x, y.clamp($y0, $y1)))
+                            .collect();
+                        chart
+                            .draw_series(LineSeries::new(pts, c.stroke_width(1)))
+                            .map_err(&err)?
+                            .label(label.as_str())
+                            .legend(move |(x, y)| {
+                                PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
+                            });
+                    }
+                    chart
+                        .configure_series_labels()
+                        .position(SeriesLabelPosition::UpperLeft)
+                        .label_font(("sans-serif", 13))
+                        .background_style(WHITE.mix(0.85))
+                        .border_style(RGBColor(180, 180, 180))
+                        .draw()
+                        .map_err(&err)?;
+                }};
             }
-            let desc = format!("{}{}", panel.y_label, a.title_suffix());
-            let chart = builder
-                .build_cartesian_2d(x_range, linear_axis(a.lo, a.hi, &a.ticks))
-                .map_err(&err)?;
-            body!(chart, &|v: &f64| a.label(*v), desc.as_str(), a.lo, a.hi);
+            let x_range = linear_axis(x0, x1, &x_axis.ticks);
+            if panel.log_y {
+                let (lo, hi) = if lo.is_finite() && hi > lo {
+                    (lo / 1.5, hi * 1.5)
+                } else if lo.is_finite() {
+                    (lo / 10.0, lo * 10.0)
+                } else {
+                    (1e-6, 1.0)
+                };
+                let ticks = log_ticks(lo, hi);
+                let chart = builder
+                    .build_cartesian_2d(x_range, log_axis(lo, hi, &ticks))
+                    .map_err(&err)?;
+                body!(
+                    chart,
+                    &|v: &f64| log_label(*v),
+                    panel.y_label.as_str(),
+                    lo,
+                    hi
+                );
+            } else {
+                let mut a = AxisTicks::new(lo, hi, panel.min_span, 6);
+                if let Some((b0, b1)) = panel.bounds
+                    && (a.lo < b0 || a.hi > b1)
+                {
+                    a = AxisTicks::on_range(a.lo.max(b0), a.hi.min(b1), 6);
+                }
+                let desc = format!("{}{}", panel.y_label, a.title_suffix());
+                let chart = builder
+                    .build_cartesian_2d(x_range, linear_axis(a.lo, a.hi, &a.ticks))
+                    .map_err(&err)?;
+                body!(chart, &|v: &f64| a.label(*v), desc.as_str(), a.lo, a.hi);
+            }
         }
+        root.present().map_err(&err)?;
     }
-    root.present().map_err(&err)?;
-    Ok(())
+    png.save(path)
 }

@@ -5,8 +5,8 @@
 //! Nyquist. The title carries the modulus margin and each loop's gain, phase and delay margins.
 
 use crate::report::{
-    AxisTicks, BodeAxes, PALETTE, ReportError, bode_chart, db, draw_err, draw_legend, log_ticks,
-    register_font,
+    AxisTicks, BodeAxes, PALETTE, PngBuffer, ReportError, bode_chart, db, draw_err, draw_legend,
+    log_ticks, register_font,
 };
 use controller::freq::LoopAnalysis;
 use plotters::prelude::*;
@@ -47,126 +47,129 @@ pub fn margins_text(an: &LoopAnalysis) -> Vec<String> {
 pub fn frequency_plot(an: &LoopAnalysis, title: &str, path: &Path) -> Result<(), ReportError> {
     register_font();
     let err = draw_err(path);
-    let root = BitMapBackend::new(path, FREQ_PLOT_SIZE).into_drawing_area();
-    root.fill(&WHITE).map_err(&err)?;
-    let lines = margins_text(an);
-    let head = 34 + 22 * lines.len() as u32;
-    let (top, body) = root.split_vertically(head);
-    top.draw(&Text::new(
-        title.to_string(),
-        (20, 8),
-        ("sans-serif", 24).into_font().color(&BLACK),
-    ))
-    .map_err(&err)?;
-    for (k, l) in lines.iter().enumerate() {
+    let mut png = PngBuffer::new(FREQ_PLOT_SIZE);
+    {
+        let root = png.area();
+        root.fill(&WHITE).map_err(&err)?;
+        let lines = margins_text(an);
+        let head = 34 + 22 * lines.len() as u32;
+        let (top, body) = root.split_vertically(head);
         top.draw(&Text::new(
-            l.clone(),
-            (20, 36 + 22 * k as i32),
-            ("sans-serif", 18).into_font().color(&RGBColor(60, 60, 60)),
+            title.to_string(),
+            (20, 8),
+            ("sans-serif", 24).into_font().color(&BLACK),
         ))
         .map_err(&err)?;
-    }
-    let (f0, f1) = match (an.f_hz.first(), an.f_hz.last()) {
-        (Some(a), Some(b)) if b > a => (*a, *b),
-        _ => {
-            return Err(ReportError::Draw {
-                path: path.display().to_string(),
-                message: "the frequency grid has fewer than two points".into(),
-            });
+        for (k, l) in lines.iter().enumerate() {
+            top.draw(&Text::new(
+                l.clone(),
+                (20, 36 + 22 * k as i32),
+                ("sans-serif", 18).into_font().color(&RGBColor(60, 60, 60)),
+            ))
+            .map_err(&err)?;
         }
-    };
-    let x_ticks = log_ticks(f0, f1);
-    let panels = body.split_evenly((2, 1));
-    let sv = |r: &controller::freq::TransferResponse| -> (Vec<f64>, Vec<f64>) {
-        r.singular_values()
-            .iter()
-            .map(|s| {
-                (
-                    db(s.first().copied().unwrap_or(0.0)),
-                    db(s.last().copied().unwrap_or(0.0)),
-                )
-            })
-            .unzip()
-    };
-    let (s_max, s_min) = sv(&an.sensitivity);
-    let (t_max, t_min) = sv(&an.complementary);
-    let (g_max, g_min) = sv(&an.disturbance_to_output);
-    let groups: [(&str, Vec<Curve<'_>>); 2] = [
-        (
-            "S and T [dB]",
-            vec![
-                ("σmax(S)", &s_max, PALETTE[0], false),
-                ("σmin(S)", &s_min, PALETTE[0], true),
-                ("σmax(T)", &t_max, PALETTE[1], false),
-                ("σmin(T)", &t_min, PALETTE[1], true),
-            ],
-        ),
-        (
-            "S·G: motor input [V] to y [mm], dB re 1 mm/V",
-            vec![
-                ("σmax(SG)", &g_max, PALETTE[2], false),
-                ("σmin(SG)", &g_min, PALETTE[2], true),
-            ],
-        ),
-    ];
-    for (area, (y_desc, series)) in panels.iter().zip(groups.iter()) {
-        let all: Vec<f64> = series
-            .iter()
-            .flat_map(|(_, v, _, _)| v.iter().copied())
-            .filter(|v| v.is_finite())
-            .collect();
-        let lo = all
-            .iter()
-            .copied()
-            .fold(f64::INFINITY, f64::min)
-            .max(-120.0);
-        let hi = all.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        let y_axis = AxisTicks::new(lo.min(hi), hi.max(lo), 6.0, 8);
-        let axes = BodeAxes {
-            f_hz: (f0, f1),
-            x_ticks: &x_ticks,
-            y: &y_axis,
-            caption: None,
-            x_desc: Some("frequency [Hz]"),
-            y_desc: Some(y_desc),
-            compact: false,
+        let (f0, f1) = match (an.f_hz.first(), an.f_hz.last()) {
+            (Some(a), Some(b)) if b > a => (*a, *b),
+            _ => {
+                return Err(ReportError::Draw {
+                    path: path.display().to_string(),
+                    message: "the frequency grid has fewer than two points".into(),
+                });
+            }
         };
-        let mut chart = bode_chart(area, &axes, path)?;
-        for (label, values, color, dashed) in series {
-            let pts: Vec<(f64, f64)> = an
-                .f_hz
+        let x_ticks = log_ticks(f0, f1);
+        let panels = body.split_evenly((2, 1));
+        let sv = |r: &controller::freq::TransferResponse| -> (Vec<f64>, Vec<f64>) {
+            r.singular_values()
                 .iter()
-                .zip(values.iter())
-                .filter(|(_, v)| v.is_finite())
-                .map(|(f, v)| (*f, v.clamp(y_axis.lo, y_axis.hi)))
+                .map(|s| {
+                    (
+                        db(s.first().copied().unwrap_or(0.0)),
+                        db(s.last().copied().unwrap_or(0.0)),
+                    )
+                })
+                .unzip()
+        };
+        let (s_max, s_min) = sv(&an.sensitivity);
+        let (t_max, t_min) = sv(&an.complementary);
+        let (g_max, g_min) = sv(&an.disturbance_to_output);
+        let groups: [(&str, Vec<Curve<'_>>); 2] = [
+            (
+                "S and T [dB]",
+                vec![
+                    ("σmax(S)", &s_max, PALETTE[0], false),
+                    ("σmin(S)", &s_min, PALETTE[0], true),
+                    ("σmax(T)", &t_max, PALETTE[1], false),
+                    ("σmin(T)", &t_min, PALETTE[1], true),
+                ],
+            ),
+            (
+                "S·G: motor input [V] to y [mm], dB re 1 mm/V",
+                vec![
+                    ("σmax(SG)", &g_max, PALETTE[2], false),
+                    ("σmin(SG)", &g_min, PALETTE[2], true),
+                ],
+            ),
+        ];
+        for (area, (y_desc, series)) in panels.iter().zip(groups.iter()) {
+            let all: Vec<f64> = series
+                .iter()
+                .flat_map(|(_, v, _, _)| v.iter().copied())
+                .filter(|v| v.is_finite())
                 .collect();
-            let style = color.stroke_width(if *dashed { 1 } else { 2 });
-            let drawn = if *dashed {
-                chart.draw_series(DashedLineSeries::new(pts, 6, 4, style))
-            } else {
-                chart.draw_series(LineSeries::new(pts, style))
+            let lo = all
+                .iter()
+                .copied()
+                .fold(f64::INFINITY, f64::min)
+                .max(-120.0);
+            let hi = all.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            let y_axis = AxisTicks::new(lo.min(hi), hi.max(lo), 6.0, 8);
+            let axes = BodeAxes {
+                f_hz: (f0, f1),
+                x_ticks: &x_ticks,
+                y: &y_axis,
+                caption: None,
+                x_desc: Some("frequency [Hz]"),
+                y_desc: Some(y_desc),
+                compact: false,
             };
-            drawn
-                .map_err(&err)?
-                .label(*label)
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], *color));
+            let mut chart = bode_chart(area, &axes, path)?;
+            for (label, values, color, dashed) in series {
+                let pts: Vec<(f64, f64)> = an
+                    .f_hz
+                    .iter()
+                    .zip(values.iter())
+                    .filter(|(_, v)| v.is_finite())
+                    .map(|(f, v)| (*f, v.clamp(y_axis.lo, y_axis.hi)))
+                    .collect();
+                let style = color.stroke_width(if *dashed { 1 } else { 2 });
+                let drawn = if *dashed {
+                    chart.draw_series(DashedLineSeries::new(pts, 6, 4, style))
+                } else {
+                    chart.draw_series(LineSeries::new(pts, style))
+                };
+                drawn
+                    .map_err(&err)?
+                    .label(*label)
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], *color));
+            }
+            if y_desc.starts_with("S and T") {
+                // The modulus margin: the peak of σmax(S).
+                let peak_db = -db(an.modulus_margin);
+                let f = an.modulus_margin_f_hz;
+                chart
+                    .draw_series(std::iter::once(Circle::new(
+                        (f, peak_db.clamp(y_axis.lo, y_axis.hi)),
+                        6,
+                        PALETTE[3].filled(),
+                    )))
+                    .map_err(&err)?
+                    .label(format!("max σ(S) = 1/{:.3}", an.modulus_margin))
+                    .legend(|(x, y)| Circle::new((x + 10, y), 5, PALETTE[3].filled()));
+            }
+            draw_legend(&mut chart, SeriesLabelPosition::UpperLeft, 15, path)?;
         }
-        if y_desc.starts_with("S and T") {
-            // The modulus margin: the peak of σmax(S).
-            let peak_db = -db(an.modulus_margin);
-            let f = an.modulus_margin_f_hz;
-            chart
-                .draw_series(std::iter::once(Circle::new(
-                    (f, peak_db.clamp(y_axis.lo, y_axis.hi)),
-                    6,
-                    PALETTE[3].filled(),
-                )))
-                .map_err(&err)?
-                .label(format!("max σ(S) = 1/{:.3}", an.modulus_margin))
-                .legend(|(x, y)| Circle::new((x + 10, y), 5, PALETTE[3].filled()));
-        }
-        draw_legend(&mut chart, SeriesLabelPosition::UpperLeft, 15, path)?;
+        root.present().map_err(&err)?;
     }
-    root.present().map_err(&err)?;
-    Ok(())
+    png.save(path)
 }

@@ -10,7 +10,7 @@
 //! late), `link_lost_samples` (link lost), `rig_late_ticks` (rig late), and the rig's
 //! `rig_missed_cmds`.
 
-use crate::report::{ReportError, draw_err, register_font};
+use crate::report::{PngBuffer, ReportError, draw_err, register_font};
 use plotters::prelude::*;
 use sim::trace::TraceReader;
 use std::path::Path;
@@ -127,143 +127,146 @@ pub fn timing_plot(
 ) -> Result<(), ReportError> {
     register_font();
     let err = draw_err(path);
-    let root = BitMapBackend::new(path, TIMING_PLOT_SIZE).into_drawing_area();
-    root.fill(&WHITE).map_err(&err)?;
-    let (top, body) = root.split_vertically(70);
-    top.draw(&Text::new(
-        title.to_string(),
-        (20, 8),
-        ("sans-serif", 24).into_font().color(&BLACK),
-    ))
-    .map_err(&err)?;
-    let pct = |n: u64| 100.0 * n as f64 / data.ticks.max(1) as f64;
-    top.draw(&Text::new(
-        format!(
-            "overruns of {} ticks: host late (host_late_ticks) {} ({:.2} %), link lost \
+    let mut png = PngBuffer::new(TIMING_PLOT_SIZE);
+    {
+        let root = png.area();
+        root.fill(&WHITE).map_err(&err)?;
+        let (top, body) = root.split_vertically(70);
+        top.draw(&Text::new(
+            title.to_string(),
+            (20, 8),
+            ("sans-serif", 24).into_font().color(&BLACK),
+        ))
+        .map_err(&err)?;
+        let pct = |n: u64| 100.0 * n as f64 / data.ticks.max(1) as f64;
+        top.draw(&Text::new(
+            format!(
+                "overruns of {} ticks: host late (host_late_ticks) {} ({:.2} %), link lost \
              (link_lost_samples) {} ({:.2} %), rig late (rig_late_ticks) {}; the rig missed \
              rig_missed_cmds {} ({:.2} %)",
-            data.ticks,
-            data.host_late_ticks,
-            pct(data.host_late_ticks),
-            data.link_lost_samples,
-            pct(data.link_lost_samples),
-            data.rig_late_ticks,
-            data.rig_missed_cmds,
-            pct(data.rig_missed_cmds)
-        ),
-        (20, 40),
-        ("sans-serif", 17).into_font().color(&RGBColor(60, 60, 60)),
-    ))
-    .map_err(&err)?;
-    let edges = edges_us();
-    let panels = body.split_evenly((1, 3));
-    let period_us = period_s * 1e6;
-    let watchdog_us = watchdog_s * 1e6;
-    let groups = [
-        (
-            "law compute per tick (law_compute_s)",
-            &data.compute_us,
-            RGBColor(31, 119, 180),
-        ),
-        (
-            "host answer: arrival to command out (host_answer_s)",
-            &data.answer_us,
-            RGBColor(44, 160, 44),
-        ),
-        (
-            "round trip: rig tick to command in (rtt_s)",
-            &data.rtt_us,
-            RGBColor(214, 39, 40),
-        ),
-    ];
-    for (area, (name, values, colour)) in panels.iter().zip(groups) {
-        let counts = bin_counts(values, &edges);
-        let y_max = counts.iter().copied().max().unwrap_or(1).max(1) as f64 * 2.0;
-        let caption = name.to_string();
-        let figures = format!(
-            "n {}, p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs",
-            values.len(),
-            quantile(values, 0.5),
-            quantile(values, 0.99),
-            values.iter().copied().fold(0.0, f64::max)
-        );
-        let mut chart = ChartBuilder::on(area)
-            .caption(caption, ("sans-serif", 17))
-            .margin(16)
-            .x_label_area_size(44)
-            .y_label_area_size(64)
-            .build_cartesian_2d(
-                (X_RANGE_US.0..X_RANGE_US.1).log_scale(),
-                (0.8f64..y_max).log_scale(),
-            )
-            .map_err(&err)?;
-        chart
-            .configure_mesh()
-            .x_desc("time [µs] (log)")
-            .y_desc("ticks (log)")
-            .x_label_formatter(&|v| format!("{v:.0}"))
-            .y_label_formatter(&|v| format!("{v:.0}"))
-            .label_style(("sans-serif", 15))
-            .draw()
-            .map_err(&err)?;
-        chart
-            .draw_series(
-                counts
-                    .iter()
-                    .enumerate()
-                    .filter(|(_, c)| **c > 0)
-                    .map(|(i, &c)| {
-                        Rectangle::new(
-                            [(edges[i], 0.8), (edges[i + 1], c as f64)],
-                            colour.mix(0.7).filled(),
+                data.ticks,
+                data.host_late_ticks,
+                pct(data.host_late_ticks),
+                data.link_lost_samples,
+                pct(data.link_lost_samples),
+                data.rig_late_ticks,
+                data.rig_missed_cmds,
+                pct(data.rig_missed_cmds)
+            ),
+            (20, 40),
+            ("sans-serif", 17).into_font().color(&RGBColor(60, 60, 60)),
+        ))
+        .map_err(&err)?;
+        let edges = edges_us();
+        let panels = body.split_evenly((1, 3));
+        let period_us = period_s * 1e6;
+        let watchdog_us = watchdog_s * 1e6;
+        let groups = [
+            (
+                "law compute per tick (law_compute_s)",
+                &data.compute_us,
+                RGBColor(31, 119, 180),
+            ),
+            (
+                "host answer: arrival to command out (host_answer_s)",
+                &data.answer_us,
+                RGBColor(44, 160, 44),
+            ),
+            (
+                "round trip: rig tick to command in (rtt_s)",
+                &data.rtt_us,
+                RGBColor(214, 39, 40),
+            ),
+        ];
+        for (area, (name, values, colour)) in panels.iter().zip(groups) {
+            let counts = bin_counts(values, &edges);
+            let y_max = counts.iter().copied().max().unwrap_or(1).max(1) as f64 * 2.0;
+            let caption = name.to_string();
+            let figures = format!(
+                "n {}, p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs",
+                values.len(),
+                quantile(values, 0.5),
+                quantile(values, 0.99),
+                values.iter().copied().fold(0.0, f64::max)
+            );
+            let mut chart = ChartBuilder::on(area)
+                .caption(caption, ("sans-serif", 17))
+                .margin(16)
+                .x_label_area_size(44)
+                .y_label_area_size(64)
+                .build_cartesian_2d(
+                    (X_RANGE_US.0..X_RANGE_US.1).log_scale(),
+                    (0.8f64..y_max).log_scale(),
+                )
+                .map_err(&err)?;
+            chart
+                .configure_mesh()
+                .x_desc("time [µs] (log)")
+                .y_desc("ticks (log)")
+                .x_label_formatter(&|v| format!("{v:.0}"))
+                .y_label_formatter(&|v| format!("{v:.0}"))
+                .label_style(("sans-serif", 15))
+                .draw()
+                .map_err(&err)?;
+            chart
+                .draw_series(
+                    counts
+                        .iter()
+                        .enumerate()
+                        .filter(|(_, c)| **c > 0)
+                        .map(|(i, &c)| {
+                            Rectangle::new(
+                                [(edges[i], 0.8), (edges[i + 1], c as f64)],
+                                colour.mix(0.7).filled(),
+                            )
+                        }),
+                )
+                .map_err(&err)?
+                .label(figures)
+                .legend(move |(x, y)| {
+                    Rectangle::new([(x, y - 6), (x + 20, y + 6)], colour.mix(0.7).filled())
+                });
+            for (x, label, style) in [
+                (
+                    period_us,
+                    format!("deadline {:.1} ms (one tick)", period_s * 1e3),
+                    RGBColor(255, 127, 14),
+                ),
+                (
+                    watchdog_us,
+                    format!("watchdog {:.1} ms", watchdog_s * 1e3),
+                    BLACK,
+                ),
+            ] {
+                if !(x > X_RANGE_US.0 && x < X_RANGE_US.1) {
+                    continue;
+                }
+                chart
+                    .draw_series(LineSeries::new(
+                        [(x, 0.8), (x, y_max)],
+                        ShapeStyle::from(&style).stroke_width(2),
+                    ))
+                    .map_err(&err)?
+                    .label(label)
+                    .legend(move |(x, y)| {
+                        PathElement::new(
+                            [(x, y), (x + 20, y)],
+                            ShapeStyle::from(&style).stroke_width(2),
                         )
-                    }),
-            )
-            .map_err(&err)?
-            .label(figures)
-            .legend(move |(x, y)| {
-                Rectangle::new([(x, y - 6), (x + 20, y + 6)], colour.mix(0.7).filled())
-            });
-        for (x, label, style) in [
-            (
-                period_us,
-                format!("deadline {:.1} ms (one tick)", period_s * 1e3),
-                RGBColor(255, 127, 14),
-            ),
-            (
-                watchdog_us,
-                format!("watchdog {:.1} ms", watchdog_s * 1e3),
-                BLACK,
-            ),
-        ] {
-            if !(x > X_RANGE_US.0 && x < X_RANGE_US.1) {
-                continue;
+                    });
             }
             chart
-                .draw_series(LineSeries::new(
-                    [(x, 0.8), (x, y_max)],
-                    ShapeStyle::from(&style).stroke_width(2),
-                ))
-                .map_err(&err)?
-                .label(label)
-                .legend(move |(x, y)| {
-                    PathElement::new(
-                        [(x, y), (x + 20, y)],
-                        ShapeStyle::from(&style).stroke_width(2),
-                    )
-                });
+                .configure_series_labels()
+                .position(SeriesLabelPosition::UpperLeft)
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .label_font(("sans-serif", 15))
+                .draw()
+                .map_err(&err)?;
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 15))
-            .draw()
-            .map_err(&err)?;
+        root.present().map_err(&err)?;
     }
-    root.present().map_err(&err)?;
-    Ok(())
+    png.save(path)
 }
 
 #[cfg(test)]

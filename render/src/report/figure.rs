@@ -201,98 +201,101 @@ pub(crate) fn draw_err<E: std::fmt::Debug>(path: &Path) -> impl Fn(E) -> ReportE
 pub fn draw_figure(fig: &Figure, path: &Path) -> Result<(), ReportError> {
     register_font();
     let err = draw_err(path);
-    let root = BitMapBackend::new(path, FIGURE_SIZE).into_drawing_area();
-    root.fill(&WHITE).map_err(&err)?;
-    let (top, body) = root.split_vertically(44);
-    top.draw(&Text::new(
-        fig.title.clone(),
-        (20, 10),
-        ("sans-serif", 26).into_font().color(&BLACK),
-    ))
-    .map_err(&err)?;
-    let n = fig.panels.len().max(1);
-    let areas = body.split_evenly((n, 1));
-    let (t0, t1) = fig
-        .panels
-        .iter()
-        .flat_map(|p| p.series.iter())
-        .flat_map(|s| [s.t_s.first().copied(), s.t_s.last().copied()])
-        .flatten()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), t| {
-            (a.min(t), b.max(t))
-        });
-    let (t0, t1) = if t0.is_finite() && t1 > t0 {
-        (t0, t1)
-    } else {
-        (0.0, 1.0)
-    };
-    let columns = (FIGURE_SIZE.0 as usize).saturating_sub(120);
-    let x_axis = AxisTicks::on_range(t0, t1, ((FIGURE_SIZE.0 / X_TICK_PX) as usize).clamp(4, 12));
-    let label_font = ("sans-serif", LABEL_FONT_PX).into_font();
-    let desc_font = ("sans-serif", DESC_FONT_PX).into_font();
-    let text_size = |t: &str, f: &FontDesc<'_>| {
-        root.estimate_text_size(t, &TextStyle::from(f.clone()))
-            .unwrap_or((0, 0))
-    };
-    for (area, panel) in areas.iter().zip(&fig.panels) {
-        let (d0, d1) = finite_range(panel);
-        let clipped = panel.robust_y.is_some()
-            && !panel.log_y
-            && panel
-                .robust_y
-                .and_then(|q| quantile_range(panel, q))
-                .is_some();
-        let caption = if clipped {
-            format!(
-                "{} (axis fitted to the central {:.0} % of samples; excursions run off the plot)",
-                panel.title,
-                panel.robust_y.unwrap_or(1.0) * 100.0
-            )
-        } else {
-            panel.title.clone()
-        };
-        let (_, h) = area.dim_in_pixel();
-        // The plot's own height: the area less its caption, x labels and title.
-        let max_y_ticks = ((h.saturating_sub(90) / Y_TICK_PX) as usize).clamp(3, 8);
-        // The y ticks and their labels, then label areas wide enough for them and the title.
-        let (y0, y1, y_ticks, y_labels, y_desc) = if panel.log_y {
-            let t = log_ticks(d0, d1);
-            let l: Vec<String> = t.iter().map(|v| log_label(*v)).collect();
-            (d0, d1, t, l, panel.y_label.clone())
-        } else {
-            let a = AxisTicks::new(d0, d1, panel.min_span, max_y_ticks);
-            let l = a.labels();
-            let desc = format!("{}{}", panel.y_label, a.title_suffix());
-            (a.lo, a.hi, a.ticks, l, desc)
-        };
-        let widest = y_labels
+    let mut png = PngBuffer::new(FIGURE_SIZE);
+    {
+        let root = png.area();
+        root.fill(&WHITE).map_err(&err)?;
+        let (top, body) = root.split_vertically(44);
+        top.draw(&Text::new(
+            fig.title.clone(),
+            (20, 10),
+            ("sans-serif", 26).into_font().color(&BLACK),
+        ))
+        .map_err(&err)?;
+        let n = fig.panels.len().max(1);
+        let areas = body.split_evenly((n, 1));
+        let (t0, t1) = fig
+            .panels
             .iter()
-            .map(|l| text_size(l, &label_font).0)
-            .max()
-            .unwrap_or(0);
-        let (_, desc_h) = text_size(&y_desc, &desc_font);
-        let (_, label_h) = text_size("0123456789", &label_font);
-        // Tick mark and gap (plotters: 2 × tick size), labels, a gap, the rotated title.
-        let y_area = widest + 10 + 12 + desc_h.max(DESC_FONT_PX) + 4;
-        let x_area = 10 + label_h.max(LABEL_FONT_PX) + 8 + desc_h.max(DESC_FONT_PX) + 4;
-        let mut builder = ChartBuilder::on(area);
-        builder
-            .margin_left(12)
-            .margin_right(24)
-            .margin_top(6)
-            .caption(caption, ("sans-serif", 20))
-            .x_label_area_size(x_area)
-            .y_label_area_size(y_area);
-        let y_label_of = |v: &f64| {
-            y_ticks
-                .iter()
-                .position(|t| t == v)
-                .and_then(|i| y_labels.get(i).cloned())
-                .unwrap_or_default()
+            .flat_map(|p| p.series.iter())
+            .flat_map(|s| [s.t_s.first().copied(), s.t_s.last().copied()])
+            .flatten()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), t| {
+                (a.min(t), b.max(t))
+            });
+        let (t0, t1) = if t0.is_finite() && t1 > t0 {
+            (t0, t1)
+        } else {
+            (0.0, 1.0)
         };
-        let x_label_of = |v: &f64| x_axis.label(*v);
-        let x_range = linear_axis(t0, t1, &x_axis.ticks);
-        macro_rules! body {
+        let columns = (FIGURE_SIZE.0 as usize).saturating_sub(120);
+        let x_axis =
+            AxisTicks::on_range(t0, t1, ((FIGURE_SIZE.0 / X_TICK_PX) as usize).clamp(4, 12));
+        let label_font = ("sans-serif", LABEL_FONT_PX).into_font();
+        let desc_font = ("sans-serif", DESC_FONT_PX).into_font();
+        let text_size = |t: &str, f: &FontDesc<'_>| {
+            root.estimate_text_size(t, &TextStyle::from(f.clone()))
+                .unwrap_or((0, 0))
+        };
+        for (area, panel) in areas.iter().zip(&fig.panels) {
+            let (d0, d1) = finite_range(panel);
+            let clipped = panel.robust_y.is_some()
+                && !panel.log_y
+                && panel
+                    .robust_y
+                    .and_then(|q| quantile_range(panel, q))
+                    .is_some();
+            let caption = if clipped {
+                format!(
+                    "{} (axis fitted to the central {:.0} % of samples; excursions run off the plot)",
+                    panel.title,
+                    panel.robust_y.unwrap_or(1.0) * 100.0
+                )
+            } else {
+                panel.title.clone()
+            };
+            let (_, h) = area.dim_in_pixel();
+            // The plot's own height: the area less its caption, x labels and title.
+            let max_y_ticks = ((h.saturating_sub(90) / Y_TICK_PX) as usize).clamp(3, 8);
+            // The y ticks and their labels, then label areas wide enough for them and the title.
+            let (y0, y1, y_ticks, y_labels, y_desc) = if panel.log_y {
+                let t = log_ticks(d0, d1);
+                let l: Vec<String> = t.iter().map(|v| log_label(*v)).collect();
+                (d0, d1, t, l, panel.y_label.clone())
+            } else {
+                let a = AxisTicks::new(d0, d1, panel.min_span, max_y_ticks);
+                let l = a.labels();
+                let desc = format!("{}{}", panel.y_label, a.title_suffix());
+                (a.lo, a.hi, a.ticks, l, desc)
+            };
+            let widest = y_labels
+                .iter()
+                .map(|l| text_size(l, &label_font).0)
+                .max()
+                .unwrap_or(0);
+            let (_, desc_h) = text_size(&y_desc, &desc_font);
+            let (_, label_h) = text_size("0123456789", &label_font);
+            // Tick mark and gap (plotters: 2 × tick size), labels, a gap, the rotated title.
+            let y_area = widest + 10 + 12 + desc_h.max(DESC_FONT_PX) + 4;
+            let x_area = 10 + label_h.max(LABEL_FONT_PX) + 8 + desc_h.max(DESC_FONT_PX) + 4;
+            let mut builder = ChartBuilder::on(area);
+            builder
+                .margin_left(12)
+                .margin_right(24)
+                .margin_top(6)
+                .caption(caption, ("sans-serif", 20))
+                .x_label_area_size(x_area)
+                .y_label_area_size(y_area);
+            let y_label_of = |v: &f64| {
+                y_ticks
+                    .iter()
+                    .position(|t| t == v)
+                    .and_then(|i| y_labels.get(i).cloned())
+                    .unwrap_or_default()
+            };
+            let x_label_of = |v: &f64| x_axis.label(*v);
+            let x_range = linear_axis(t0, t1, &x_axis.ticks);
+            macro_rules! body {
             ($chart:expr) => {{
                 let mut chart = $chart;
                 chart
@@ -366,20 +369,21 @@ pub fn draw_figure(fig: &Figure, path: &Path) -> Result<(), ReportError> {
                     .map_err(&err)?;
             }};
         }
-        if panel.log_y {
-            body!(
-                builder
-                    .build_cartesian_2d(x_range, log_axis(y0, y1, &y_ticks))
-                    .map_err(&err)?
-            );
-        } else {
-            body!(
-                builder
-                    .build_cartesian_2d(x_range, linear_axis(y0, y1, &y_ticks))
-                    .map_err(&err)?
-            );
+            if panel.log_y {
+                body!(
+                    builder
+                        .build_cartesian_2d(x_range, log_axis(y0, y1, &y_ticks))
+                        .map_err(&err)?
+                );
+            } else {
+                body!(
+                    builder
+                        .build_cartesian_2d(x_range, linear_axis(y0, y1, &y_ticks))
+                        .map_err(&err)?
+                );
+            }
         }
+        root.present().map_err(&err)?;
     }
-    root.present().map_err(&err)?;
-    Ok(())
+    png.save(path)
 }

@@ -1,22 +1,25 @@
 //! PNG plots of runs, the paper's kind: reference vs output per mass, control voltage with the
 //! rails, estimates and tr P, and uncontrolled-vs-controlled comparisons (Fig. 9).
 //!
-//! Drawn with plotters on its bitmap backend, with the Ubuntu Light font embedded (no system
+//! Drawn with plotters on its bitmap backend (into a `PngBuffer`), with the Ubuntu Light font embedded (no system
 //! fonts needed). Long runs are decimated by min/max per pixel column, so every extreme shows.
 //!
 //! - `figure`: the figure model (a title over panels of series) and its drawing;
 //! - `ticks`: axis ranges and "nice" tick labels;
 //! - `runs`: the plots of one run, of an identification and of a comparison;
-//! - `sweep`: the line plots and heatmaps of a parameter sweep.
+//! - `sweep`: the line plots and heatmaps of a parameter sweep;
+//! - `png`: the pixel buffer every plot draws into, written as a PNG.
 
 mod bode;
 mod figure;
+mod png;
 mod runs;
 mod sweep;
 mod ticks;
 
 pub(crate) use bode::{BodeAxes, bode_chart, db, draw_legend};
 pub use figure::*;
+pub use png::PngBuffer;
 pub use runs::*;
 pub use sweep::*;
 pub use ticks::*;
