@@ -3,7 +3,8 @@
 //! `self_tuning`) gets `[law.rejection]` with its defaults (tones estimated, 2–20 Hz), then
 //! `rig paper --set improved`, which runs both sets and judges each claim on each. Every claim must
 //! still be reproduced on both sets, and the rejection must really be on (scenario 05's metrics
-//! carry `m{i}.attenuation_db`, which only a law with `[law.rejection]` reports).
+//! carry `m{i}.im_gain`, the internal model's state, which only a law with `[law.rejection]`
+//! reports; every law reports `m{i}.attenuation_db`).
 
 mod common;
 use common::{assets, rig, tmp};
@@ -75,7 +76,7 @@ fn the_six_claims_hold_with_the_rejection_on() {
         )
         .unwrap();
         assert!(
-            m.contains("\"m1.attenuation_db\""),
+            m.contains("\"m1.im_gain\""),
             "{set}: the rejection is not on"
         );
     }

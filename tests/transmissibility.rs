@@ -207,3 +207,49 @@ fn the_cli_writes_csv_and_png() {
     assert!(!bad.status.success());
     assert!(String::from_utf8_lossy(&bad.stderr).contains("unknown law `lqr`"));
 }
+
+/// Issue 21's yardstick for laws without a rejection: `m{i}.attenuation_db` (a sine fitted at the
+/// wheel's angle on the true positions, against the same scenario with the law off,
+/// `metrics.suppression`) on the linear plant with ideal sensors, for a fixed RST (the pole
+/// placement on θ(0)) and the PID, must be 20·log10 of the exact loop's ratio
+/// |Y_ol,i| / |(S Y_ol)_i| at the wheels' speed ([`truth`]: the plant's own discrete matrices and
+/// the laws' equations), within 0.02 dB (measured: equal to the printed 0.001 dB at 4, 6 and 9 Hz;
+/// the window starts after max(2 s, 10 periods), when the loop's transient has decayed).
+#[test]
+fn the_attenuation_metric_of_a_fixed_law_is_the_exact_loops() {
+    use controller::metrics::Window;
+    use sim::experiment::{RunOptions, run as run_scenario};
+    let l = base();
+    for law in [TransmitLaw::FixedRst, TransmitLaw::Pid] {
+        for f in [4.0, 6.0, 9.0] {
+            let spec = TransmitSpec {
+                f_hz: vec![f],
+                laws: vec![law],
+                plant: Some(PlantKind::Linear),
+                settle_min_s: 2.0,
+                measure_min_s: 3.0,
+                ..TransmitSpec::default()
+            };
+            let mut p = sim::transmissibility::point_scenario(&l, &spec, law, f).expect("scenario");
+            p.scenario.metrics.suppression = true;
+            p.scenario.metrics.window = Window {
+                start_s: spec.settle_s(f),
+                end_s: None,
+            };
+            let out = run_scenario(&p, RunOptions::default()).expect("run");
+            let (_, want) = truth(&l, law, f);
+            for (i, want) in want.iter().enumerate() {
+                let m = |n: &str| out.metrics.get(&format!("m{}.{n}", i + 1)).copied();
+                assert_eq!(m("saturation_fraction"), Some(0.0), "{law:?} saturates at {f} Hz");
+                let got = m("attenuation_db").expect("an attenuation");
+                let want_db = 20.0 * want.log10();
+                eprintln!("{law:?} {f} Hz M{}: {got:.3} dB, exact {want_db:.3} dB", i + 1);
+                assert!(
+                    (got - want_db).abs() < 0.02,
+                    "{law:?} at {f} Hz, M{}: measured {got:.2} dB vs exact {want_db:.2} dB",
+                    i + 1
+                );
+            }
+        }
+    }
+}

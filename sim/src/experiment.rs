@@ -544,20 +544,19 @@ pub fn run(loaded: &LoadedScenario, opts: RunOptions<'_>) -> Result<RunOutput, R
     metrics.extend(crate::rejection_metrics::design_metrics(&cols.rejection));
     if let Some(b) = baseline {
         let (bcols, _, _) = b?;
-        // The tone's attenuation on the true positions: laws with a rejection (the paper's and
-        // the improved set keep the metrics their documents record).
-        if sc.law.rejection().is_some() {
-            metrics.extend(crate::rejection_metrics::attenuation_metrics(
-                &cols.tone_positions(),
-                &bcols.tone_positions(),
-                sc.metrics.window,
-                &[sc.plant.disturbance.m1, sc.plant.disturbance.m2],
-                [
-                    loaded.params.metres_per_count(0),
-                    loaded.params.metres_per_count(1),
-                ],
-            ));
-        }
+        // The tone's attenuation on the true positions, for every law (the yardstick of issue
+        // 21's table: the paper's design, the improved set, a PID, a fixed RST, a rejection);
+        // nothing without a wheel.
+        metrics.extend(crate::rejection_metrics::attenuation_metrics(
+            &cols.tone_positions(),
+            &bcols.tone_positions(),
+            sc.metrics.window,
+            &[sc.plant.disturbance.m1, sc.plant.disturbance.m2],
+            [
+                loaded.params.metres_per_count(0),
+                loaded.params.metres_per_count(1),
+            ],
+        ));
         let bm = axis_metrics(&bcols, sc.metrics.window, rail, dt);
         for i in 1..=AXES {
             let a = bm.get(&format!("m{i}.amplitude_m")).copied();

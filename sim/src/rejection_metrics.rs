@@ -13,8 +13,9 @@
 //! which rejects the offset, noise and the other wheel's tone (orthogonal over many periods).
 //! Mass i's tone is its own wheel's; with its wheel off, the other wheel's.
 //!
-//! **Metrics** (laws with `[law.rejection]` and `metrics.suppression = true`, which runs the
-//! uncontrolled baseline):
+//! **Metrics** (every law, with a wheel on and `metrics.suppression = true`, which runs the
+//! uncontrolled baseline; a mass whose true position the plant does not give, a physical rig,
+//! has none):
 //! * `m{i}.attenuation_db` = 20·log10(A_uncontrolled / A_controlled) over the metrics window;
 //! * `m{i}.tone_amplitude_m`, `m{i}.uncontrolled_tone_amplitude_m`;
 //! * `m{i}.encoder_floor_db` = 20·log10(A_uncontrolled / (q/2)), q the encoder count: a residual
