@@ -51,6 +51,10 @@ enum Command {
     Paper(cmd::paper::PaperArgs),
     /// Rerun the scenarios with golden metrics and fail on any metric out of tolerance.
     Regress(cmd::regress::RegressArgs),
+    /// Issue 21's claims table: each narrow-band rejection target beside its measured figure and
+    /// verdict, for our design, the paper's and the improved set; --sweep: the attenuation against
+    /// the wheels' speeds (CSV, PNG with the encoder floor).
+    Rejection(cmd::rejection::RejectionArgs),
     /// Run a scenario over a grid of parameters in parallel: CSV of metrics and a heatmap.
     Sweep(cmd::sweep::SweepArgs),
     /// Suppression ratio against the wheels' frequency per law, measured and predicted: CSV, PNG.
@@ -96,6 +100,7 @@ fn main() -> ExitCode {
         Command::Identify(a) => cmd::identify::run(&a),
         Command::Paper(a) => cmd::paper::run(&a),
         Command::Regress(a) => cmd::regress::run(&a),
+        Command::Rejection(a) => cmd::rejection::run(&a),
         Command::Sweep(a) => cmd::sweep::run(&a),
         Command::Transmissibility(a) => cmd::transmissibility::run(&a),
         Command::Compare(a) => cmd::compare::run(&a),

@@ -240,10 +240,17 @@ fn the_attenuation_metric_of_a_fixed_law_is_the_exact_loops() {
             let (_, want) = truth(&l, law, f);
             for (i, want) in want.iter().enumerate() {
                 let m = |n: &str| out.metrics.get(&format!("m{}.{n}", i + 1)).copied();
-                assert_eq!(m("saturation_fraction"), Some(0.0), "{law:?} saturates at {f} Hz");
+                assert_eq!(
+                    m("saturation_fraction"),
+                    Some(0.0),
+                    "{law:?} saturates at {f} Hz"
+                );
                 let got = m("attenuation_db").expect("an attenuation");
                 let want_db = 20.0 * want.log10();
-                eprintln!("{law:?} {f} Hz M{}: {got:.3} dB, exact {want_db:.3} dB", i + 1);
+                eprintln!(
+                    "{law:?} {f} Hz M{}: {got:.3} dB, exact {want_db:.3} dB",
+                    i + 1
+                );
                 assert!(
                     (got - want_db).abs() < 0.02,
                     "{law:?} at {f} Hz, M{}: measured {got:.2} dB vs exact {want_db:.2} dB",

@@ -389,6 +389,17 @@ fn drive(
         .map_err(|e| loaded.error_at(&["reference"], e.to_string()))?;
     let total = (sc.duration_s / dt).round() as u64 + 1;
     let mut cols = Columns::default();
+    if !uncontrolled
+        && !rig_columns
+        && sc.law.rejection().is_none()
+        && let (Some(model), Some(spec)) = (&loaded.model, sc.law.design_spec(dt))
+    {
+        // The central design's figures (|S| peak, ΔM, delay margin) of a pole placement without
+        // a rejection, for comparison with one ([`crate::rejection_metrics`]); simulated runs
+        // only (not on a rig's loop thread).
+        cols.rejection =
+            crate::rejection_metrics::RejectionColumns::with_central(model.clone(), spec.d);
+    }
     let mut writer = match trace_path {
         Some(p) => {
             let mut layout = trace_layout(loaded, uncontrolled, dt);

@@ -66,6 +66,7 @@ pub mod params;
 pub mod plant;
 pub mod rapier;
 pub mod rejection_metrics;
+pub mod rejection_study;
 pub mod scenario;
 pub mod sensors;
 pub mod sweep;

@@ -37,14 +37,20 @@
 //! And from the law's own report (`[law.rejection]`): `m{i}.tone_hz` and `m{i}.im_gain` at the
 //! run's end, `rejection.max_amplification_db`, `rejection.min_modulus_margin` and
 //! `rejection.min_delay_margin_samples` over every analysis of the design in force (once a
-//! second), and `rejection.max_input_sensitivity_db`.
+//! second), and `rejection.max_input_sensitivity_db`. A pole-placement law without a rejection
+//! (the paper's design, the improved set, a fixed RST) reports the same four figures of its
+//! central design in force, S₀ = R₀ P₀⁻¹ A on its current θ (the estimate at that tick for a
+//! self-tuning law, θ(0) for a fixed RST), so the claims table (`rig rejection`) compares like
+//! with like; a PID reports none.
 
 use crate::config::Disturbance;
+use controller::arx::ArxModel;
 use controller::control_loop::TickRecord;
 use controller::io::AXES;
 use controller::law::LawDiagnostics;
 use controller::metrics::{Metrics, Window};
-use nalgebra::{Matrix3, Vector3};
+use controller::rejection::{RejectionAnalysis, analyse_rejection};
+use nalgebra::{DMatrix, Matrix3, Vector3};
 
 /// One analysis of the design in force: (t [s], max amplification [dB], ΔM, delay margin
 /// [samples], input-sensitivity peak [dB]).
@@ -59,6 +65,9 @@ pub struct RejectionColumns {
     pub gain: [Vec<f64>; AXES],
     /// (t [s], max amplification [dB], ΔM, delay margin [samples], input-sensitivity peak [dB]).
     pub analyses: Vec<DesignSample>,
+    /// For a law without a rejection: its model's shape (θ(0)) and delay d, to analyse its
+    /// central design in force ([`RejectionColumns::with_central`]); `None`: no such analysis.
+    pub central: Option<(ArxModel, usize)>,
 }
 
 /// Ticks between analyses of the design in force (one second).
@@ -75,15 +84,29 @@ impl RejectionColumns {
         }
     }
 
-    /// Analyses the law's design once a second (laws with a rejection only).
+    /// Columns that also analyse the central design of a law without a rejection: `model` is
+    /// the law's model (its shape, and θ when the law reports none), `d` its delay.
+    pub fn with_central(model: ArxModel, d: usize) -> Self {
+        RejectionColumns {
+            central: Some((model, d)),
+            ..Self::default()
+        }
+    }
+
+    /// Analyses the law's design once a second: with its tones' model for a law with a
+    /// rejection, the central design's S₀ for the others given [`RejectionColumns::with_central`].
     pub fn analyse(&mut self, rec: &TickRecord<'_>) {
-        if rec.diagnostics.rejection.is_none()
-            || !rec.sample.tick.is_multiple_of(ANALYSIS_EVERY_TICKS)
+        if !rec.sample.tick.is_multiple_of(ANALYSIS_EVERY_TICKS)
+            || (rec.diagnostics.rejection.is_none() && self.central.is_none())
         {
             return;
         }
         let grid = controller::freq::log_grid(0.5, controller::io::RATE_HZ, 40);
-        if let Some(Ok(a)) = rec.law.rejection_analysis(&grid) {
+        let analysis = match rec.law.rejection_analysis(&grid) {
+            Some(r) => r.ok(),
+            None => self.central_analysis(rec, &grid),
+        };
+        if let Some(a) = analysis {
             self.analyses.push((
                 rec.sample.t_s,
                 a.max_amplification_db,
@@ -92,6 +115,30 @@ impl RejectionColumns {
                 a.input_sensitivity_peak_db,
             ));
         }
+    }
+
+    /// The central design in force of a law without a rejection: its RST on its current θ.
+    fn central_analysis(&self, rec: &TickRecord<'_>, grid: &[f64]) -> Option<RejectionAnalysis> {
+        let (model, d) = self.central.as_ref()?;
+        let rst = rec.law.design_report()?.rst;
+        let theta = &rec.diagnostics.theta;
+        let t0 = model.theta();
+        let current;
+        let model = if theta.len() == t0.len() && !theta.is_empty() {
+            current = ArxModel::new(
+                model.outputs(),
+                model.na(),
+                model.nb(),
+                DMatrix::from_row_slice(t0.nrows(), t0.ncols(), theta),
+                model.output_unit(),
+                model.sample_rate_hz(),
+            )
+            .ok()?;
+            &current
+        } else {
+            model
+        };
+        analyse_rejection(model, &rst, *d, &[], grid).ok()
     }
 }
 

@@ -20,6 +20,7 @@ pub mod interrupt;
 pub mod man;
 pub mod paper;
 pub mod regress;
+pub mod rejection;
 pub mod run;
 pub mod sweep;
 pub mod transmissibility;

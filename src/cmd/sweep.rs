@@ -60,10 +60,10 @@ pub struct SweepArgs {
 
 /// The shard a run does: `index` of `count` (0-based index), and what chose it.
 #[derive(Debug, PartialEq)]
-struct Shard {
-    index: usize,
-    count: usize,
-    source: String,
+pub(crate) struct Shard {
+    pub(crate) index: usize,
+    pub(crate) count: usize,
+    pub(crate) source: String,
 }
 
 /// `I/N` (1-based I) into (I-1, N); `label` names where the text came from in errors.
@@ -99,7 +99,7 @@ fn env_opt(env: &dyn Fn(&str) -> Option<String>, name: &str) -> Result<Option<us
 
 /// The shard of this run: `--shard` first, then `RIG_SHARD`, a Slurm job array, a Kubernetes
 /// Indexed Job; `None` runs the whole grid. `shards` is `--shards`; `env` reads a variable.
-fn resolve_shard(
+pub(crate) fn resolve_shard(
     shard: Option<&str>,
     shards: Option<usize>,
     env: &dyn Fn(&str) -> Option<String>,
@@ -238,13 +238,13 @@ fn resolve_shard(
 }
 
 /// A variable of this process's environment (a value that is not UTF-8 fails to parse later).
-fn process_env(name: &str) -> Option<String> {
+pub(crate) fn process_env(name: &str) -> Option<String> {
     std::env::var_os(name).map(|v| v.to_string_lossy().into_owned())
 }
 
 /// Writes `text` to `path` through a temporary file beside it and a rename, so a reader (the
 /// merge) never sees half a file and a retried task's write replaces the first one whole.
-fn write_atomic(path: &Path, text: &str) -> Result<()> {
+pub(crate) fn write_atomic(path: &Path, text: &str) -> Result<()> {
     let dir = path.parent().unwrap_or(Path::new("."));
     let name = path
         .file_name()
