@@ -87,7 +87,7 @@ fn the_claims_table_gives_each_design_a_figure_and_a_verdict_that_follows_from_i
     assert!(ours > paper + 10.0 && ours > improved + 10.0, "{m2:?}");
     // Every design's |S| figure and verdict; the PID-free table has one for each.
     for what in [
-        "max amplification |S|",
+        "max amplification",
         "modulus margin dM",
         "delay margin",
         "ticks at a rail",
@@ -231,4 +231,72 @@ fn bad_flags_say_which_and_why() {
         let e = String::from_utf8_lossy(&o.stderr);
         assert!(e.contains(says), "{args:?}: {e}");
     }
+}
+
+#[test]
+fn the_water_bed_draws_each_design_and_agrees_with_rig_design() {
+    let out = tmp("cli_rejection", "water_bed");
+    let o = rig()
+        .args(["rejection", "--water-bed", "--reject-hz", "6,7.5", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let line = |start: &str| {
+        text.lines()
+            .find(|l| l.trim_start().starts_with(start))
+            .unwrap_or_else(|| panic!("no `{start}` in\n{text}"))
+            .to_string()
+    };
+    let peak = |l: &str| -> f64 {
+        l.split("max |S| ")
+            .nth(1)
+            .unwrap()
+            .split(' ')
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap()
+    };
+    // The internal model puts S to zero at both tones on both outputs.
+    let with = line("ours + internal model");
+    assert!(
+        with.contains("6 Hz < -200 / < -200 dB, 7.5 Hz < -200 / < -200 dB"),
+        "{with}"
+    );
+    // The paper's design at θ(0) is the one `rig design` makes of the same model and poles
+    // (ζ 0.7, ωn 200 rad/s, d 2): the same largest |S|, by another command's path.
+    let o = rig()
+        .args([
+            "design",
+            "--model",
+            "assets/models/paper-rig.toml",
+            "--wn",
+            "200",
+            "--reject-hz",
+            "6",
+        ])
+        .current_dir(common::assets().parent().unwrap())
+        .output()
+        .unwrap();
+    let design = String::from_utf8_lossy(&o.stdout);
+    let central: f64 = design
+        .split("central design alone ")
+        .nth(2)
+        .and_then(|t| t.split(' ').next())
+        .and_then(|t| t.parse().ok())
+        .unwrap_or_else(|| panic!("{design}"));
+    let paper = peak(&line("paper"));
+    assert!((paper - central).abs() < 0.05, "{paper} vs {central}");
+    // The improved set adds the roll-off, which raises the peak (the issue: the paper's design
+    // is already past 6 dB on this model).
+    assert!(peak(&line("improved")) > 6.0 && paper > 6.0, "{text}");
+    assert!(peak(&with) <= 6.0, "{with}");
+    let png = image::open(out.join("water-bed.png")).unwrap();
+    assert_eq!(png.width(), 1400);
 }

@@ -947,6 +947,85 @@ pub fn read_sweep_csv(text: &str, file: &str) -> Result<Vec<SweepResult>, StudyE
     Ok(out)
 }
 
+/// One design's sensitivity for the water-bed figure ([`water_beds`]).
+#[derive(Clone, Debug)]
+pub struct WaterBed {
+    /// The design.
+    pub design: Design,
+    /// With the internal model of the tones (ours only).
+    pub with_tones: bool,
+    /// The analysis: |S_ii| per output with and without the tones' model, σ_max, the peak, ΔM,
+    /// the delay margin.
+    pub analysis: controller::rejection::RejectionAnalysis,
+}
+
+/// The water bed of each design of `designs` as scenario 01 builds it at θ(0) (the model of its
+/// `[law]`, the design the law starts with, roll-off included where the law has it): the central
+/// design's S₀ for every design, and for [`Design::Ours`] also S with the internal model of
+/// `tones_hz` through Q (its scenario's notch width; [`controller::rejection`]), over `f_hz`.
+pub fn water_beds(
+    assets: &Path,
+    designs: &[Design],
+    tones_hz: &[f64],
+    f_hz: &[f64],
+) -> Result<Vec<WaterBed>, StudyError> {
+    use controller::rejection::{QSection, RejectionConfig, analyse_rejection, design_sections};
+    let mut out = Vec::new();
+    for d in designs {
+        let l = case_scenario(assets, "01", StudyPlant::Scenario, *d)?;
+        let err = |message: String| StudyError::Run {
+            case: format!("01 ({})", d.name()),
+            message,
+        };
+        let model = l
+            .model
+            .clone()
+            .ok_or_else(|| err("its law has no model".into()))?;
+        let dt = 1.0 / model.sample_rate_hz();
+        let spec = l
+            .scenario
+            .law
+            .design_spec(dt)
+            .ok_or_else(|| err("its law is not a pole placement".into()))?;
+        let law = l.build_law(dt).map_err(|e| err(e.to_string()))?;
+        let rst = law
+            .design_report()
+            .ok_or_else(|| err("its law reports no design".into()))?
+            .rst;
+        let central =
+            analyse_rejection(&model, &rst, spec.d, &[], f_hz).map_err(|e| err(e.to_string()))?;
+        out.push(WaterBed {
+            design: *d,
+            with_tones: false,
+            analysis: central,
+        });
+        if *d == Design::Ours && !tones_hz.is_empty() {
+            let mut cfg = RejectionConfig::fixed(tones_hz.to_vec());
+            if let Some(c) = l.scenario.law.rejection() {
+                cfg.notch_bandwidth_hz = c.notch_bandwidth_hz;
+            }
+            cfg.validate(dt).map_err(|e| err(format!("tones: {e}")))?;
+            let mut secs: Vec<QSection> = tones_hz
+                .iter()
+                .map(|&f| {
+                    let mut q = QSection::new(model.outputs(), f, cfg.rho(dt));
+                    q.gain = cfg.depth_gain();
+                    q
+                })
+                .collect();
+            design_sections(&mut secs, &model, spec.d, dt).map_err(|e| err(e.to_string()))?;
+            let an = analyse_rejection(&model, &rst, spec.d, &secs, f_hz)
+                .map_err(|e| err(e.to_string()))?;
+            out.push(WaterBed {
+                design: *d,
+                with_tones: true,
+                analysis: an,
+            });
+        }
+    }
+    Ok(out)
+}
+
 /// The default base of the sweep in `assets`: scenario 01.
 pub fn default_sweep_base(assets: &Path) -> PathBuf {
     assets.join(SCENARIOS[0].1)

@@ -41,8 +41,21 @@ pub struct RejectionArgs {
     #[arg(long, default_value_t = 3, conflicts_with = "sweep")]
     pub tick_repeats: usize,
     /// Measure the attenuation against the wheels' speeds instead of the claims.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "water_bed")]
     pub sweep: bool,
+    /// Draw the water bed instead of the claims: |S| per output of each design at θ(0) (scenario
+    /// 01's law), ours without and with the internal model of --reject-hz, with the 6 dB line:
+    /// water-bed.png, and the peaks, ΔM and delay margins printed.
+    #[arg(long)]
+    pub water_bed: bool,
+    /// The tones of the water bed's internal model [Hz], comma-separated.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "6",
+        requires = "water_bed"
+    )]
+    pub reject_hz: Vec<f64>,
     /// The sweep's base scenario (default: assets/scenarios/rejection/01-unknown-speed.toml);
     /// its wheels' speed_hz are set at each point.
     #[arg(long, requires = "sweep")]
@@ -160,15 +173,17 @@ pub fn claims_table(rows: &[Claim], designs: &[Design]) -> String {
         s.push_str("---|");
     }
     s.push('\n');
+    // A `|` inside a cell (|S|) would end it.
+    let cell = |t: &str| t.replace('|', "\\|");
     for r in rows {
-        s.push_str(&format!("| {} | {} |", r.what, r.target));
+        s.push_str(&format!("| {} | {} |", cell(&r.what), cell(&r.target)));
         for (_, f) in &r.figures {
             let verdict = match f.meets {
                 Some(true) => ": met",
                 Some(false) => ": MISSED",
                 None => "",
             };
-            s.push_str(&format!(" {}{verdict} |", f.text));
+            s.push_str(&format!(" {}{verdict} |", cell(&f.text)));
         }
         s.push('\n');
     }
@@ -181,6 +196,9 @@ pub fn run(args: &RejectionArgs) -> Result<()> {
     let designs = designs(args)?;
     if args.sweep {
         return run_sweep_cmd(args, &assets, &designs);
+    }
+    if args.water_bed {
+        return run_water_bed(args, &assets, &designs);
     }
     for s in &args.scenarios {
         if !sim::rejection_study::SCENARIOS.iter().any(|(n, _)| n == s) {
@@ -232,6 +250,90 @@ pub fn run(args: &RejectionArgs) -> Result<()> {
     let p = args.out.join("rejection-claims.md");
     write_atomic(&p, &table)?;
     eprintln!("wrote {}", p.display());
+    Ok(())
+}
+
+fn run_water_bed(args: &RejectionArgs, assets: &Path, designs: &[Design]) -> Result<()> {
+    let rate = controller::io::RATE_HZ;
+    let mut grid = controller::freq::log_grid(0.5, rate, 200);
+    grid.extend(args.reject_hz.iter().copied());
+    grid.sort_by(f64::total_cmp);
+    grid.dedup_by(|a, b| (*a - *b).abs() < 1e-12);
+    let beds = sim::rejection_study::water_beds(assets, designs, &args.reject_hz, &grid)?;
+    let tones: Vec<String> = args.reject_hz.iter().map(|f| format!("{f} Hz")).collect();
+    println!(
+        "rig rejection --water-bed: each design at θ(0) (scenario 01's law); ours also with the \
+         internal model of {}",
+        tones.join(", ")
+    );
+    let label = |b: &sim::rejection_study::WaterBed| {
+        if b.with_tones {
+            format!("{} + internal model {}", b.design.name(), tones.join(", "))
+        } else if b.design == Design::Ours {
+            "ours, central design alone".to_string()
+        } else {
+            b.design.name().to_string()
+        }
+    };
+    let db = |v: f64| 20.0 * v.max(1e-12).log10();
+    for b in &beds {
+        let a = &b.analysis;
+        let at: Vec<String> = args
+            .reject_hz
+            .iter()
+            .map(|f| {
+                let k = grid.iter().position(|g| (g - f).abs() < 1e-12).unwrap_or(0);
+                let per: Vec<String> = a
+                    .s_diag
+                    .iter()
+                    .map(|s| match s.get(k).map(|v| db(*v)) {
+                        None => "-".into(),
+                        Some(v) if v < -200.0 => "< -200".into(),
+                        Some(v) => format!("{v:.1}"),
+                    })
+                    .collect();
+                format!("{f} Hz {} dB", per.join(" / "))
+            })
+            .collect();
+        println!(
+            "  {:<40} max |S| {:+.2} dB at {:.1} Hz; dM {:.3}; delay margin {}; |S11| / |S22| at {}",
+            label(b),
+            a.max_amplification_db,
+            a.max_amplification_f_hz,
+            a.modulus_margin,
+            a.delay_margin_samples
+                .map_or("none".to_string(), |d| format!("{d:.2} samples")),
+            at.join(", ")
+        );
+    }
+    let panels: Vec<(String, Vec<render::freq_plot::SensitivityCurve>)> = (0..2)
+        .map(|i| {
+            let curves = beds
+                .iter()
+                .filter(|b| b.analysis.f_hz.len() == grid.len())
+                .map(|b| render::freq_plot::SensitivityCurve {
+                    label: label(b),
+                    db: b.analysis.s_diag[i].iter().map(|v| db(*v)).collect(),
+                    color: b.design.index() + if b.with_tones { 3 } else { 0 },
+                    dashed: b.design == Design::Ours && !b.with_tones,
+                })
+                .collect();
+            (
+                format!("output y{} (M{}): |S{}{}|", i + 1, i + 1, i + 1, i + 1),
+                curves,
+            )
+        })
+        .collect();
+    create_out(&args.out)?;
+    let p = args.out.join("water-bed.png");
+    render::freq_plot::water_bed_plot(
+        "The water bed: |S| per output, the paper's design, the improved set and ours",
+        &grid,
+        &panels,
+        &args.reject_hz,
+        &p,
+    )?;
+    println!("plot -> {}", p.display());
     Ok(())
 }
 

@@ -194,6 +194,11 @@ pub struct RejectionAnalysis {
     pub sigma_s0: Vec<f64>,
     /// σ_max(Sᵢ), the input sensitivity with Q.
     pub sigma_si: Vec<f64>,
+    /// |S_ii| with Q per output i, per grid point (absolute): output i's own sensitivity, the
+    /// water bed of one mass.
+    pub s_diag: Vec<Vec<f64>>,
+    /// |S₀_ii| of the central design alone, per output and grid point (absolute).
+    pub s0_diag: Vec<Vec<f64>>,
     /// Per tone.
     pub tones: Vec<ToneFigure>,
     /// The largest |S| [dB] (the water bed's peak; ≤ 6 dB is the benchmark's target).
@@ -284,11 +289,17 @@ pub fn analyse_rejection(
     let mut sigma_si = Vec::with_capacity(n);
     let m = model.outputs();
     let mut loops_l: Vec<Vec<Complex<f64>>> = vec![Vec::with_capacity(n); m];
+    let mut s_diag: Vec<Vec<f64>> = vec![Vec::with_capacity(n); m];
+    let mut s0_diag: Vec<Vec<f64>> = vec![Vec::with_capacity(n); m];
     for &f in &grid {
         let at = loop_at(&a, &bd, &r, &s, sections, z_of(f, dt_s), dt_s, f)?;
         sigma_s.push(sigma_max(&at.s));
         sigma_s0.push(sigma_max(&at.s0));
         sigma_si.push(sigma_max(&at.si));
+        for (i, (d, d0)) in s_diag.iter_mut().zip(s0_diag.iter_mut()).enumerate() {
+            d.push(at.s[(i, i)].norm());
+            d0.push(at.s0[(i, i)].norm());
+        }
         for (i, l) in loops_l.iter_mut().enumerate() {
             l.push(at.s[(i, i)].inv() - Complex::new(1.0, 0.0));
         }
@@ -334,6 +345,8 @@ pub fn analyse_rejection(
         sigma_s,
         sigma_s0,
         sigma_si,
+        s_diag,
+        s0_diag,
         tones,
         loops,
         delay_margin_samples,
