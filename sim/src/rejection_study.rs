@@ -680,7 +680,7 @@ pub struct SweepSpec {
 
 /// `lo, lo + step, …` up to `hi` (inclusive, to a thousandth of a step).
 pub fn steps(lo: f64, hi: f64, step: f64) -> Vec<f64> {
-    if !(step > 0.0) || hi < lo {
+    if step.is_nan() || step <= 0.0 || hi < lo {
         return vec![lo];
     }
     let n = ((hi - lo) / step + 1e-3).floor() as usize;
