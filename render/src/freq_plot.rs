@@ -202,84 +202,87 @@ pub fn water_bed_plot(
     register_font();
     let err = draw_err(path);
     let n = panels.len().max(1) as u32;
-    let root = BitMapBackend::new(path, (1400, 520 * n + 50)).into_drawing_area();
-    root.fill(&WHITE).map_err(&err)?;
-    let (top, body) = root.split_vertically(50);
-    top.draw(&Text::new(
-        title.to_string(),
-        (20, 12),
-        ("sans-serif", 22).into_font().color(&BLACK),
-    ))
-    .map_err(&err)?;
-    let f0 = f_hz.iter().copied().fold(f64::INFINITY, f64::min);
-    let f1 = f_hz.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    if !(f0 > 0.0 && f1 > f0) {
-        return Err(ReportError::Draw {
-            path: path.display().to_string(),
-            message: "the frequency grid needs two positive frequencies".into(),
-        });
-    }
-    let x_ticks = log_ticks(f0, f1);
-    const FLOOR_DB: f64 = -60.0;
-    let hi = panels
-        .iter()
-        .flat_map(|(_, c)| c.iter().flat_map(|c| c.db.iter().copied()))
-        .filter(|v| v.is_finite())
-        .fold(6.0f64, f64::max);
-    let y_axis = AxisTicks::new(FLOOR_DB, hi + 2.0, 0.0, 8);
-    let grey = RGBColor(110, 110, 110);
-    for ((caption, curves), area) in panels.iter().zip(body.split_evenly((n as usize, 1))) {
-        let axes = BodeAxes {
-            f_hz: (f0, f1),
-            x_ticks: &x_ticks,
-            y: &y_axis,
-            caption: Some((caption.clone(), 19)),
-            x_desc: Some("frequency [Hz]"),
-            y_desc: Some("|S| [dB]"),
-            compact: false,
-        };
-        let mut chart = bode_chart(&area, &axes, path)?;
-        chart
-            .draw_series(DashedLineSeries::new(
-                vec![(f0, 6.0), (f1, 6.0)],
-                3,
-                5,
-                grey.stroke_width(2),
-            ))
-            .map_err(&err)?
-            .label("6 dB: the benchmark's largest amplification")
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], grey));
-        for t in tones_hz {
+    let mut png = PngBuffer::new((1400, 520 * n + 50));
+    {
+        let root = png.area();
+        root.fill(&WHITE).map_err(&err)?;
+        let (top, body) = root.split_vertically(50);
+        top.draw(&Text::new(
+            title.to_string(),
+            (20, 12),
+            ("sans-serif", 22).into_font().color(&BLACK),
+        ))
+        .map_err(&err)?;
+        let f0 = f_hz.iter().copied().fold(f64::INFINITY, f64::min);
+        let f1 = f_hz.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        if !(f0 > 0.0 && f1 > f0) {
+            return Err(ReportError::Draw {
+                path: path.display().to_string(),
+                message: "the frequency grid needs two positive frequencies".into(),
+            });
+        }
+        let x_ticks = log_ticks(f0, f1);
+        const FLOOR_DB: f64 = -60.0;
+        let hi = panels
+            .iter()
+            .flat_map(|(_, c)| c.iter().flat_map(|c| c.db.iter().copied()))
+            .filter(|v| v.is_finite())
+            .fold(6.0f64, f64::max);
+        let y_axis = AxisTicks::new(FLOOR_DB, hi + 2.0, 0.0, 8);
+        let grey = RGBColor(110, 110, 110);
+        for ((caption, curves), area) in panels.iter().zip(body.split_evenly((n as usize, 1))) {
+            let axes = BodeAxes {
+                f_hz: (f0, f1),
+                x_ticks: &x_ticks,
+                y: &y_axis,
+                caption: Some((caption.clone(), 19)),
+                x_desc: Some("frequency [Hz]"),
+                y_desc: Some("|S| [dB]"),
+                compact: false,
+            };
+            let mut chart = bode_chart(&area, &axes, path)?;
             chart
                 .draw_series(DashedLineSeries::new(
-                    vec![(*t, y_axis.lo), (*t, y_axis.hi)],
-                    2,
-                    4,
-                    grey.stroke_width(1),
+                    vec![(f0, 6.0), (f1, 6.0)],
+                    3,
+                    5,
+                    grey.stroke_width(2),
                 ))
-                .map_err(&err)?;
-        }
-        for c in curves {
-            let color = PALETTE[c.color % PALETTE.len()];
-            let pts: Vec<(f64, f64)> = f_hz
-                .iter()
-                .zip(&c.db)
-                .filter(|(_, v)| v.is_finite())
-                .map(|(f, v)| (*f, v.clamp(y_axis.lo, y_axis.hi)))
-                .collect();
-            let style = color.stroke_width(2);
-            let drawn = if c.dashed {
-                chart.draw_series(DashedLineSeries::new(pts, 8, 5, style))
-            } else {
-                chart.draw_series(LineSeries::new(pts, style))
-            };
-            drawn
                 .map_err(&err)?
-                .label(c.label.as_str())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
+                .label("6 dB: the benchmark's largest amplification")
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], grey));
+            for t in tones_hz {
+                chart
+                    .draw_series(DashedLineSeries::new(
+                        vec![(*t, y_axis.lo), (*t, y_axis.hi)],
+                        2,
+                        4,
+                        grey.stroke_width(1),
+                    ))
+                    .map_err(&err)?;
+            }
+            for c in curves {
+                let color = PALETTE[c.color % PALETTE.len()];
+                let pts: Vec<(f64, f64)> = f_hz
+                    .iter()
+                    .zip(&c.db)
+                    .filter(|(_, v)| v.is_finite())
+                    .map(|(f, v)| (*f, v.clamp(y_axis.lo, y_axis.hi)))
+                    .collect();
+                let style = color.stroke_width(2);
+                let drawn = if c.dashed {
+                    chart.draw_series(DashedLineSeries::new(pts, 8, 5, style))
+                } else {
+                    chart.draw_series(LineSeries::new(pts, style))
+                };
+                drawn
+                    .map_err(&err)?
+                    .label(c.label.as_str())
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
+            }
+            draw_legend(&mut chart, SeriesLabelPosition::LowerRight, 15, path)?;
         }
-        draw_legend(&mut chart, SeriesLabelPosition::LowerRight, 15, path)?;
+        root.present().map_err(&err)?;
     }
-    root.present().map_err(&err)?;
-    Ok(())
+    png.save(path)
 }

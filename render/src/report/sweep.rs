@@ -406,131 +406,134 @@ pub fn panel_lines(
     register_font();
     let err = draw_err(path);
     let n = panels.len().max(1);
-    let root = BitMapBackend::new(path, (700 * n as u32, 760)).into_drawing_area();
-    root.fill(&WHITE).map_err(&err)?;
-    let (top, body) = root.split_vertically(44);
-    top.draw(&Text::new(
-        title.to_string(),
-        (20, 10),
-        ("sans-serif", 24).into_font().color(&BLACK),
-    ))
-    .map_err(&err)?;
-    let (x0, x1) = xs
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
-            (a.min(*v), b.max(*v))
-        });
-    let (x0, x1) = if x1 > x0 {
-        let pad = 0.03 * (x1 - x0);
-        (x0 - pad, x1 + pad)
-    } else {
-        (x0 - 0.5, x0 + 0.5)
-    };
-    // One y range for all panels, so that they compare at a glance.
-    let finite: Vec<f64> = panels
-        .iter()
-        .flat_map(|p| {
-            p.lines
-                .iter()
-                .flat_map(|l| l.values.iter().copied())
-                .chain(p.hlines.iter().map(|h| h.0))
-        })
-        .filter(|v| v.is_finite())
-        .collect();
-    let (lo, hi) = finite
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
-            (a.min(*v), b.max(*v))
-        });
-    let y_axis = if finite.is_empty() {
-        AxisTicks::new(-1.0, 1.0, 0.0, 8)
-    } else {
-        AxisTicks::new(lo, hi, 0.0, 8)
-    };
-    let x_axis = AxisTicks::on_range(x0, x1, 10);
-    let y_label_of = |v: &f64| y_axis.label(*v);
-    let x_label_of = |v: &f64| x_axis.label(*v);
-    let y_desc = format!("{y_desc}{}", y_axis.title_suffix());
-    for (panel, area) in panels.iter().zip(body.split_evenly((1, n))) {
-        let mut chart = ChartBuilder::on(&area)
-            .margin(14)
-            .margin_right(24)
-            .caption(panel.title.clone(), ("sans-serif", 20))
-            .x_label_area_size(52)
-            .y_label_area_size(70)
-            .build_cartesian_2d(
-                linear_axis(x0, x1, &x_axis.ticks),
-                linear_axis(y_axis.lo, y_axis.hi, &y_axis.ticks),
-            )
-            .map_err(&err)?;
-        chart
-            .configure_mesh()
-            .y_label_formatter(&y_label_of)
-            .x_label_formatter(&x_label_of)
-            .x_desc(x_desc)
-            .y_desc(y_desc.as_str())
-            .label_style(("sans-serif", 15))
-            .axis_desc_style(("sans-serif", 17))
-            .bold_line_style(RGBColor(225, 225, 225))
-            .light_line_style(RGBColor(242, 242, 242))
-            .draw()
-            .map_err(&err)?;
-        let grey = RGBColor(120, 120, 120);
-        for (v, label) in &panel.hlines {
+    let mut png = PngBuffer::new((700 * n as u32, 760));
+    {
+        let root = png.area();
+        root.fill(&WHITE).map_err(&err)?;
+        let (top, body) = root.split_vertically(44);
+        top.draw(&Text::new(
+            title.to_string(),
+            (20, 10),
+            ("sans-serif", 24).into_font().color(&BLACK),
+        ))
+        .map_err(&err)?;
+        let (x0, x1) = xs
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+                (a.min(*v), b.max(*v))
+            });
+        let (x0, x1) = if x1 > x0 {
+            let pad = 0.03 * (x1 - x0);
+            (x0 - pad, x1 + pad)
+        } else {
+            (x0 - 0.5, x0 + 0.5)
+        };
+        // One y range for all panels, so that they compare at a glance.
+        let finite: Vec<f64> = panels
+            .iter()
+            .flat_map(|p| {
+                p.lines
+                    .iter()
+                    .flat_map(|l| l.values.iter().copied())
+                    .chain(p.hlines.iter().map(|h| h.0))
+            })
+            .filter(|v| v.is_finite())
+            .collect();
+        let (lo, hi) = finite
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+                (a.min(*v), b.max(*v))
+            });
+        let y_axis = if finite.is_empty() {
+            AxisTicks::new(-1.0, 1.0, 0.0, 8)
+        } else {
+            AxisTicks::new(lo, hi, 0.0, 8)
+        };
+        let x_axis = AxisTicks::on_range(x0, x1, 10);
+        let y_label_of = |v: &f64| y_axis.label(*v);
+        let x_label_of = |v: &f64| x_axis.label(*v);
+        let y_desc = format!("{y_desc}{}", y_axis.title_suffix());
+        for (panel, area) in panels.iter().zip(body.split_evenly((1, n))) {
+            let mut chart = ChartBuilder::on(&area)
+                .margin(14)
+                .margin_right(24)
+                .caption(panel.title.clone(), ("sans-serif", 20))
+                .x_label_area_size(52)
+                .y_label_area_size(70)
+                .build_cartesian_2d(
+                    linear_axis(x0, x1, &x_axis.ticks),
+                    linear_axis(y_axis.lo, y_axis.hi, &y_axis.ticks),
+                )
+                .map_err(&err)?;
             chart
-                .draw_series(DashedLineSeries::new(
-                    vec![(x0, *v), (x1, *v)],
-                    3,
-                    5,
-                    grey.stroke_width(2),
-                ))
-                .map_err(&err)?
-                .label(label.as_str())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], grey));
-        }
-        for line in &panel.lines {
-            let color = line.color.map_or(BLACK, |k| PALETTE[k % PALETTE.len()]);
-            let pts: Vec<(f64, f64)> = xs
-                .iter()
-                .zip(&line.values)
-                .filter(|(_, v)| v.is_finite())
-                .map(|(x, v)| (*x, v.clamp(y_axis.lo, y_axis.hi)))
-                .collect();
-            if line.dashed {
+                .configure_mesh()
+                .y_label_formatter(&y_label_of)
+                .x_label_formatter(&x_label_of)
+                .x_desc(x_desc)
+                .y_desc(y_desc.as_str())
+                .label_style(("sans-serif", 15))
+                .axis_desc_style(("sans-serif", 17))
+                .bold_line_style(RGBColor(225, 225, 225))
+                .light_line_style(RGBColor(242, 242, 242))
+                .draw()
+                .map_err(&err)?;
+            let grey = RGBColor(120, 120, 120);
+            for (v, label) in &panel.hlines {
                 chart
                     .draw_series(DashedLineSeries::new(
-                        pts.clone(),
-                        10,
-                        6,
-                        color.stroke_width(2),
+                        vec![(x0, *v), (x1, *v)],
+                        3,
+                        5,
+                        grey.stroke_width(2),
                     ))
                     .map_err(&err)?
-                    .label(line.label.as_str())
-                    .legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(2))
-                    });
-            } else {
-                chart
-                    .draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))
-                    .map_err(&err)?
-                    .label(line.label.as_str())
-                    .legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(2))
-                    });
-                chart
-                    .draw_series(pts.iter().map(|p| Circle::new(*p, 3, color.filled())))
-                    .map_err(&err)?;
+                    .label(label.as_str())
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], grey));
             }
+            for line in &panel.lines {
+                let color = line.color.map_or(BLACK, |k| PALETTE[k % PALETTE.len()]);
+                let pts: Vec<(f64, f64)> = xs
+                    .iter()
+                    .zip(&line.values)
+                    .filter(|(_, v)| v.is_finite())
+                    .map(|(x, v)| (*x, v.clamp(y_axis.lo, y_axis.hi)))
+                    .collect();
+                if line.dashed {
+                    chart
+                        .draw_series(DashedLineSeries::new(
+                            pts.clone(),
+                            10,
+                            6,
+                            color.stroke_width(2),
+                        ))
+                        .map_err(&err)?
+                        .label(line.label.as_str())
+                        .legend(move |(x, y)| {
+                            PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(2))
+                        });
+                } else {
+                    chart
+                        .draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))
+                        .map_err(&err)?
+                        .label(line.label.as_str())
+                        .legend(move |(x, y)| {
+                            PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(2))
+                        });
+                    chart
+                        .draw_series(pts.iter().map(|p| Circle::new(*p, 3, color.filled())))
+                        .map_err(&err)?;
+                }
+            }
+            chart
+                .configure_series_labels()
+                .position(SeriesLabelPosition::LowerMiddle)
+                .label_font(("sans-serif", 15))
+                .background_style(WHITE.mix(0.85))
+                .border_style(RGBColor(180, 180, 180))
+                .draw()
+                .map_err(&err)?;
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerMiddle)
-            .label_font(("sans-serif", 15))
-            .background_style(WHITE.mix(0.85))
-            .border_style(RGBColor(180, 180, 180))
-            .draw()
-            .map_err(&err)?;
+        root.present().map_err(&err)?;
     }
-    root.present().map_err(&err)?;
-    Ok(())
+    png.save(path)
 }
