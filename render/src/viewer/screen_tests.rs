@@ -5,15 +5,13 @@
 //! labelled y ticks.
 //!
 //! The committed screenshots are these frames, checked for freshness where the frame is
-//! deterministic: the simulated viewer (the README's picture) and the replay compare their frame
-//! with `docs/screenshots/viewer-{sim,replay}.png` as kittest snapshots ([`screenshot`]), so a
-//! change that alters what the viewer draws fails here until `UPDATE_SNAPSHOTS=1` rewrites them
-//! (then look at them). Two cannot be checked, and `RIG_UPDATE_SCREENSHOTS=1` writes them
-//! ([`save_screenshot`]): `viewer-port.png` shows the emulated rig's measured frame rate, round
-//! trip and timing over a pty, which differ from run to run; `viewer-rejection.png` is not the
-//! same frame from run to run either (the σ(S) plot with the tones' model differed by 306
-//! pixels between a run on one core and one on two, and the committed picture by 5,752 from
-//! either, its IM gains swapped between the masses).
+//! deterministic: the simulated viewer (the README's picture), the replay and the rejection
+//! screen (docs/rejection.md's) compare their frame with `docs/screenshots/viewer-{sim,replay,
+//! rejection}.png` as kittest snapshots ([`screenshot`]), so a change that alters what the
+//! viewer draws fails here until `UPDATE_SNAPSHOTS=1` rewrites them (then look at them).
+//! `viewer-port.png` cannot be checked: it shows the emulated rig's measured frame rate, round
+//! trip and timing over a pty, which differ from run to run; `RIG_UPDATE_SCREENSHOTS=1` writes
+//! it ([`save_screenshot`]).
 
 use super::*;
 use crate::live::{LoopCommand, LoopConfig, SerialConnection};
@@ -549,7 +547,7 @@ fn the_rejection_follows_the_wheels_in_the_law_panel_and_the_frequency_view() {
         h.run_steps(4);
     };
     run(&mut h, 8.0);
-    save_screenshot(&mut h, "viewer-rejection");
+    screenshot(&mut h, "viewer-rejection", 0);
     let all = super::painted::painted(h.output());
     let wheel = row_numbers(&all, "wheel [Hz]");
     let tone = row_numbers(&all, "tone [Hz]");

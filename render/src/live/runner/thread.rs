@@ -169,6 +169,9 @@ impl Runner {
                 self.steps_left -= 1;
                 if self.steps_left == 0 {
                     self.design_dirty = true;
+                    // A finished step shows the present, the tones' curve too: not the last one
+                    // the once-a-second limit let through, whose age depended on the wall clock.
+                    self.rejection_curve = None;
                     self.update_zplane();
                     self.publish();
                     self.send(LoopEvent::Stepped { tick: self.tick });
