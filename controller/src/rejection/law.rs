@@ -55,6 +55,10 @@ pub struct RejectionDiagnostics {
     pub u_q_v: Axes,
 }
 
+/// A section's gain below which its internal model is gone (10⁻⁹ of the tone's rejection): with
+/// every section below it, Q is zero and the design sweep is skipped.
+pub const GAIN_OFF: f64 = 1e-9;
+
 /// How much stronger (tone share, 0..1) a merged output's tone must be than its leader's, for
 /// [`LEAD_PERSIST_S`] on end, to take the shared section over.
 pub const LEAD_MARGIN: f64 = 0.05;
@@ -334,8 +338,19 @@ impl ControlLaw for Rejecting {
         if !self.trackers.is_empty() {
             self.follow(&est);
         }
-        // A failed design (B_d singular at a tone) keeps the last coefficients.
-        let _ = self.sweep();
+        if self.sections.iter().all(|s| s.gain < GAIN_OFF) {
+            // No tone in the model: with every gain g_t = 0 the interpolation's fixed point is
+            // Q = 0 exactly, so there is nothing to design (the tone-free ticks cost the
+            // observer and the trackers only). The sections' filter states keep running below,
+            // so a tone that enters later starts from the right state (bumpless).
+            for s in &mut self.sections {
+                s.q0.fill(0.0);
+                s.q1.fill(0.0);
+            }
+        } else {
+            // A failed design (B_d singular at a tone) keeps the last coefficients.
+            let _ = self.sweep();
+        }
         let wv = w.unwrap_or([0.0; 2]);
         let mut u_q = [0.0; AXES];
         for (t, sec) in self.sections.iter().enumerate() {
