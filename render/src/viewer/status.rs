@@ -516,7 +516,10 @@ mod tests {
         h.state_mut().snapshot.timing.host_late_ticks = 50;
         h.run_steps(1);
         assert!(h.query_by_label_contains("host late").is_none());
-        // Issue 26, item 3: the simulated count is there, greyed, and says what it costs.
+        // Issue 26, item 3: with the loop's timing shown (View > Timing), the simulated count
+        // is there, greyed, and says what it costs.
+        h.state_mut().show_timing = true;
+        h.run_steps(1);
         assert!(
             h.query_by_label_contains(&format!("{SIM_LATE_LABEL} 50"))
                 .is_some(),
