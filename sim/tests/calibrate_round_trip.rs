@@ -10,7 +10,7 @@ mod common;
 use controller::io::{Command, TICK_S};
 use controller::signal::Signal;
 use sim::calibrate::{CalibrateOptions, Calibration, calibrate, params_of, rapier_run};
-use sim::excite::{Design, ExciteRequest, plan};
+use sim::excite::{Design, ExcitePlan, ExciteRequest, plan};
 use sim::{PlantConfig, PlantKind, RigParams, SensorConfig};
 
 fn true_rig() -> RigParams {
@@ -104,14 +104,11 @@ fn calibrate_linear(y: [&[f64]; 2], u: [&[f64]; 2], base: &RigParams) -> Calibra
     .unwrap()
 }
 
-#[test]
-fn a_20_s_multisine_on_the_rapier_rig_recovers_masses_springs_and_motor_gains() {
-    let preset = common::paper();
-    let truth = true_rig();
-    // Designed on the preset, the only file the user has: 0.5 Hz lines 0.5–20 Hz, Hadamard,
-    // 2 blocks of (1 + 4) periods of 2 s = 20 s (and 4 spare ticks).
-    let p = plan(
-        &preset,
+/// The excitation every round trip here runs, designed on the preset (the only file the user
+/// has): 0.5 Hz lines 0.5–20 Hz, Hadamard, 2 blocks of (1 + 4) periods of 2 s = 20 s.
+fn hadamard_plan(preset: &RigParams) -> ExcitePlan {
+    plan(
+        preset,
         &ExciteRequest {
             resolution_hz: 0.5,
             periods: 4,
@@ -119,7 +116,16 @@ fn a_20_s_multisine_on_the_rapier_rig_recovers_masses_springs_and_motor_gains() 
             ..ExciteRequest::default()
         },
     )
-    .unwrap();
+    .unwrap()
+}
+
+#[test]
+fn a_20_s_multisine_on_the_rapier_rig_recovers_masses_springs_and_motor_gains() {
+    let preset = common::paper();
+    let truth = true_rig();
+    // Designed on the preset, the only file the user has: 0.5 Hz lines 0.5–20 Hz, Hadamard,
+    // 2 blocks of (1 + 4) periods of 2 s = 20 s (and 4 spare ticks).
+    let p = hadamard_plan(&preset);
     assert!((p.duration_s - 20.01).abs() < 1e-9);
     let rows = experiment(&truth, &p.signals, p.duration_s, 7);
     let cal = run_calibration(&rows, &preset);
@@ -210,16 +216,7 @@ fn a_20_s_multisine_on_the_rapier_rig_recovers_masses_springs_and_motor_gains() 
 fn on_the_linear_plant_every_parameter_is_within_its_3_sigma() {
     let preset = common::paper();
     let truth = true_rig();
-    let p = plan(
-        &preset,
-        &ExciteRequest {
-            resolution_hz: 0.5,
-            periods: 4,
-            design: Design::Hadamard,
-            ..ExciteRequest::default()
-        },
-    )
-    .unwrap();
+    let p = hadamard_plan(&preset);
     let want = params_of(&truth);
     let (mut inside, mut total) = (0, 0);
     for seed in [1u64, 2, 3] {
@@ -260,16 +257,7 @@ fn on_the_linear_plant_every_parameter_is_within_its_3_sigma() {
 fn a_reversed_encoder_is_found_and_the_parameters_still_come_back() {
     let preset = common::paper();
     let truth = true_rig();
-    let p = plan(
-        &preset,
-        &ExciteRequest {
-            resolution_hz: 0.5,
-            periods: 4,
-            design: Design::Hadamard,
-            ..ExciteRequest::default()
-        },
-    )
-    .unwrap();
+    let p = hadamard_plan(&preset);
     let rows = linear_experiment(&truth, &p.signals, p.duration_s, 4);
     let col = |a: usize, i: usize| rows.iter().map(|r| r[a][i]).collect::<Vec<f64>>();
     let (y1, u1, u2) = (col(0, 0), col(1, 0), col(1, 1));
