@@ -164,14 +164,17 @@ fn code_of(stopped: &str) -> Option<f64> {
 
 /// Stall, watchdog and disconnect: a fresh emulator per attempt, its fault injected at
 /// `at_s`; `want` names the stop (`metrics.json`'s text) the injection gives, and `check` the
-/// end row. An attempt that something else stopped first (this machine's own stall) before
-/// `min_rows` rows is retried, up to three times.
+/// end row. An attempt that something else stopped first (this machine's own stall: a 2-core
+/// machine under load can hold a process off the CPU for tens of ms) is retried, up to three
+/// times; every attempt's trace must still end with the end row of whatever stopped it. The
+/// emulators run with a watchdog longer than the rig's 10 ms default where the fault allows,
+/// so that such a stall seldom trips it (CI at stop 29 saw one trip the 10 ms watchdog at
+/// 1.15 s, before a disconnect injected at 1.5 s).
 fn injected(
     name: &str,
     emulate_args: &[&str],
     serial_extra: &str,
     want: &str,
-    min_rows: usize,
     check: impl Fn(&Ran),
 ) {
     let _one = lock();
@@ -193,17 +196,17 @@ fn injected(
                 assert_eq!(last(&r.trace, "rig_fault_code"), c, "{}", r.stopped);
             }
         }
-        if rows < min_rows {
+        if !r.stopped.contains(want) {
             continue;
         }
-        assert!(r.stopped.contains(want), "{}: want {want}", r.stopped);
         check(&r);
         return;
     }
-    panic!("three attempts stopped by this machine's stalls before the injected fault");
+    panic!("three attempts stopped by something else than the injected fault ({want})");
 }
 
-/// An 80 ms link stall past the host's 20 ms stale time: code 256, link state 3 (stale).
+/// An 80 ms link stall past the host's 20 ms stale time (the rig's watchdog 40 ms, so the host
+/// sees the stale link first): code 256, link state 3 (stale).
 #[test]
 fn a_stale_link_ends_the_trace_with_code_256_and_link_state_stale() {
     injected(
@@ -215,15 +218,16 @@ fn a_stale_link_ends_the_trace_with_code_256_and_link_state_stale() {
             "1.5",
             "--stall-ms",
             "80",
+            "--watchdog-ms",
+            "40",
         ],
         "",
         "link stale",
-        400,
         |r| assert_end_row(r, 256.0, &[3.0]),
     );
 }
 
-/// A 30 ms link stall with a 100 ms stale time and the rig's 10 ms watchdog: the rig misses its
+/// A 60 ms link stall with a 100 ms stale time and a 25 ms watchdog: the rig misses its
 /// commands and latches fault 1, which the next sample reports; the link itself stays up (2).
 #[test]
 fn the_rigs_watchdog_ends_the_trace_with_code_1_and_the_link_up() {
@@ -235,11 +239,12 @@ fn the_rigs_watchdog_ends_the_trace_with_code_1_and_the_link_up() {
             "--stall-at-s",
             "1.5",
             "--stall-ms",
-            "30",
+            "60",
+            "--watchdog-ms",
+            "25",
         ],
         "stale_ms = 100",
         "rig fault 1",
-        400,
         |r| assert_end_row(r, 1.0, &[2.0]),
     );
 }
@@ -256,10 +261,11 @@ fn a_disconnect_ends_the_trace_with_code_257_and_the_link_down() {
             "1.5",
             "--disconnect-ms",
             "2000",
+            "--watchdog-ms",
+            "40",
         ],
         "stale_ms = 100",
         "disconnected",
-        400,
         |r| assert_end_row(r, 257.0, &[0.0, 1.0]),
     );
 }
