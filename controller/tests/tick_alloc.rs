@@ -2,7 +2,8 @@
 //! counts this thread's allocations while the law runs 4000 ticks of data that make it redesign
 //! on most of them (the premise is checked too), in the paper's configuration and with the
 //! options a user turns on most (LS with forgetting, conditioning under saturation, the roll-off
-//! factor, auxiliary poles, projection, leakage and the sensor dead zone).
+//! factor, auxiliary poles, projection, leakage and the sensor dead zone), and with the
+//! narrow-band rejection around the law while both its Q sections are on.
 //!
 //! Not covered (they allocate by design, and are off in the paper's law): the excitation gate
 //! (an eigenvalue decomposition per tick) and the supervisor (a margin check every
@@ -13,7 +14,7 @@ mod common;
 #[path = "common/counting_alloc.rs"]
 mod counting_alloc;
 
-use common::{TABLE1, samples};
+use common::{PAPER_RIG, TABLE1, rejecting, samples, tone_config, tone_samples};
 use controller::arx::ArxModel;
 use controller::estimator::{EstimatorConfig, Projection, SensorDeadZone};
 use controller::law::{ControlLaw, SelfTuning, SelfTuningConfig};
@@ -22,7 +23,7 @@ use counting_alloc::allocations;
 /// Runs `law` over `data` with reference `r_m`; returns (allocations after the first tick,
 /// ticks that redesigned, ticks that saturated).
 fn run(
-    law: &mut SelfTuning,
+    law: &mut dyn ControlLaw,
     data: &[controller::io::Sample],
     r_m: [f64; 2],
 ) -> (u64, usize, usize) {
@@ -119,5 +120,27 @@ fn conditioning_under_saturation_allocates_nothing() {
     // A 5 mm reference step against a 0.5 V rail: the law saturates and back-calculates.
     let (allocs, _, saturated) = run(&mut law, &data, [0.005, -0.005]);
     assert!(saturated > 100, "premise: only {saturated} saturated ticks");
+    assert_eq!(allocs, 0, "{allocs} allocations after the first tick");
+}
+
+#[test]
+fn the_rejection_with_tones_in_the_model_allocates_nothing() {
+    let model = ArxModel::from_toml_str(PAPER_RIG, "paper-rig").expect("paper-rig");
+    // The rejection's own closed loop with a tone on each output, replayed through a fresh law.
+    let data = tone_samples(&model, &mut rejecting(&model, tone_config(0.0)), 4000);
+    let mut law = rejecting(&model, tone_config(0.0));
+    law.step(&data[0], &[0.0; 2]);
+    let before = allocations();
+    let mut toned = 0;
+    for s in &data[1..] {
+        law.step(s, &[0.0; 2]);
+        let r = law.diagnostics().rejection.unwrap_or_default();
+        toned += usize::from(r.gain.iter().all(|g| *g > 0.5));
+    }
+    let allocs = allocations() - before;
+    assert!(
+        toned > 2000,
+        "premise: both Q sections on at only {toned} of 3999 ticks"
+    );
     assert_eq!(allocs, 0, "{allocs} allocations after the first tick");
 }

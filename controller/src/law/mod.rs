@@ -59,7 +59,7 @@ pub struct DesignStatus {
 }
 
 /// What a law reports each tick. Fields a law does not use stay at their defaults.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Debug, Default, PartialEq)]
 pub struct LawDiagnostics {
     /// The command before the law's own saturation [V].
     pub unsaturated_v: Axes,
@@ -77,6 +77,35 @@ pub struct LawDiagnostics {
     pub conditioned: bool,
     /// The tones' internal model (laws with `[law.rejection]` only, [`crate::rejection`]).
     pub rejection: Option<crate::rejection::RejectionDiagnostics>,
+}
+
+/// Field by field, so that `clone_from` (a wrapping law copies its base's report every tick)
+/// reuses θ's buffer instead of allocating a new one (the derived `clone_from` is
+/// `*self = source.clone()`).
+impl Clone for LawDiagnostics {
+    fn clone(&self) -> Self {
+        LawDiagnostics {
+            unsaturated_v: self.unsaturated_v,
+            saturated: self.saturated,
+            estimator: self.estimator,
+            theta: self.theta.clone(),
+            design: self.design.clone(),
+            state_limited: self.state_limited,
+            conditioned: self.conditioned,
+            rejection: self.rejection,
+        }
+    }
+
+    fn clone_from(&mut self, source: &Self) {
+        self.unsaturated_v = source.unsaturated_v;
+        self.saturated = source.saturated;
+        self.estimator = source.estimator;
+        self.theta.clone_from(&source.theta);
+        self.design.clone_from(&source.design);
+        self.state_limited = source.state_limited;
+        self.conditioned = source.conditioned;
+        self.rejection = source.rejection;
+    }
 }
 
 /// A control law: one call per tick, sample in, command out. Its parameters are reached through

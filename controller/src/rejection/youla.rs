@@ -55,20 +55,78 @@ impl QSection {
 
     /// P_t's coefficients [p₁, p₂] (P_t = 1 + p₁ q⁻¹ + p₂ q⁻²) at tick `dt_s`.
     pub fn p(&self, dt_s: f64) -> [f64; 2] {
-        let c = (2.0 * PI * self.f_hz * dt_s).cos();
-        [-2.0 * self.rho * c, self.rho * self.rho]
+        p_of(self.rho, (2.0 * PI * self.f_hz * dt_s).cos())
     }
 
     /// Q_t(z)/P_t(z) at z.
     pub fn at(&self, z: Complex<f64>, dt_s: f64) -> DMatrix<Complex<f64>> {
+        let (zi, den) = self.at_parts(z, dt_s);
+        let m = self.q0.nrows();
+        DMatrix::from_fn(m, m, |i, j| self.at_entry(zi, den, i, j))
+    }
+
+    /// `at` into a stack matrix for m ≤ 2 (the design sweep's every-tick path): the same
+    /// arithmetic entry by entry, no allocation; entries past m are left 0.
+    fn at_small(&self, z: Complex<f64>, dt_s: f64) -> Small {
+        let (zi, den) = self.at_parts(z, dt_s);
+        let m = self.q0.nrows();
+        let mut out = [[Complex::new(0.0, 0.0); 2]; 2];
+        for (i, row) in out.iter_mut().enumerate().take(m) {
+            for (j, v) in row.iter_mut().enumerate().take(m) {
+                *v = self.at_entry(zi, den, i, j);
+            }
+        }
+        out
+    }
+
+    /// z⁻¹ and P_t(z).
+    fn at_parts(&self, z: Complex<f64>, dt_s: f64) -> (Complex<f64>, Complex<f64>) {
         let zi = z.inv();
         let [p1, p2] = self.p(dt_s);
-        let den = Complex::new(1.0, 0.0) + zi * p1 + zi * zi * p2;
-        let m = self.q0.nrows();
-        DMatrix::from_fn(m, m, |i, j| {
-            (Complex::new(self.q0[(i, j)], 0.0) + zi * self.q1[(i, j)]) / den
-        })
+        (zi, Complex::new(1.0, 0.0) + zi * p1 + zi * zi * p2)
     }
+
+    /// (Q_t,0 + Q_t,1 z⁻¹)/P_t(z), entry (i, j).
+    fn at_entry(&self, zi: Complex<f64>, den: Complex<f64>, i: usize, j: usize) -> Complex<f64> {
+        (Complex::new(self.q0[(i, j)], 0.0) + zi * self.q1[(i, j)]) / den
+    }
+}
+
+/// P's coefficients [−2ρ cos ω T, ρ²] from ρ and cos ω T.
+fn p_of(rho: f64, cos: f64) -> [f64; 2] {
+    [-2.0 * rho * cos, rho * rho]
+}
+
+/// A complex matrix of at most 2×2 on the stack (the rig's m ≤ 2 outputs), row-major.
+type Small = [[Complex<f64>; 2]; 2];
+
+/// The inverse of the leading m×m block of `a` (m ≤ 2), with nalgebra's `try_inverse`
+/// arithmetic for these sizes (so the bits are those of the `DMatrix` path it replaces):
+/// 1×1: 1/a; 2×2: the adjugate over det = a₁₁a₂₂ − a₂₁a₁₂. None when det is exactly zero.
+fn inverse_small(a: &Small, m: usize) -> Option<Small> {
+    let zero = Complex::new(0.0, 0.0);
+    let mut out = [[zero; 2]; 2];
+    match m {
+        1 => {
+            if a[0][0] == zero {
+                return None;
+            }
+            out[0][0] = Complex::new(1.0, 0.0) / a[0][0];
+        }
+        2 => {
+            let (m11, m12, m21, m22) = (a[0][0], a[0][1], a[1][0], a[1][1]);
+            let det = m11 * m22 - m21 * m12;
+            if det == zero {
+                return None;
+            }
+            out[0][0] = m22 / det;
+            out[0][1] = -m12 / det;
+            out[1][0] = -m21 / det;
+            out[1][1] = m11 / det;
+        }
+        _ => return None,
+    }
+    Some(out)
 }
 
 /// z = e^{j2πfT}.
@@ -87,20 +145,31 @@ pub fn bd_at(
 ) -> DMatrix<Complex<f64>> {
     let zi = z.inv();
     let shift = zi.powu(d.saturating_sub(1) as u32);
-    DMatrix::from_fn(m, m, |i, j| {
-        let mut acc = Complex::new(0.0, 0.0);
-        let mut zp = Complex::new(1.0, 0.0);
-        for l in 1..=nb {
-            zp *= zi;
-            acc += zp * theta[(i, m * na + j * nb + l - 1)];
-        }
-        acc * shift
-    })
+    DMatrix::from_fn(m, m, |i, j| bd_entry(theta, (m, na, nb), zi, shift, i, j))
+}
+
+/// B_d(z)'s entry (i, j): z^-(d−1) Σ_l b(i,j)_l z^-l, with `shift` = z^-(d−1).
+fn bd_entry(
+    theta: &DMatrix<f64>,
+    (m, na, nb): (usize, usize, usize),
+    zi: Complex<f64>,
+    shift: Complex<f64>,
+    i: usize,
+    j: usize,
+) -> Complex<f64> {
+    let mut acc = Complex::new(0.0, 0.0);
+    let mut zp = Complex::new(1.0, 0.0);
+    for l in 1..=nb {
+        zp *= zi;
+        acc += zp * theta[(i, m * na + j * nb + l - 1)];
+    }
+    acc * shift
 }
 
 /// One sweep of the interpolation (module docs) over the sections whose index `design[t]` is
 /// true (the others are held as they are, and counted in the cross terms). Returns the largest
-/// change of any coefficient.
+/// change of any coefficient. It runs every tick while a tone is in the model, so it works on
+/// stack matrices (m ≤ 2, the rig's outputs; more is a `Shape` error) and allocates nothing.
 pub fn design_sweep(
     sections: &mut [QSection],
     design: &[bool],
@@ -108,39 +177,60 @@ pub fn design_sweep(
     (m, na, nb, d): (usize, usize, usize, usize),
     dt_s: f64,
 ) -> Result<f64, RejectionError> {
+    if m > 2 {
+        return Err(RejectionError::Shape(format!(
+            "{m} outputs: the design sweep handles at most 2"
+        )));
+    }
     let mut change = 0.0f64;
     for t in 0..sections.len() {
         if !design.get(t).copied().unwrap_or(false) {
             continue;
         }
         let f = sections[t].f_hz;
-        let theta_t = 2.0 * PI * f * dt_s;
-        let sin = theta_t.sin();
+        // One sin and one cos of ω_tT serve z_t, P_t and the FIR's two coefficients (the same
+        // values `z_of` and `QSection::p` compute from the same expression).
+        let (sin, cos) = (2.0 * PI * f * dt_s).sin_cos();
         if sin.abs() < 1e-9 {
             return Err(RejectionError::SingularAtTone { f_hz: f });
         }
-        let z = z_of(f, dt_s);
-        let bd = bd_at(theta, m, na, nb, d, z);
-        let inv = bd
-            .try_inverse()
-            .filter(|x| x.iter().all(|v| v.re.is_finite() && v.im.is_finite()))
-            .ok_or(RejectionError::SingularAtTone { f_hz: f })?;
-        let mut target = inv * Complex::new(sections[t].gain, 0.0);
-        for (s, sec) in sections.iter().enumerate() {
-            if s != t {
-                target -= sec.at(z, dt_s);
+        let z = Complex::new(cos, sin);
+        let zi = z.inv();
+        let shift = zi.powu(d.saturating_sub(1) as u32);
+        let mut bd = [[Complex::new(0.0, 0.0); 2]; 2];
+        for (i, row) in bd.iter_mut().enumerate().take(m) {
+            for (j, v) in row.iter_mut().enumerate().take(m) {
+                *v = bd_entry(theta, (m, na, nb), zi, shift, i, j);
             }
         }
-        let [p1, p2] = sections[t].p(dt_s);
-        let zi = z.inv();
+        let inv = inverse_small(&bd, m)
+            .filter(|x| {
+                x.iter()
+                    .flatten()
+                    .all(|v| v.re.is_finite() && v.im.is_finite())
+            })
+            .ok_or(RejectionError::SingularAtTone { f_hz: f })?;
+        let gain = Complex::new(sections[t].gain, 0.0);
+        let mut target = inv;
+        for v in target.iter_mut().flatten() {
+            *v = *v * gain;
+        }
+        for (s, sec) in sections.iter().enumerate() {
+            if s != t {
+                let at = sec.at_small(z, dt_s);
+                for (tv, av) in target.iter_mut().flatten().zip(at.iter().flatten()) {
+                    *tv -= *av;
+                }
+            }
+        }
+        let [p1, p2] = p_of(sections[t].rho, cos);
         let pz = Complex::new(1.0, 0.0) + zi * p1 + zi * zi * p2;
-        let c = target * pz;
-        let cos = theta_t.cos();
         let sec = &mut sections[t];
         for i in 0..m {
             for j in 0..m {
-                let q1 = -c[(i, j)].im / sin;
-                let q0 = c[(i, j)].re - q1 * cos;
+                let c = target[i][j] * pz;
+                let q1 = -c.im / sin;
+                let q0 = c.re - q1 * cos;
                 change = change
                     .max((q1 - sec.q1[(i, j)]).abs())
                     .max((q0 - sec.q0[(i, j)]).abs());
