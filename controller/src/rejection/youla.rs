@@ -213,7 +213,7 @@ pub fn design_sweep(
         let gain = Complex::new(sections[t].gain, 0.0);
         let mut target = inv;
         for v in target.iter_mut().flatten() {
-            *v = *v * gain;
+            *v *= gain;
         }
         for (s, sec) in sections.iter().enumerate() {
             if s != t {
@@ -226,9 +226,9 @@ pub fn design_sweep(
         let [p1, p2] = p_of(sections[t].rho, cos);
         let pz = Complex::new(1.0, 0.0) + zi * p1 + zi * zi * p2;
         let sec = &mut sections[t];
-        for i in 0..m {
-            for j in 0..m {
-                let c = target[i][j] * pz;
+        for (i, row) in target.iter().enumerate().take(m) {
+            for (j, t_ij) in row.iter().enumerate().take(m) {
+                let c = *t_ij * pz;
                 let q1 = -c.im / sin;
                 let q0 = c.re - q1 * cos;
                 change = change
