@@ -23,6 +23,9 @@ use crate::poly::{Poly, PolyMatrix};
 use nalgebra::{Complex, DMatrix};
 use serde::{Deserialize, Serialize};
 
+mod lu;
+mod sylvester;
+
 /// Default tick period [s]: the paper's rig's tick, [`crate::io::TICK_S`] (400 Hz).
 pub const DEFAULT_DT_S: f64 = crate::io::TICK_S;
 
@@ -243,33 +246,17 @@ pub struct Designer {
     nb: usize,
     spec: DesignSpec,
     am: PolyMatrix,
+    /// Where θ goes in the Diophantine system (built with the designer's shape, A_m and
+    /// roll-off).
+    layout: sylvester::SylvesterLayout,
+    /// The system's matrix and right-hand side: the constant entries from the layout, θ's
+    /// written by each solve.
     sylvester: DMatrix<f64>,
     rhs: DMatrix<f64>,
     roll_off: bool,
-    /// Scratch of the solve, kept so that a redesign allocates nothing: the LU factors (in
-    /// place of the Sylvester matrix's copy), the row swaps, the inverse and the solution.
-    work: SolveScratch,
-}
-
-/// The solve's scratch: sized by the Sylvester matrix, reused by every solve.
-#[derive(Clone, Debug)]
-struct SolveScratch {
-    lu: DMatrix<f64>,
-    swaps: Vec<usize>,
-    inv: DMatrix<f64>,
-    x: DMatrix<f64>,
-}
-
-impl SolveScratch {
-    /// Scratch for an n×n system with m right-hand sides.
-    fn new(n: usize, m: usize) -> Self {
-        SolveScratch {
-            lu: DMatrix::zeros(n, n),
-            swaps: Vec::with_capacity(n),
-            inv: DMatrix::zeros(n, n),
-            x: DMatrix::zeros(n, m),
-        }
-    }
+    /// The dense solve with its scratch, kept so that a redesign allocates nothing: the LU
+    /// factors, the row swaps, the inverse and the solution.
+    work: lu::DenseSolve,
 }
 
 impl Designer {
@@ -282,17 +269,38 @@ impl Designer {
         let nr = nb + spec.d - 1;
         let nc = na + nr;
         let am = spec.am(m);
-        Ok(Designer {
+        let layout = sylvester::SylvesterLayout::new(m, na, nb, spec.d, false, &am);
+        let mut designer = Designer {
             m,
             na,
             nb,
             am,
             spec,
+            layout,
             sylvester: DMatrix::zeros(nc * m, nc * m),
             rhs: DMatrix::zeros(nc * m, m),
             roll_off: false,
-            work: SolveScratch::new(nc * m, m),
-        })
+            work: lu::DenseSolve::new(nc * m, m),
+        };
+        designer.relayout();
+        Ok(designer)
+    }
+
+    /// Lays the Diophantine system out again for the current roll-off and A_m, and sizes the
+    /// solve's scratch.
+    fn relayout(&mut self) {
+        let (m, n) = (self.m, (self.na + self.nr()) * self.m);
+        self.layout = sylvester::SylvesterLayout::new(
+            m,
+            self.na,
+            self.nb,
+            self.spec.d,
+            self.roll_off,
+            &self.am,
+        );
+        self.sylvester = DMatrix::from_column_slice(n, n, &self.layout.mat0);
+        self.rhs = DMatrix::from_column_slice(n, m, &self.layout.rhs0);
+        self.work = lu::DenseSolve::new(n, m);
     }
 
     /// With `on`, the controller's numerator gets the fixed factor F = (1 + q⁻¹)·I (our option,
@@ -312,10 +320,7 @@ impl Designer {
     #[must_use]
     pub fn with_roll_off(mut self, on: bool) -> Self {
         self.roll_off = on;
-        let nc = self.na + self.nr();
-        self.sylvester = DMatrix::zeros(nc * self.m, nc * self.m);
-        self.rhs = DMatrix::zeros(nc * self.m, self.m);
-        self.work = SolveScratch::new(nc * self.m, self.m);
+        self.relayout();
         self
     }
 
@@ -347,6 +352,7 @@ impl Designer {
                 }
             }
             self.am = am;
+            self.relayout();
         }
         self
     }
@@ -409,91 +415,17 @@ impl Designer {
                 m * (na + nb)
             )));
         }
-        let d = self.spec.d;
-        let roll = self.roll_off;
         let nr = self.nr();
-        let nc = na + nr;
-        // A_l(i, j) = theta[(i, j*na + l - 1)] for l = 1..na; A_0 = I.
-        let a = |l: usize, i: usize, j: usize| -> f64 {
-            if l == 0 {
-                if i == j { 1.0 } else { 0.0 }
-            } else if l <= na {
-                theta[(i, j * na + l - 1)]
-            } else {
-                0.0
-            }
-        };
-        // B_d,l = B_{l-(d-1)}; B_l(i, j) = theta[(i, m*na + j*nb + l - 1)] for l = 1..nb.
-        let bd0 = |l: usize, i: usize, j: usize| -> f64 {
-            if l < d {
-                0.0
-            } else {
-                let lb = l - (d - 1);
-                if lb <= nb {
-                    theta[(i, m * na + j * nb + lb - 1)]
-                } else {
-                    0.0
-                }
-            }
-        };
-        // With the roll-off, B′ = B_d (1 + q⁻¹): B′_l = B_d,l + B_d,l−1.
-        let bd = |l: usize, i: usize, j: usize| -> f64 {
-            if roll && l > 0 {
-                bd0(l, i, j) + bd0(l - 1, i, j)
-            } else {
-                bd0(l, i, j)
-            }
-        };
-        let mat = &mut self.sylvester;
-        mat.fill(0.0);
-        for k in 1..=nc {
-            let row0 = (k - 1) * m;
-            // Unknown R_j, j = 1..nr, multiplied by A_{k-j}.
-            for j in 1..=nr.min(k) {
-                let l = k - j;
-                if l > na {
-                    continue;
-                }
-                let col0 = (j - 1) * m;
-                for i in 0..m {
-                    for c in 0..m {
-                        mat[(row0 + i, col0 + c)] = a(l, i, c);
-                    }
-                }
-            }
-            // Unknown S_j, j = 0..ns, multiplied by B_d,{k-j}.
-            for j in 0..na {
-                if j > k {
-                    break;
-                }
-                let l = k - j;
-                let col0 = (nr + j) * m;
-                for i in 0..m {
-                    for c in 0..m {
-                        mat[(row0 + i, col0 + c)] = bd(l, i, c);
-                    }
-                }
-            }
-        }
-        // Right-hand side: A_m,k − A_k R_0 with R_0 = I.
-        let rhs = &mut self.rhs;
-        for k in 1..=nc {
-            for i in 0..m {
-                for c in 0..m {
-                    let am = self.am.coeff(k).map_or(0.0, |x| x[(i, c)]);
-                    rhs[((k - 1) * m + i, c)] = am - a(k, i, c);
-                }
-            }
-        }
-        let norm1 = one_norm(mat);
-        let work = &mut self.work;
-        work.lu.copy_from(mat);
-        lu_in_place(&mut work.lu, &mut work.swaps);
-        if !lu_inverse_to(&work.lu, &work.swaps, &mut work.inv) {
+        let n = (na + nr) * m;
+        let roll = self.roll_off;
+        self.layout.fill(
+            theta.as_slice(),
+            self.sylvester.as_mut_slice(),
+            self.rhs.as_mut_slice(),
+        );
+        let Some(condition) = self.work.factor(self.sylvester.as_slice()) else {
             return Err(DesignError::Singular);
-        }
-        let inv = &work.inv;
-        let condition = norm1 * one_norm(inv);
+        };
         if !condition.is_finite() {
             return Err(DesignError::Singular);
         }
@@ -503,32 +435,44 @@ impl Designer {
                 limit: self.spec.condition_limit,
             });
         }
-        inv.mul_to(&*rhs, &mut work.x);
-        let x = &work.x;
-        if x.as_slice().iter().any(|v| !v.is_finite()) {
+        let x = self.work.solve(self.rhs.as_slice());
+        if x.iter().any(|v| !v.is_finite()) {
             return Err(DesignError::NonFinite);
         }
+        // X's block row j (rows j·m … j·m + m − 1) of column c: x[c·n + j·m + i].
+        let xb = |j: usize, i: usize, c: usize| x[c * n + j * m + i];
         let ns_len = if roll { na + 1 } else { na };
         resize_coeffs(&mut out.r, nr + 1, m);
         resize_coeffs(&mut out.s, ns_len, m);
         out.r[0].fill_with_identity();
-        for j in 1..=nr {
-            out.r[j].copy_from(&x.rows((j - 1) * m, m));
+        // Column c of R_j is x[c·n + (j − 1)·m …][..m], of S̃′_j x[c·n + (nr + j)·m …][..m].
+        for (j, r) in out.r.iter_mut().enumerate().skip(1) {
+            for (c, col) in r.as_mut_slice().chunks_exact_mut(m).enumerate() {
+                col.copy_from_slice(&x[c * n + (j - 1) * m..][..m]);
+            }
         }
-        if roll {
-            // S̃ = (1 + q⁻¹) S̃′: S̃_j = S̃′_j + S̃′_{j−1} (0 + S̃′_j + S̃′_{j−1}, in that order).
-            for (j, c) in out.s.iter_mut().enumerate() {
-                c.fill(0.0);
-                if j < na {
-                    *c += &x.rows((nr + j) * m, m);
-                }
-                if j > 0 {
-                    *c += &x.rows((nr + j - 1) * m, m);
+        if !roll {
+            for (j, s) in out.s.iter_mut().enumerate() {
+                for (c, col) in s.as_mut_slice().chunks_exact_mut(m).enumerate() {
+                    col.copy_from_slice(&x[c * n + (nr + j) * m..][..m]);
                 }
             }
-        } else {
-            for (j, c) in out.s.iter_mut().enumerate() {
-                c.copy_from(&x.rows((nr + j) * m, m));
+        }
+        for (j, s) in out.s.iter_mut().enumerate().filter(|_| roll) {
+            for c in 0..m {
+                for i in 0..m {
+                    s[(i, c)] = {
+                        // S̃ = (1 + q⁻¹) S̃′: S̃_j = 0 + S̃′_j + S̃′_{j−1}, in that order.
+                        let mut v = 0.0;
+                        if j < na {
+                            v += xb(nr + j, i, c);
+                        }
+                        if j > 0 {
+                            v += xb(nr + j - 1, i, c);
+                        }
+                        v
+                    };
+                }
             }
         }
         out.condition = condition;
@@ -552,100 +496,6 @@ fn resize_coeffs(v: &mut Vec<DMatrix<f64>>, len: usize, m: usize) {
     while v.len() < len {
         v.push(DMatrix::zeros(m, m));
     }
-}
-
-/// y ← y + (−c)·x element by element: nalgebra's `axpy(-c, x, 1)`, the same bits.
-#[inline]
-fn axpy_neg(y: &mut [f64], c: f64, x: &[f64]) {
-    for (y, x) in y.iter_mut().zip(x) {
-        *y += -c * *x;
-    }
-}
-
-/// LU factorisation with partial pivoting in place, [`nalgebra::LU::new`]'s algorithm step for
-/// step (pivot: the first largest |a| of the column; a zero column is skipped; multipliers
-/// a·(1/pivot); updates y + (−a_ik)·l), so the factors are the same bits. `swaps[i]` is the row
-/// swapped with row i. Works on the column-major storage directly (no bounds check per
-/// element).
-fn lu_in_place(a: &mut DMatrix<f64>, swaps: &mut Vec<usize>) {
-    let n = a.nrows();
-    swaps.clear();
-    for i in 0..n {
-        let col = &a.as_slice()[i * n..(i + 1) * n];
-        let mut piv = i;
-        let mut max = col[i].abs();
-        for (r, v) in col.iter().enumerate().skip(i + 1) {
-            if v.abs() > max {
-                max = v.abs();
-                piv = r;
-            }
-        }
-        let diag = col[piv];
-        if diag == 0.0 {
-            swaps.push(i);
-            continue;
-        }
-        swaps.push(piv);
-        if piv != i {
-            a.swap_rows(i, piv);
-        }
-        let inv_diag = 1.0 / diag;
-        let data = a.as_mut_slice();
-        for v in &mut data[i * n + i + 1..(i + 1) * n] {
-            *v *= inv_diag;
-        }
-        let (left, right) = data.split_at_mut((i + 1) * n);
-        let l = &left[i * n + i + 1..];
-        for colk in right.chunks_exact_mut(n) {
-            let pk = colk[i];
-            // The Sylvester matrix is banded: most of its row's entries are zero, and
-            // y + (−0)·l = y exactly for the finite factors (the caller checks).
-            if pk != 0.0 {
-                axpy_neg(&mut colk[i + 1..], pk, l);
-            }
-        }
-    }
-}
-
-/// The inverse from [`lu_in_place`]'s factors, [`nalgebra::LU::try_inverse_to`]'s arithmetic:
-/// permuted identity, forward substitution with a unit diagonal, back substitution, column by
-/// column. False (out is garbage) when a pivot is zero.
-fn lu_inverse_to(lu: &DMatrix<f64>, swaps: &[usize], out: &mut DMatrix<f64>) -> bool {
-    let n = lu.nrows();
-    // A non-finite factor is refused here (the skipped zero terms below assume finite factors).
-    if (0..n).any(|i| lu[(i, i)] == 0.0) || lu.as_slice().iter().any(|v| !v.is_finite()) {
-        return false;
-    }
-    out.fill_with_identity();
-    for (i, &p) in swaps.iter().enumerate() {
-        if p != i {
-            out.swap_rows(i, p);
-        }
-    }
-    let lu = lu.as_slice();
-    for col in out.as_mut_slice().chunks_exact_mut(n) {
-        for i in 0..n.saturating_sub(1) {
-            let c = col[i];
-            // A column of the permuted identity is zero above its 1: skip the exact no-ops.
-            if c != 0.0 {
-                axpy_neg(&mut col[i + 1..], c, &lu[i * n + i + 1..(i + 1) * n]);
-            }
-        }
-        for i in (0..n).rev() {
-            let coeff = col[i] / lu[i * n + i];
-            col[i] = coeff;
-            axpy_neg(&mut col[..i], coeff, &lu[i * n..i * n + i]);
-        }
-    }
-    true
-}
-
-fn one_norm(m: &DMatrix<f64>) -> f64 {
-    // Column sums over the column-major storage (nalgebra's element iterator is slow here).
-    m.as_slice()
-        .chunks_exact(m.nrows().max(1))
-        .map(|c| c.iter().map(|v| v.abs()).sum::<f64>())
-        .fold(0.0, f64::max)
 }
 
 /// A full analysis of one design, for reports, the `rig design` command and the viewer.
@@ -730,6 +580,174 @@ mod tests {
 
     fn table1() -> ArxModel {
         ArxModel::from_toml_str(TABLE1, "table1").unwrap()
+    }
+
+    /// nalgebra's own LU (`A.lu().try_inverse()`, `A⁻¹ * B`) on the designer's last Sylvester
+    /// system: (X, κ₁ = ‖A‖₁‖A⁻¹‖₁), the independent reference of the solve's arithmetic.
+    fn nalgebra_solve(d: &Designer) -> Option<(DMatrix<f64>, f64)> {
+        let norm = |m: &DMatrix<f64>| {
+            m.column_iter()
+                .map(|c| c.iter().map(|v| v.abs()).sum::<f64>())
+                .fold(0.0, f64::max)
+        };
+        let inv = d.sylvester.clone().lu().try_inverse()?;
+        Some((&inv * &d.rhs, norm(&d.sylvester) * norm(&inv)))
+    }
+
+    fn bits(v: &[f64]) -> Vec<u64> {
+        v.iter().map(|x| x.to_bits()).collect()
+    }
+
+    fn coeff_bits(c: &RstCoefficients) -> (Vec<Vec<u64>>, Vec<Vec<u64>>, u64) {
+        let f = |v: &[DMatrix<f64>]| v.iter().map(|m| bits(m.as_slice())).collect();
+        (f(&c.r), f(&c.s), c.condition.to_bits())
+    }
+
+    /// θ to test the solve on: Table 1, the paper rig's identified model, and 400 seeded random
+    /// ones (Table 1 perturbed by 10⁻⁶ … 1 relative, and uniform in [−2, 2]).
+    fn test_thetas() -> Vec<DMatrix<f64>> {
+        use rand::{Rng, SeedableRng};
+        let rig =
+            ArxModel::from_toml_str(include_str!("../../assets/models/paper-rig.toml"), "rig")
+                .unwrap();
+        let t1 = table1().theta().clone();
+        let mut out = vec![t1.clone(), rig.theta().clone()];
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(23);
+        for k in 0..400 {
+            let scale = [1e-6, 1e-3, 0.1, 1.0][k % 4];
+            let base = if k % 2 == 0 { &t1 } else { rig.theta() };
+            let t = if k % 5 == 4 {
+                DMatrix::from_fn(2, 8, |_, _| rng.random_range(-2.0..2.0))
+            } else {
+                base.map(|v| v * (1.0 + scale * rng.random_range(-1.0..1.0)))
+            };
+            out.push(t);
+        }
+        out
+    }
+
+    /// The Diophantine system assembled entry by entry, as the designer did before its
+    /// layout (the reference the layout must reproduce bit for bit).
+    fn assembled(d: &Designer, theta: &DMatrix<f64>) -> (DMatrix<f64>, DMatrix<f64>) {
+        let (m, na, nb) = (d.m, d.na, d.nb);
+        let mut sylvester = DMatrix::zeros(d.sylvester.nrows(), d.sylvester.ncols());
+        let mut rhs = DMatrix::zeros(d.rhs.nrows(), d.rhs.ncols());
+        let (d, roll, nr, am_poly) = (d.spec.d, d.roll_off, d.nr(), &d.am);
+        let nc = na + nr;
+        // A_l(i, j) = theta[(i, j*na + l - 1)] for l = 1..na; A_0 = I.
+        let a = |l: usize, i: usize, j: usize| -> f64 {
+            if l == 0 {
+                if i == j { 1.0 } else { 0.0 }
+            } else if l <= na {
+                theta[(i, j * na + l - 1)]
+            } else {
+                0.0
+            }
+        };
+        // B_d,l = B_{l-(d-1)}; B_l(i, j) = theta[(i, m*na + j*nb + l - 1)] for l = 1..nb.
+        let bd0 = |l: usize, i: usize, j: usize| -> f64 {
+            if l < d {
+                0.0
+            } else {
+                let lb = l - (d - 1);
+                if lb <= nb {
+                    theta[(i, m * na + j * nb + lb - 1)]
+                } else {
+                    0.0
+                }
+            }
+        };
+        // With the roll-off, B′ = B_d (1 + q⁻¹): B′_l = B_d,l + B_d,l−1.
+        let bd = |l: usize, i: usize, j: usize| -> f64 {
+            if roll && l > 0 {
+                bd0(l, i, j) + bd0(l - 1, i, j)
+            } else {
+                bd0(l, i, j)
+            }
+        };
+        let mat = &mut sylvester;
+        mat.fill(0.0);
+        for k in 1..=nc {
+            let row0 = (k - 1) * m;
+            // Unknown R_j, j = 1..nr, multiplied by A_{k-j}.
+            for j in 1..=nr.min(k) {
+                let l = k - j;
+                if l > na {
+                    continue;
+                }
+                let col0 = (j - 1) * m;
+                for i in 0..m {
+                    for c in 0..m {
+                        mat[(row0 + i, col0 + c)] = a(l, i, c);
+                    }
+                }
+            }
+            // Unknown S_j, j = 0..ns, multiplied by B_d,{k-j}.
+            for j in 0..na {
+                if j > k {
+                    break;
+                }
+                let l = k - j;
+                let col0 = (nr + j) * m;
+                for i in 0..m {
+                    for c in 0..m {
+                        mat[(row0 + i, col0 + c)] = bd(l, i, c);
+                    }
+                }
+            }
+        }
+        // Right-hand side: A_m,k − A_k R_0 with R_0 = I.
+        let rhs_m = &mut rhs;
+        for k in 1..=nc {
+            for i in 0..m {
+                for c in 0..m {
+                    let am = am_poly.coeff(k).map_or(0.0, |x| x[(i, c)]);
+                    rhs_m[((k - 1) * m + i, c)] = am - a(k, i, c);
+                }
+            }
+        }
+        (sylvester, rhs)
+    }
+
+    #[test]
+    fn the_fixed_path_gives_the_general_paths_bits() {
+        // Every shape with a fixed-size instantiation (n = 10: d = 2; n = 12: d = 3, or d = 2
+        // with the roll-off), against the same solve with n a runtime value and against
+        // nalgebra's LU: the same bits, or the same error.
+        let mut compared = 0;
+        for (d, roll) in [(2, false), (2, true), (3, false), (1, false)] {
+            let spec = DesignSpec {
+                d,
+                ..DesignSpec::default()
+            };
+            let mut fixed = Designer::new(2, 2, 2, spec).unwrap().with_roll_off(roll);
+            let mut general = fixed.clone();
+            general.work = general.work.general();
+            let n = fixed.sylvester.nrows();
+            assert_eq!(
+                fixed.work.path != lu::Path::General,
+                n == 10 || n == 12,
+                "n = {n}"
+            );
+            for theta in test_thetas() {
+                let a = fixed.solve_theta(&theta);
+                let b = general.solve_theta(&theta);
+                let (mat, rhs) = assembled(&fixed, &theta);
+                assert_eq!(bits(fixed.sylvester.as_slice()), bits(mat.as_slice()));
+                assert_eq!(bits(fixed.rhs.as_slice()), bits(rhs.as_slice()));
+                match (&a, &b) {
+                    (Ok(a), Ok(b)) => {
+                        assert_eq!(coeff_bits(a), coeff_bits(b), "d = {d}, roll {roll}");
+                        let (x, cond) = nalgebra_solve(&fixed).expect("nalgebra inverts it");
+                        assert_eq!(bits(fixed.work.x()), bits(x.as_slice()), "{theta}");
+                        assert_eq!(a.condition.to_bits(), cond.to_bits());
+                        compared += 1;
+                    }
+                    _ => assert_eq!(a, b, "d = {d}, roll {roll}: {theta}"),
+                }
+            }
+        }
+        assert!(compared > 1500, "only {compared} solves compared");
     }
 
     #[test]
