@@ -286,7 +286,7 @@ fn one_norm(n: usize, a: &[f64]) -> f64 {
 
 /// X = A⁻¹·B (A⁻¹ n×n, B and X n×m, column-major) with nalgebra's `gemv` arithmetic per column:
 /// x_j = A⁻¹₍:,0₎ b₀ⱼ, then x_j ← A⁻¹₍:,k₎ bₖⱼ + x_j for k = 1 … n−1 (its `a·x·c + β·y` with
-/// a = β = 1, both exact).
+/// a = β = 1, both exact; `y += p` is its `p + y`, IEEE addition being commutative).
 #[inline(always)]
 fn mul_to<const N: usize>(n: usize, m: usize, inv: &[f64], rhs: &[f64], x: &mut [f64]) {
     for (xj, bj) in x.chunks_exact_mut(n).zip(rhs.chunks_exact(n)).take(m) {
@@ -312,7 +312,7 @@ fn gemv<const N: usize>(n: usize, inv: &[f64], b: &[f64], y: &mut [f64]) {
         if k > 0 {
             let bk = b[k];
             for (y, a) in y.iter_mut().zip(&inv[k * n..(k + 1) * n]) {
-                *y = *a * bk + *y;
+                *y += *a * bk;
             }
         }
     });

@@ -1,5 +1,6 @@
 //! The paper's modified least squares, eqs. (5)–(10): constant trace with a dead zone.
 
+use super::blas;
 use super::recursive::{RecursiveState, recursive_accessors};
 use super::robust::ExcitationGate;
 use super::{
@@ -173,24 +174,28 @@ impl Estimator for ConstantTraceDeadZone {
             _ => (false, 0.0),
         };
         let st = &mut self.s;
-        let e = y - st.theta.dot(psi);
+        // nalgebra's arithmetic on the storage (estimator::blas): the same bits, fewer
+        // instructions. Ψ has θ's length (the regressor's layout).
+        let psi = psi.as_slice();
+        let e = y - blas::dot(st.theta.as_slice(), psi);
         let frozen = e.abs() <= 2.0 * delta;
         let a = if frozen || gated { 0.0 } else { a_bar };
-        st.p.mul_to(psi, &mut st.ppsi);
-        let denom = 1.0 + psi.dot(&st.ppsi) + c_bar * psi.dot(psi);
+        blas::gemv(st.p.as_slice(), psi, st.ppsi.as_mut_slice());
+        let ppsi = st.ppsi.as_slice();
+        let denom = 1.0 + blas::dot(psi, ppsi) + c_bar * blas::dot(psi, psi);
         // The candidate θ(k), P(k) in the scratch, so that the update allocates nothing.
-        let (new_theta, new_p) = (&mut st.theta_new, &mut st.p_new);
-        new_theta.copy_from(&st.theta);
-        new_p.copy_from(&st.p);
+        let (new_theta, new_p) = (st.theta_new.as_mut_slice(), st.p_new.as_mut_slice());
+        new_theta.copy_from_slice(st.theta.as_slice());
+        new_p.copy_from_slice(st.p.as_slice());
         if a > 0.0 {
-            new_theta.axpy(a * e / denom, &st.ppsi, 1.0);
-            new_p.ger(-a / denom, &st.ppsi, &st.ppsi, 1.0);
+            blas::axpy(a * e / denom, ppsi, new_theta);
+            blas::ger(-a / denom, ppsi, ppsi, new_p);
         }
         let sigma = self.robust.leakage;
         if sigma > 0.0 {
             // θ(k) −= σ (θ(k−1) − θ(0))
-            new_theta.axpy(-sigma, &st.theta, 1.0);
-            new_theta.axpy(sigma, &self.theta0, 1.0);
+            blas::axpy(-sigma, st.theta.as_slice(), new_theta);
+            blas::axpy(sigma, self.theta0.as_slice(), new_theta);
         }
         let mut projected = false;
         if let Some((lo, hi)) = &self.robust.bounds {
@@ -204,16 +209,20 @@ impl Estimator for ConstantTraceDeadZone {
                 }
             }
         }
-        let tr = new_p.trace();
+        let n = new_theta.len();
+        let tr = blas::trace(new_p, n);
         let ok = e.is_finite()
             && denom.is_finite()
             && tr.is_finite()
             && tr > 0.0
             && new_theta.iter().all(|v| v.is_finite());
         if ok {
-            *new_p *= c1 / tr;
-            for i in 0..new_p.nrows() {
-                new_p[(i, i)] += c2;
+            let scale = c1 / tr;
+            for v in new_p.iter_mut() {
+                *v *= scale;
+            }
+            for i in 0..n {
+                new_p[i * n + i] += c2;
             }
         }
         st.commit(ok, e, frozen);

@@ -1,5 +1,6 @@
 //! Recursive least squares with a forgetting factor (the paper's λ = 0.995 baseline).
 
+use super::blas;
 use super::recursive::{RecursiveState, recursive_accessors};
 use super::{Estimator, EstimatorConfig, EstimatorDiagnostics, EstimatorError, check};
 use nalgebra::{DMatrix, DVector};
@@ -46,19 +47,26 @@ impl RlsForgetting {
 impl Estimator for RlsForgetting {
     fn update(&mut self, psi: &DVector<f64>, y: f64) -> EstimatorDiagnostics {
         let st = &mut self.s;
-        let e = y - st.theta.dot(psi);
-        st.p.mul_to(psi, &mut st.ppsi);
-        let denom = self.lambda + psi.dot(&st.ppsi);
+        // nalgebra's arithmetic on the storage (estimator::blas): the same bits, fewer
+        // instructions. Ψ has θ's length (the regressor's layout).
+        let psi = psi.as_slice();
+        let e = y - blas::dot(st.theta.as_slice(), psi);
+        blas::gemv(st.p.as_slice(), psi, st.ppsi.as_mut_slice());
+        let ppsi = st.ppsi.as_slice();
+        let denom = self.lambda + blas::dot(psi, ppsi);
         // In the scratch, so that the update allocates nothing.
-        st.theta_new.copy_from(&st.theta);
-        st.theta_new.axpy(e / denom, &st.ppsi, 1.0);
-        st.p_new.copy_from(&st.p);
-        st.p_new.ger(-1.0 / denom, &st.ppsi, &st.ppsi, 1.0);
-        st.p_new /= self.lambda;
+        let (new_theta, new_p) = (st.theta_new.as_mut_slice(), st.p_new.as_mut_slice());
+        new_theta.copy_from_slice(st.theta.as_slice());
+        blas::axpy(e / denom, ppsi, new_theta);
+        new_p.copy_from_slice(st.p.as_slice());
+        blas::ger(-1.0 / denom, ppsi, ppsi, new_p);
+        for v in new_p.iter_mut() {
+            *v /= self.lambda;
+        }
         let ok = e.is_finite()
             && denom.is_finite()
-            && st.theta_new.iter().all(|v| v.is_finite())
-            && st.p_new.iter().all(|v| v.is_finite());
+            && new_theta.iter().all(|v| v.is_finite())
+            && new_p.iter().all(|v| v.is_finite());
         st.commit(ok, e, false)
     }
     recursive_accessors!();
