@@ -144,6 +144,13 @@ pub trait ControlLaw: Tunable + Send {
     fn restart_estimator(&mut self) -> bool {
         false
     }
+
+    /// The supervisor's thresholds, for a law that judges its designs (the self-tuning law with
+    /// `supervisor`); a law wrapped around it (the narrow-band rejection) judges its own
+    /// additions by the same thresholds. `None`: no supervisor.
+    fn supervisor_config(&self) -> Option<&SupervisorConfig> {
+        None
+    }
 }
 
 /// No control: zero volts on every axis, always. The uncontrolled baseline of the paper's Fig. 9.

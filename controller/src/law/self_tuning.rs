@@ -751,6 +751,10 @@ impl ControlLaw for SelfTuning {
         true
     }
 
+    fn supervisor_config(&self) -> Option<&SupervisorConfig> {
+        self.config.supervisor.as_deref()
+    }
+
     fn design_report(&self) -> Option<DesignReport> {
         Some(design::analyse(
             &self.model(),

@@ -118,16 +118,22 @@ pub enum FallbackReason {
     RRoot,
     /// The prediction error's windowed RMS exceeded its bound (3).
     PredictionError,
+    /// The central controller passed, but with the tones' internal model (the Q filter of
+    /// [`crate::rejection`]) at the gains it is heading to, the loop's modulus margin was below
+    /// `modulus_margin_min`: the internal model fades out and the central controller acts alone
+    /// (4).
+    InternalModel,
 }
 
 impl FallbackReason {
-    /// The trace's numeric code: 1 modulus margin, 2 det R root, 3 prediction error (0 is no
-    /// fallback).
+    /// The trace's numeric code: 1 modulus margin, 2 det R root, 3 prediction error, 4 the
+    /// internal model's modulus margin (0 is no fallback).
     pub fn code(self) -> u8 {
         match self {
             FallbackReason::ModulusMargin => 1,
             FallbackReason::RRoot => 2,
             FallbackReason::PredictionError => 3,
+            FallbackReason::InternalModel => 4,
         }
     }
 
@@ -138,6 +144,7 @@ impl FallbackReason {
             1 => Some(FallbackReason::ModulusMargin),
             2 => Some(FallbackReason::RRoot),
             3 => Some(FallbackReason::PredictionError),
+            4 => Some(FallbackReason::InternalModel),
             _ => None,
         }
     }
@@ -148,6 +155,9 @@ impl FallbackReason {
             FallbackReason::ModulusMargin => "modulus margin below its minimum",
             FallbackReason::RRoot => "a root of det R beyond its bound",
             FallbackReason::PredictionError => "prediction error above its bound",
+            FallbackReason::InternalModel => {
+                "modulus margin with the tones' internal model below its minimum"
+            }
         }
     }
 }
@@ -390,11 +400,12 @@ mod tests {
             FallbackReason::ModulusMargin,
             FallbackReason::RRoot,
             FallbackReason::PredictionError,
+            FallbackReason::InternalModel,
         ] {
             assert_eq!(FallbackReason::from_code(r.code()), Some(r));
         }
         assert_eq!(FallbackReason::from_code(0), None);
-        assert_eq!(FallbackReason::from_code(4), None);
+        assert_eq!(FallbackReason::from_code(5), None);
     }
 
     /// A monitor on mm with ρ = 2, floor 0.05 mm and a 4-tick window.

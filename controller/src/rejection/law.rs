@@ -17,6 +17,18 @@
 //! whose tones are closer than `merge_hz` share one section, led by the output whose tracker holds
 //! the tone better (a second on end, [`LEAD_PERSIST_S`]): the other one fades out.
 //!
+//! **Supervised.** When the base law judges its designs (a self-tuning law with `supervisor`,
+//! [`crate::law::SupervisorConfig`]), the internal model is judged by the same modulus margin:
+//! every `every_ticks` ticks while a tone is wanted, the sections the law is heading to (each
+//! wanted tone at its full gain, on the current θ and the central controller in force) are
+//! designed on a copy and the loop with them analysed on the supervisor's coarse grid plus
+//! points at ±½, 1, 2 and 3 notch bandwidths around each tone (`analyse_rejection`). Below
+//! `modulus_margin_min` the internal model is refused: every section fades out with the fade
+//! time constant and the central controller, which the base's own supervisor vouches for, acts
+//! alone; the trace's `supervisor_fallback` is 1 and `supervisor_reason` 4 (when the base is not
+//! in a fallback of its own). The next judgement that passes lets the tones back in. Without a
+//! supervisor nothing is judged, as before.
+//!
 //! **With the plant estimator.** The tracker forgets in a quarter second; the constant-trace
 //! estimator's θ moves over tens of seconds, and the observer and Q follow it at each tick. With
 //! the exact model, Q leaves the central loop's poles where the pole placement put them, so the
@@ -27,13 +39,14 @@
 
 use super::observer::DisturbanceObserver;
 use super::tracker::{ToneEstimate, ToneTracker};
-use super::youla::{QSection, RejectionAnalysis, analyse_rejection, design_sweep};
+use super::youla::{QSection, RejectionAnalysis, analyse_rejection, design_sections, design_sweep};
 use super::{RejectionConfig, RejectionError, ToneSource};
 use crate::arx::{ArxModel, OutputUnit};
 use crate::design::DesignReport;
 use crate::io::{AXES, Axes, Command, Sample};
 use crate::law::{
-    ControlLaw, LawDiagnostics, Param, ParamKey, ParamValue, Tunable, TuneError, saturate,
+    ControlLaw, FallbackReason, LawDiagnostics, Param, ParamKey, ParamValue, SupervisorConfig,
+    Tunable, TuneError, saturate,
 };
 use nalgebra::DMatrix;
 
@@ -94,6 +107,18 @@ pub struct Rejecting {
     /// Ticks a merged section's tone has been clearly stronger than its leader's.
     challenge: Vec<u64>,
     design: Vec<bool>,
+    /// Section t's tone is wanted (present, not merged), whatever the supervisor says.
+    wanted: Vec<bool>,
+    /// The base law's supervisor thresholds, which judge the internal model too (module docs).
+    judge: Option<SupervisorConfig>,
+    /// The supervisor's coarse grid [Hz] (the default supervisor's without one).
+    judge_grid: Vec<f64>,
+    /// Ticks since the last judgement.
+    since_judged: u64,
+    /// The last judgement refused the internal model: every section fades out.
+    refused: bool,
+    /// The modulus margin of the last judged internal model.
+    judged_margin: Option<f64>,
     diag: LawDiagnostics,
 }
 
@@ -157,6 +182,11 @@ impl Rejecting {
             ),
         };
         let n = sections.len();
+        let judge = base
+            .supervisor_config()
+            .filter(|c| c.modulus_margin_min > 0.0)
+            .cloned();
+        let judge_grid = judge.clone().unwrap_or_default().grid(1.0 / dt_s);
         let mut law = Rejecting {
             diag: base.diagnostics().clone(),
             base,
@@ -178,6 +208,12 @@ impl Rejecting {
             last_lead: vec![0; n],
             lead_count: 0,
             design: vec![true; n],
+            wanted: sections.iter().map(|s| s.gain > 0.0).collect(),
+            judge,
+            judge_grid,
+            since_judged: 0,
+            refused: false,
+            judged_margin: None,
             sections,
             config,
         };
@@ -272,7 +308,12 @@ impl Rejecting {
             }
             self.merged[t] = merged;
             let want = e.present && !merged;
-            self.target[t] = if want { self.config.depth_gain() } else { 0.0 };
+            self.wanted[t] = want;
+            self.target[t] = if want && !self.refused {
+                self.config.depth_gain()
+            } else {
+                0.0
+            };
             let s = &mut self.sections[t];
             if want || s.gain < 1e-3 {
                 // Follow the tracker while the tone is there, or while the section does nothing.
@@ -296,6 +337,64 @@ impl Rejecting {
                 0
             };
         }
+    }
+
+    /// The supervisor's judgement of the internal model (module docs, **Supervised**): due every
+    /// `every_ticks` ticks while some tone is wanted; the refusal lapses when no tone is.
+    fn supervise(&mut self) {
+        let Some(every) = self.judge.as_ref().map(|c| c.every_ticks) else {
+            return;
+        };
+        if !self.wanted.iter().any(|w| *w) {
+            self.refused = false;
+            self.since_judged = every;
+            return;
+        }
+        if self.since_judged < every {
+            self.since_judged += 1;
+            return;
+        }
+        self.since_judged = 1;
+        let min = self.judge.as_ref().map_or(0.0, |c| c.modulus_margin_min);
+        let margin = self.candidate_margin();
+        self.judged_margin = margin;
+        self.refused = margin.is_none_or(|dm| dm < min);
+    }
+
+    /// The modulus margin of the loop with the sections the law is heading to: each wanted tone
+    /// at its full gain, designed on a copy for the current θ around the central controller in
+    /// force. `None` when that design or its analysis fails (which refuses it).
+    fn candidate_margin(&self) -> Option<f64> {
+        let rst = self.base.design_report()?.rst;
+        let model = ArxModel::new(
+            self.m,
+            self.na,
+            self.nb,
+            self.theta.clone(),
+            OutputUnit::Mm,
+            1.0 / self.dt_s,
+        )
+        .ok()?;
+        let mut cand = self.sections.clone();
+        for (s, want) in cand.iter_mut().zip(&self.wanted) {
+            s.gain = if *want { self.config.depth_gain() } else { 0.0 };
+        }
+        design_sections(&mut cand, &model, self.d, self.dt_s).ok()?;
+        let bw = self.config.notch_bandwidth_hz;
+        let nyquist = 0.5 / self.dt_s;
+        let mut grid = self.judge_grid.clone();
+        for s in cand.iter().filter(|s| s.gain > 0.0) {
+            for k in [-3.0, -2.0, -1.0, -0.5, 0.5, 1.0, 2.0, 3.0] {
+                let f = s.f_hz + k * bw;
+                if f > 0.0 && f < nyquist {
+                    grid.push(f);
+                }
+            }
+        }
+        grid.sort_by(f64::total_cmp);
+        analyse_rejection(&model, &rst, self.d, &cand, &grid)
+            .ok()
+            .map(|a| a.modulus_margin)
     }
 
     fn report(&self, est: [ToneEstimate; AXES], w: Axes, u_q: Axes) -> RejectionDiagnostics {
@@ -335,8 +434,20 @@ impl ControlLaw for Rejecting {
                 est[i] = tr.update(w[i]);
             }
         }
+        self.supervise();
         if !self.trackers.is_empty() {
             self.follow(&est);
+        } else if self.judge.is_some() {
+            // Known tones: wanted throughout; a refusal fades them out, a pass brings them back.
+            let fade = (self.dt_s / self.config.fade_time_s).min(1.0);
+            let target = if self.refused {
+                0.0
+            } else {
+                self.config.depth_gain()
+            };
+            for s in &mut self.sections {
+                s.gain += (target - s.gain) * fade;
+            }
         }
         if self.sections.iter().all(|s| s.gain < GAIN_OFF) {
             // No tone in the model: with every gain g_t = 0 the interpolation's fixed point is
@@ -379,6 +490,14 @@ impl ControlLaw for Rejecting {
         self.diag.unsaturated_v = raw;
         self.diag.saturated = sat;
         self.diag.rejection = Some(self.report(est, wv, u_q));
+        if self.refused
+            && let Some(ds) = self.diag.design.as_mut()
+            && !ds.supervisor_fallback
+        {
+            ds.supervisor_fallback = true;
+            ds.supervisor_reason = Some(FallbackReason::InternalModel);
+            ds.modulus_margin = self.judged_margin;
+        }
         Command { volts: u }
     }
 
@@ -398,8 +517,17 @@ impl ControlLaw for Rejecting {
         self.merged.fill(false);
         self.leader.fill(0);
         self.challenge.fill(0);
+        self.refused = false;
+        self.judged_margin = None;
+        self.since_judged = 0;
         self.sync_theta();
-        if !self.trackers.is_empty() {
+        if self.trackers.is_empty() {
+            // Known tones start in, as at construction (a refusal may have faded them).
+            let g = self.config.depth_gain();
+            for s in &mut self.sections {
+                s.gain = g;
+            }
+        } else {
             for s in &mut self.sections {
                 s.gain = 0.0;
                 s.q0.fill(0.0);
@@ -549,6 +677,93 @@ mod tests {
             let a = amplitude(&y[tail..], i);
             assert!(a0 > 1e-3, "the central loop leaves the tone: {a0}");
             assert!(a < 1e-6 * a0.max(1.0), "output {i}: {a} mm left of {a0} mm");
+        }
+    }
+
+    /// A self-tuning law on `rig()` that never adapts (a dead zone of 1 m: θ stays θ(0)), with
+    /// scenario 01's central design (ωn 100 rad/s, roll-off) and a supervisor refusing a modulus
+    /// margin below `min`, with the known tones of `tones_hz` around it.
+    fn supervised(min: f64, tones_hz: Vec<f64>) -> Rejecting {
+        Rejecting::new(
+            Box::new(supervised_base(min)),
+            RejectionConfig::fixed(tones_hz),
+            (2, 2, 2),
+            2,
+            0.0025,
+            1000.0,
+            9.0,
+        )
+        .unwrap()
+    }
+
+    /// [`supervised`]'s central law alone.
+    fn supervised_base(min: f64) -> crate::law::SelfTuning {
+        use crate::estimator::EstimatorConfig;
+        use crate::law::{SelfTuning, SelfTuningConfig};
+        let mut cfg = SelfTuningConfig {
+            roll_off: true,
+            supervisor: Some(Box::new(SupervisorConfig {
+                modulus_margin_min: min,
+                ..Default::default()
+            })),
+            ..Default::default()
+        };
+        if let EstimatorConfig::ConstantTraceDeadZone { delta, .. } = &mut cfg.estimator {
+            *delta = 1e3;
+        }
+        for p in &mut cfg.design.poles {
+            p.wn_rad_per_s = 100.0;
+        }
+        SelfTuning::new(rig(), cfg).unwrap()
+    }
+
+    #[test]
+    fn the_supervisor_refuses_an_internal_model_that_costs_its_modulus_margin() {
+        let tones_hz = vec![6.0, 7.5];
+        // Independent figures: the central controller's modulus margin on the supervisor's own
+        // grid (its `judge`), and the loop's with the converged internal model (the analysis of
+        // a law with no supervisor).
+        let free = supervised(0.0, tones_hz.clone());
+        assert!(free.judge.is_none(), "a margin of 0 judges nothing");
+        let rst = free.base().design_report().unwrap().rst;
+        let grid = SupervisorConfig::default().grid(400.0);
+        let central = SupervisorConfig::default()
+            .judge(&rig(), &rst, 2, &grid)
+            .modulus_margin;
+        let with_q = free.candidate_margin().unwrap();
+        assert!(
+            with_q < central - 0.01,
+            "premise: the internal model lowers ΔM ({with_q:.3} against {central:.3})"
+        );
+        eprintln!("ΔM: central {central:.4}, with the internal model at 6 and 7.5 Hz {with_q:.4}");
+        let y_plain = closed_loop(&mut supervised_base(0.0), tones(6.0, 7.5), 6.0);
+        let tail = y_plain.len() - 400;
+        // A minimum between the two: the central controller passes, the internal model does not.
+        let mut refused = supervised(0.5 * (with_q + central), tones_hz.clone());
+        let y = closed_loop(&mut refused, tones(6.0, 7.5), 6.0);
+        let d = refused.diagnostics();
+        let ds = d.design.clone().unwrap();
+        assert!(ds.supervisor_fallback);
+        assert_eq!(ds.supervisor_reason, Some(FallbackReason::InternalModel));
+        assert!((ds.modulus_margin.unwrap() - with_q).abs() < 1e-9);
+        let r = d.rejection.unwrap();
+        assert!(r.gain.iter().all(|g| *g < 1e-6), "faded out: {:?}", r.gain);
+        for i in 0..2 {
+            let (a0, a) = (amplitude(&y_plain[tail..], i), amplitude(&y[tail..], i));
+            assert!(
+                (a / a0 - 1.0).abs() < 0.01,
+                "output {i}: the central loop alone, {a} mm against {a0} mm"
+            );
+        }
+        // A minimum under both: the tones are rejected and nothing is flagged.
+        let mut accepted = supervised(with_q - 0.05, tones_hz);
+        let y = closed_loop(&mut accepted, tones(6.0, 7.5), 6.0);
+        let d = accepted.diagnostics();
+        assert!(!d.design.clone().unwrap().supervisor_fallback);
+        assert!(d.rejection.unwrap().gain.iter().all(|g| *g == 1.0));
+        for i in 0..2 {
+            let (a0, a) = (amplitude(&y_plain[tail..], i), amplitude(&y[tail..], i));
+            assert!(a < 1e-3 * a0, "output {i}: {a} mm left of {a0} mm");
         }
     }
 

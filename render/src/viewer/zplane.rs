@@ -191,6 +191,13 @@ impl ZPlanePanel {
                          window predicts within the bound again"
                             .to_string(),
                     ),
+                    FallbackReason::InternalModel => (
+                        "SUPERVISOR: internal model faded out",
+                        format!(
+                            "with the tones' internal model the loop's modulus margin would be                              {}, below its minimum: the Q sections fade out and the central                              controller acts alone until a judgement passes",
+                            fig(d.modulus_margin)
+                        ),
+                    ),
                     _ => (
                         "SUPERVISOR: last good controller",
                         format!(

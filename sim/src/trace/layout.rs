@@ -438,7 +438,9 @@ impl TraceLayout {
                 "1",
                 "code: why supervisor_fallback is 1: 0 none, 1 modulus margin below \
                  modulus_margin_min, 2 a root of det R beyond max_r_root, 3 the prediction error's \
-                 windowed RMS above its bound (controller::law::FallbackReason)",
+                 windowed RMS above its bound, 4 the modulus margin with the tones' internal model \
+                 below modulus_margin_min (the internal model fades out; \
+                 controller::law::FallbackReason)",
                 AFTER_STEP,
                 Design,
                 |r, _| {
