@@ -361,12 +361,9 @@ impl Rejecting {
         self.refused = margin.is_none_or(|dm| dm < min);
     }
 
-    /// The modulus margin of the loop with the sections the law is heading to: each wanted tone
-    /// at its full gain, designed on a copy for the current θ around the central controller in
-    /// force. `None` when that design or its analysis fails (which refuses it).
-    fn candidate_margin(&self) -> Option<f64> {
-        let rst = self.base.design_report()?.rst;
-        let model = ArxModel::new(
+    /// The current θ as a model (mm, the law's rate).
+    fn model(&self) -> Result<ArxModel, crate::arx::ModelError> {
+        ArxModel::new(
             self.m,
             self.na,
             self.nb,
@@ -374,7 +371,14 @@ impl Rejecting {
             OutputUnit::Mm,
             1.0 / self.dt_s,
         )
-        .ok()?;
+    }
+
+    /// The modulus margin of the loop with the sections the law is heading to: each wanted tone
+    /// at its full gain, designed on a copy for the current θ around the central controller in
+    /// force. `None` when that design or its analysis fails (which refuses it).
+    fn candidate_margin(&self) -> Option<f64> {
+        let rst = self.base.design_report()?.rst;
+        let model = self.model().ok()?;
         let mut cand = self.sections.clone();
         for (s, want) in cand.iter_mut().zip(&self.wanted) {
             s.gain = if *want { self.config.depth_gain() } else { 0.0 };
@@ -549,15 +553,7 @@ impl ControlLaw for Rejecting {
         f_hz: &[f64],
     ) -> Option<Result<RejectionAnalysis, RejectionError>> {
         let rst = self.base.design_report()?.rst;
-        let model = ArxModel::new(
-            self.m,
-            self.na,
-            self.nb,
-            self.theta.clone(),
-            OutputUnit::Mm,
-            1.0 / self.dt_s,
-        );
-        let model = match model {
+        let model = match self.model() {
             Ok(m) => m,
             Err(e) => return Some(Err(RejectionError::Shape(e.to_string()))),
         };
