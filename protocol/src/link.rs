@@ -208,6 +208,48 @@ impl Histogram {
         self.max_us
     }
 
+    /// Values above `us` [µs] (exact at the fine bins' 1 µs; above 2048 µs to the 64 µs bin,
+    /// a bin counted whole when its lower edge is above `us`).
+    pub fn count_above_us(&self, us: u64) -> u64 {
+        let mut n = 0u64;
+        self.for_each_bin(|lo, _, c| {
+            if lo > us {
+                n += c;
+            }
+        });
+        n
+    }
+
+    /// Calls `f(lo_us, hi_us, count)` for every non-empty bin, in order: values `lo_us ≤ v <
+    /// hi_us` (the overflow bin has `hi_us` = the maximum + 1).
+    pub fn for_each_bin(&self, mut f: impl FnMut(u64, u64, u64)) {
+        for (i, &c) in self.fine.iter().enumerate() {
+            if c > 0 {
+                f(i as u64, i as u64 + 1, u64::from(c));
+            }
+        }
+        for (i, &c) in self.coarse.iter().enumerate() {
+            if c > 0 {
+                let lo = FINE_US + i as u64 * COARSE_STEP_US;
+                f(lo, lo + COARSE_STEP_US, u64::from(c));
+            }
+        }
+        if self.overflow > 0 {
+            f(COARSE_END_US, self.max_us + 1, self.overflow);
+        }
+    }
+
+    /// Empties it (no allocation: the bins are zeroed in place).
+    pub fn clear(&mut self) {
+        self.fine.fill(0);
+        self.coarse.fill(0);
+        self.overflow = 0;
+        self.count = 0;
+        self.sum_us = 0.0;
+        self.sum_sq_us = 0.0;
+        self.max_us = 0;
+    }
+
     /// Median, p99 and max [µs].
     pub fn summary(&self) -> LatencySummary {
         LatencySummary {
@@ -439,6 +481,46 @@ mod tests {
         assert_eq!(h.quantile_us(1.0), 1_000_000);
         assert_eq!(h.summary().max_us, 1_000_000);
         assert!((Histogram::default().mean_us()).abs() < 1e-12);
+    }
+
+    /// The bins a histogram reports hold every value once, each inside its bin's edges, and
+    /// the count above a threshold matches the values themselves.
+    #[test]
+    fn histogram_bins_cover_every_value_and_count_above_a_threshold() {
+        let values = [
+            0u64, 3, 3, 2047, 2048, 2111, 2112, 2600, 9_999, 65_535, 65_536, 200_000,
+        ];
+        let mut h = Histogram::default();
+        for v in values {
+            h.record(v);
+        }
+        let mut bins = [(0u64, 0u64, 0u64); 16];
+        let mut n = 0;
+        h.for_each_bin(|lo, hi, c| {
+            bins[n] = (lo, hi, c);
+            n += 1;
+        });
+        let bins = &bins[..n];
+        assert_eq!(bins.iter().map(|b| b.2).sum::<u64>(), values.len() as u64);
+        for v in values {
+            let holding: u64 = bins
+                .iter()
+                .filter(|(lo, hi, _)| *lo <= v && v < *hi)
+                .map(|b| b.2)
+                .sum();
+            assert!(holding >= 1, "{v} in a bin: {bins:?}");
+        }
+        assert!(
+            bins.windows(2).all(|w| w[0].1 <= w[1].0),
+            "in order: {bins:?}"
+        );
+        assert_eq!(bins[1], (3, 4, 2));
+        // Above the 2.5 ms tick: 2600 (its 64 µs bin starts at 2560), 9999, and the rest.
+        assert_eq!(h.count_above_us(2500), 5);
+        assert_eq!(h.count_above_us(0), values.len() as u64 - 1);
+        h.clear();
+        assert_eq!((h.count(), h.max_us(), h.count_above_us(0)), (0, 0, 0));
+        assert_eq!(h, Histogram::default());
     }
 
     #[test]

@@ -39,6 +39,28 @@ pub fn serial_config(s: &sim::scenario::SerialSection) -> controller::bridge::Se
     }
 }
 
+/// The environment variable of the late-host hook ([`controller::bridge::AnswerDelay`]).
+pub const ANSWER_DELAY_ENV: &str = "RIG_DEBUG_ANSWER_DELAY";
+
+/// The late-host hook from [`ANSWER_DELAY_ENV`] (`AFTER:MS[:COUNT]`), if set; announced on
+/// stderr, since it makes the run late on purpose.
+fn answer_delay_from_env() -> anyhow::Result<Option<controller::bridge::AnswerDelay>> {
+    let Some(v) = std::env::var_os(ANSWER_DELAY_ENV) else {
+        return Ok(None);
+    };
+    let text = v.to_string_lossy();
+    let d = controller::bridge::AnswerDelay::parse(&text)
+        .map_err(|e| anyhow::anyhow!("{ANSWER_DELAY_ENV}: {e}"))?;
+    eprintln!(
+        "note: {ANSWER_DELAY_ENV}={text}: the host delays {} answer(s) by {:.1} ms on purpose, \
+         after {} answers (a test hook)",
+        d.answers,
+        d.delay_s * 1e3,
+        d.after_answers
+    );
+    Ok(Some(d))
+}
+
 /// Opens the rig of a `[serial]` section: handshake, a look at the rig's fault, and ARM deferred
 /// to the loop's first exchange ([`SerialRig::arm_at_next_exchange`]): the loop arms the rig on
 /// its own thread immediately before its first tick, so building the law, the twin, the recorder
@@ -55,6 +77,7 @@ pub fn connect_rig(
     use controller::bridge::{BridgeError, SerialRig, SessionError};
     let mut cfg = serial_config(s);
     cfg.arm_on_connect = false;
+    cfg.answer_delay = answer_delay_from_env()?;
     let hint = |e: BridgeError| -> anyhow::Error {
         let latched = matches!(
             e.session(),

@@ -35,4 +35,4 @@ pub use rig_side::{ArmState, RigConfig, RigSide, TickOutput, fault};
 #[cfg(all(feature = "serial", unix))]
 pub use emulator::{EmulatorConfig, EmulatorStatus, LinkFaults, PtyEmulator};
 #[cfg(feature = "serial")]
-pub use serial::{BridgeError, EstopHandle, SerialConfig, SerialRig};
+pub use serial::{AnswerDelay, BridgeError, EstopHandle, SerialConfig, SerialRig};

@@ -97,6 +97,76 @@ pub struct SerialConfig {
     /// What the armed rig does with a missed command (sent in ARM): hold the last voltages, or
     /// decay them to 0 V over the watchdog's ticks. Default [`MissPolicy::Hold`].
     pub miss_policy: MissPolicy,
+    /// A test and debug hook: make the host late on purpose ([`AnswerDelay`]). Default `None`.
+    pub answer_delay: Option<AnswerDelay>,
+}
+
+/// The host made late on purpose, for tests of the late-host path (and to see, on a real rig,
+/// what a stall of a given length costs): the loop thread sleeps `delay_s` inside
+/// [`RigIo::submit`], between the law's command and its CMD on the wire, for `answers`
+/// consecutive answers from the `after_answers`-th on (counted from the loop's first
+/// `submit`). The host's own clock measures the sleep like any other lateness: it is in
+/// `host_answer_s`, counts in `host_late_ticks` over the 2 ms budget, and the rig misses the
+/// commands it stands for. `rig run` and `rig view --port` read it from
+/// `RIG_DEBUG_ANSWER_DELAY=AFTER:MS[:COUNT]`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AnswerDelay {
+    /// Answers before the first delayed one.
+    pub after_answers: u64,
+    /// Each delayed answer's extra wait [s].
+    pub delay_s: f64,
+    /// Consecutive answers delayed (at least 1).
+    pub answers: u64,
+}
+
+impl AnswerDelay {
+    /// Reads `AFTER:MS[:COUNT]` (`600:30` delays the 601st answer by 30 ms; `600:5:4` the
+    /// 601st to the 604th by 5 ms each). The error names the part that is wrong.
+    pub fn parse(text: &str) -> Result<Self, String> {
+        let parts: Vec<&str> = text.trim().split(':').collect();
+        if !(2..=3).contains(&parts.len()) {
+            return Err(format!(
+                "`{text}`: expected AFTER:MS or AFTER:MS:COUNT (answers before the first \
+                 delayed one, the delay in ms, how many answers)"
+            ));
+        }
+        let after_answers = parts[0]
+            .trim()
+            .parse::<u64>()
+            .map_err(|e| format!("`{text}`: AFTER `{}` is not a whole number: {e}", parts[0]))?;
+        let ms = parts[1]
+            .trim()
+            .parse::<f64>()
+            .map_err(|e| format!("`{text}`: MS `{}` is not a number: {e}", parts[1]))?;
+        if !(ms.is_finite() && ms > 0.0 && ms <= 1000.0) {
+            return Err(format!("`{text}`: MS {ms} is outside 0 < MS ≤ 1000"));
+        }
+        let answers = match parts.get(2) {
+            None => 1,
+            Some(c) => match c.trim().parse::<u64>() {
+                Ok(n) if (1..=100_000).contains(&n) => n,
+                _ => {
+                    return Err(format!(
+                        "`{text}`: COUNT `{c}` is not a whole number from 1 to 100000"
+                    ));
+                }
+            },
+        };
+        Ok(AnswerDelay {
+            after_answers,
+            delay_s: ms * 1e-3,
+            answers,
+        })
+    }
+
+    /// The wait before answer number `n` (0 for the first): `delay_s` inside the window, else 0.
+    pub fn wait_s(&self, n: u64) -> f64 {
+        if n >= self.after_answers && n - self.after_answers < self.answers {
+            self.delay_s
+        } else {
+            0.0
+        }
+    }
 }
 
 impl Default for SerialConfig {
@@ -115,6 +185,7 @@ impl Default for SerialConfig {
             encoder_sign: [1, 1],
             encoder_offset_counts: [0, 0],
             miss_policy: MissPolicy::Hold,
+            answer_delay: None,
         }
     }
 }
@@ -254,6 +325,8 @@ pub struct SerialRig {
     /// The host's answer time to the sample the loop took last [µs], once answered
     /// ([`crate::io::LinkInfo::answer_us`]).
     answered_us: Option<u32>,
+    /// Calls of [`RigIo::submit`] so far (the [`AnswerDelay`] hook counts them).
+    submits: u64,
     buf: Box<[u8; 4096]>,
 }
 
@@ -280,6 +353,7 @@ impl SerialRig {
             last_error: None,
             arm_pending: false,
             answered_us: None,
+            submits: 0,
             buf: Box::new([0; 4096]),
         }
     }
@@ -835,6 +909,13 @@ impl RigIo for SerialRig {
     /// Answers the sample the loop took last, at once (the next exchange then sends nothing for
     /// it): the recorder and the viewer's work come after the CMD is on the wire.
     fn submit(&mut self, command: &Command) -> Result<(), RigIoError> {
+        if let Some(d) = self.cfg.answer_delay {
+            let wait_s = d.wait_s(self.submits);
+            if wait_s > 0.0 {
+                std::thread::sleep(secs(wait_s));
+            }
+        }
+        self.submits += 1;
         let now = self.now_us();
         if self.session.answer(now, command.volts) {
             self.answered_us = Some(self.session.stats().last.answer_us);
@@ -960,4 +1041,32 @@ fn secs(s: f64) -> Duration {
 
 fn us(s: f64) -> u64 {
     secs(s).as_micros() as u64
+}
+
+#[cfg(test)]
+mod tests {
+    use super::AnswerDelay;
+
+    #[test]
+    fn an_answer_delay_reads_after_ms_and_count_and_names_what_is_wrong() {
+        let d = AnswerDelay::parse("600:5:4").expect("valid");
+        assert_eq!((d.after_answers, d.answers), (600, 4));
+        assert!((d.delay_s - 0.005).abs() < 1e-12);
+        assert_eq!(d.wait_s(599), 0.0);
+        assert_eq!(d.wait_s(600), 0.005);
+        assert_eq!(d.wait_s(603), 0.005);
+        assert_eq!(d.wait_s(604), 0.0);
+        assert_eq!(AnswerDelay::parse(" 10:30 ").map(|d| d.answers), Ok(1));
+        for (bad, names) in [
+            ("600", "expected AFTER:MS"),
+            ("x:5", "AFTER `x`"),
+            ("1:-5", "MS -5"),
+            ("1:abc", "MS `abc`"),
+            ("1:5:0", "COUNT `0`"),
+            ("1:5:2:3", "expected AFTER:MS"),
+        ] {
+            let e = AnswerDelay::parse(bad).expect_err(bad);
+            assert!(e.contains(names), "{bad}: {e}");
+        }
+    }
 }

@@ -64,6 +64,9 @@ pub enum LoopCommand {
     },
     /// Switch to another law (or the same kind from scratch): the law is rebuilt from the section.
     SetLaw(LawSection),
+    /// Start the Timing panel's window over (its histograms and counters since now); the run's
+    /// go on.
+    ResetTimingWindow,
     /// Replace the reference of one mass [m]; it continues at the current tick.
     SetReference {
         /// 0 = M1, 1 = M2.

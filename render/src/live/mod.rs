@@ -19,6 +19,7 @@ pub mod replay;
 pub mod runner;
 pub mod snapshot;
 pub mod source;
+pub mod timing;
 pub mod tuning;
 
 pub use channels::ViewerStores;

@@ -59,6 +59,10 @@ pub struct Replay {
     pub has_estimator: bool,
     /// The trace has a pole-placement design (condition numbers).
     pub has_design: bool,
+    /// The Timing panel's histograms of the trace's `law_compute_s`, `host_answer_s` and
+    /// `rtt_s` (the last two in a rig's trace), with the counters of its last sample row and
+    /// the rig's watchdog from the `metrics.json` beside it. `None` without `law_compute_s`.
+    pub timing: Option<std::sync::Arc<super::timing::TimingView>>,
     t_s: Vec<f64>,
     theta: Vec<Vec<f64>>,
     model0: Option<ArxModel>,
@@ -80,6 +84,37 @@ struct PoseColumns {
     /// The shadow twin's positions (traces from a physical rig), empty otherwise.
     twin_m: [Vec<f64>; AXES],
     pinion_radius_m: [f64; AXES],
+}
+
+/// The Timing panel's view of a trace ([`Replay::timing`]).
+fn timing_of(r: &TraceReader, path: &Path) -> Option<super::timing::TimingView> {
+    let compute = r.column("law_compute_s")?;
+    let rtt = r.column("rtt_s");
+    // The counters of the last row that has them (an end row has no sample).
+    let last = |name: &str| -> u64 {
+        r.column(name)
+            .and_then(|c| c.iter().rev().find(|v| v.is_finite()).copied())
+            .map_or(0, |v| v.max(0.0) as u64)
+    };
+    let counters = rtt.map(|_| super::timing::DeadlineCounters {
+        host_late_ticks: last("host_late_ticks"),
+        rig_missed_cmds: last("rig_missed_cmds"),
+        rig_late_ticks: last("rig_late_ticks"),
+    });
+    // `rig run` writes the rig's watchdog into metrics.json beside the trace.
+    let watchdog_us = std::fs::read_to_string(path.with_file_name("metrics.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .and_then(|m| m["link"]["watchdog_ms"].as_f64())
+        .filter(|w| w.is_finite() && *w > 0.0)
+        .map(|w| (w * 1e3).round() as u64);
+    Some(super::timing::TimingView::from_columns(
+        compute,
+        r.column("host_answer_s"),
+        rtt,
+        counters,
+        watchdog_us,
+    ))
 }
 
 fn col(r: &TraceReader, name: &str) -> Vec<f64> {
@@ -282,6 +317,7 @@ impl Replay {
             .iter()
             .any(|n| r.column(n).is_some_and(any));
         let has_design = any(cond.as_slice());
+        let timing = timing_of(&r, path).map(std::sync::Arc::new);
         Ok(Replay {
             path: path.to_path_buf(),
             stores,
@@ -292,6 +328,7 @@ impl Replay {
             has_theta,
             has_estimator,
             has_design,
+            timing,
             t_s,
             theta,
             model0,

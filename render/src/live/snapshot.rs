@@ -275,4 +275,7 @@ pub struct LiveSnapshot {
     pub rejection: Option<super::rejection::RejectionView>,
     /// The design in force analysed with the tones' model (laws with `[law.rejection]` only).
     pub rejection_curve: Option<Arc<super::rejection::RejectionCurve>>,
+    /// The Timing panel's histograms (the law's compute; with a rig, the host's answer and the
+    /// round trip), rebuilt once per timing window (2 Hz); `None` before the first window.
+    pub timing_view: Option<Arc<super::timing::TimingView>>,
 }

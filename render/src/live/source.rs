@@ -2,6 +2,7 @@
 //! [`Source`], so the serial rig plugs in here without touching the loop, the stores or the UI.
 
 use super::snapshot::LinkStatus;
+use super::timing::DeadlineCounters;
 use crate::rig::RigPose;
 use controller::io::{
     AXES, Axes, Command, LinkInfo, LinkState, RigIo, RigIoError, Sample, TrueState,
@@ -230,6 +231,22 @@ impl Source {
                 "the rig's wheel drives are not commanded over the bridge; switch them on the rig"
                     .into(),
             )),
+        }
+    }
+
+    /// The deadline counters now (a physical rig: the host's `host_late_ticks`, the rig's
+    /// `rig_missed_cmds` and `rig_late_ticks` of its last sample; zero for a simulated plant).
+    pub fn deadline_counters(&self) -> DeadlineCounters {
+        match self {
+            Source::Sim(_) => DeadlineCounters::default(),
+            Source::Serial(s) => {
+                let status = s.last.map(|x| x.status).unwrap_or_default();
+                DeadlineCounters {
+                    host_late_ticks: s.mirror.link().map_or(0, |l| l.host_late_ticks),
+                    rig_missed_cmds: u64::from(status.missed_cmds),
+                    rig_late_ticks: u64::from(status.late_ticks),
+                }
+            }
         }
     }
 

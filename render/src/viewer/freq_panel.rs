@@ -532,7 +532,7 @@ fn hz_label(f: f64) -> String {
 }
 
 /// Grid marks on a log10 axis: every decade (thick, labelled), and 2…9 times each decade (thin).
-fn log_decades(input: GridInput) -> Vec<GridMark> {
+pub(crate) fn log_decades(input: GridInput) -> Vec<GridMark> {
     let (lo, hi) = input.bounds;
     if !(lo.is_finite() && hi.is_finite() && hi > lo) {
         return Vec::new();

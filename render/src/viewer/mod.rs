@@ -33,6 +33,7 @@ mod screen_tests;
 pub mod scrubber;
 pub mod status;
 pub mod throttle;
+pub mod timing_panel;
 pub mod traces;
 pub mod tuning;
 pub mod window;
@@ -243,6 +244,10 @@ pub struct ViewerApp {
     /// In a short left column, the tab shown: 0 rig, 1 z-plane, 2 frequency (the default).
     left_tab: usize,
     show_tuning: bool,
+    /// The Timing panel (View ▸ Timing) is open.
+    show_timing_panel: bool,
+    /// The Timing panel's state.
+    timing_panel: timing_panel::TimingPanel,
     ui_ms: f64,
     /// Frames drawn (wall clock between `ui` calls).
     frames: FrameStats,
@@ -340,6 +345,8 @@ impl ViewerApp {
             show_freq: settings.show_freq,
             left_tab: 2,
             show_tuning: settings.show_tuning,
+            show_timing_panel: false,
+            timing_panel: timing_panel::TimingPanel::default(),
             ui_ms: 0.0,
             frames: FrameStats::default(),
             throttle: Throttle::default(),
@@ -658,6 +665,11 @@ impl ViewerApp {
                 if matches!(self.mode, Mode::Live(_)) {
                     ui.checkbox(&mut self.show_tuning, "Tuning");
                 }
+                ui.checkbox(&mut self.show_timing_panel, "Timing")
+                    .on_hover_text(
+                        "Histograms of the law's compute, the host's answer and the round trip, \
+                     with the period and the watchdog, median, p99, max and deadline misses",
+                    );
                 ui.separator();
                 if ui
                     .button("Default layout")
@@ -741,6 +753,9 @@ impl ViewerApp {
                 .show(ui, |ui| self.left_ui(ui));
         }
         egui::CentralPanel::default().show(ui, |ui| self.traces.ui(ui));
+        if self.show_timing_panel {
+            self.timing_window_ui(ui.ctx());
+        }
         for (m, error) in self.traces.take_messages() {
             self.status.push(m, error);
         }
@@ -774,6 +789,33 @@ impl ViewerApp {
             };
             self.status.ui_ms = Some(self.ui_ms);
         }
+    }
+
+    /// The Timing panel's window: the loop's histograms (live) or the trace's (replay).
+    fn timing_window_ui(&mut self, ctx: &egui::Context) {
+        let simulated = !matches!(self.snapshot.link, LinkStatus::Serial { .. });
+        let (view, simulated) = match &self.mode {
+            Mode::Live(_) => (self.snapshot.timing_view.clone(), simulated),
+            Mode::Replay(r) => (
+                r.replay.timing.clone(),
+                r.replay.timing.as_ref().is_none_or(|t| t.rtt.is_none()),
+            ),
+        };
+        let cmd = timing_panel::window_ui(
+            ctx,
+            &mut self.show_timing_panel,
+            &mut self.timing_panel,
+            view.as_deref(),
+            simulated,
+        );
+        if let (Some(c), Mode::Live(l)) = (cmd, &self.mode) {
+            l.handle.commands().send(c);
+        }
+    }
+
+    /// Opens or closes the Timing panel (View ▸ Timing).
+    pub fn set_show_timing_panel(&mut self, on: bool) {
+        self.show_timing_panel = on;
     }
 
     /// The left column: the rig on top, the z-plane and the frequency panel stacked below it

@@ -372,6 +372,160 @@ fn the_port_viewer_against_the_emulator_keeps_the_link_and_every_plots_scale() {
     drop(emu);
 }
 
+/// The numbers of the painted labels `NAME N µs` (the Timing panel's figures), top to bottom.
+fn painted_figures(texts: &[(egui::Rect, String)], name: &str) -> Vec<(f32, u64)> {
+    let mut v: Vec<(f32, u64)> = texts
+        .iter()
+        .filter_map(|(r, t)| {
+            let n = t
+                .strip_prefix(name)?
+                .strip_suffix(" µs")?
+                .trim()
+                .parse()
+                .ok()?;
+            Some((r.center().y, n))
+        })
+        .collect();
+    v.sort_by(|a, b| a.0.total_cmp(&b.0));
+    v
+}
+
+/// Issue 24: View ▸ Timing against the emulated rig over a pty, the host made late on purpose
+/// once (one answer delayed 6 ms, 1.5 s in: [`controller::bridge::AnswerDelay`]). The panel
+/// paints three histograms (law, host answer, round trip), each with its median, p99 and max
+/// as numbers in that order, the period and the watchdog, and the deadline counters; the host
+/// answer's "over 2.5 ms" and `host_late_ticks` count the late answer, and the round trip's
+/// `rig_missed_cmds` the commands the rig missed meanwhile (a machine stall can only add to
+/// them; a run the machine stopped before the delay is reset and the late figures are not
+/// asserted, only painted).
+#[test]
+fn the_timing_panel_against_the_emulator_paints_three_histograms_and_the_late_host() {
+    use controller::bridge::{AnswerDelay, EmulatorConfig, PtyEmulator, SerialConfig, SerialRig};
+    use sim::mirror::{EmulatedSim, rig_side_config};
+    let loaded = tests::paper_scenario();
+    let plant = loaded
+        .scenario
+        .plant
+        .build(&loaded.params)
+        .expect("the plant");
+    let emu = PtyEmulator::spawn(
+        EmulatedSim::new(plant, loaded.params.metres_per_count(0)),
+        EmulatorConfig {
+            rig: rig_side_config(&loaded.params).expect("the rig side"),
+            ..EmulatorConfig::default()
+        },
+    )
+    .expect("the emulator starts");
+    let port = emu.path().display().to_string();
+    let delay = AnswerDelay {
+        after_answers: 600,
+        delay_s: 0.006,
+        answers: 1,
+    };
+    let rig = SerialRig::connect(
+        port.clone(),
+        SerialConfig {
+            answer_delay: Some(delay),
+            ..SerialConfig::default()
+        },
+    )
+    .expect("connects");
+    let mut cfg = LoopConfig::new(loaded.clone());
+    cfg.serial = Some(SerialConnection {
+        port: port.clone(),
+        rig: Box::new(rig),
+    });
+    let handle = LoopHandle::spawn(cfg).expect("the loop starts");
+    let mut app = ViewerApp::live(
+        handle,
+        &loaded,
+        ViewerSettings::default(),
+        sim::scenario::BUILTIN_PAPER_RIG.into(),
+    );
+    app.show_rig = false;
+    app.set_show_timing_panel(true);
+    let mut h = harness(app);
+    let start = std::time::Instant::now();
+    let mut stopped = 0;
+    while start.elapsed() < Duration::from_secs(60) {
+        h.run_steps(1);
+        std::thread::sleep(Duration::from_millis(20));
+        let snap = h.state().snapshot().clone();
+        if let Some(why) = &snap.stopped {
+            stopped += 1;
+            eprintln!("stopped at t {:.2} s: {why}", snap.t_s);
+            h.state()
+                .handle()
+                .expect("live")
+                .commands()
+                .send(LoopCommand::Reset);
+            continue;
+        }
+        let rtts = snap
+            .timing_view
+            .as_ref()
+            .and_then(|v| v.rtt.map(|r| r.run.count))
+            .unwrap_or(0);
+        if snap.t_s > 2.5 && rtts > 0 {
+            break;
+        }
+    }
+    h.run_steps(3);
+    if let Ok(dir) = std::env::var("RIG_TIMING_SCREEN_TO") {
+        let img = h.render().expect("the frame renders");
+        img.save(std::path::Path::new(&dir).join("viewer-timing.png"))
+            .expect("written");
+    }
+    let snap = h.state().snapshot().clone();
+    let view = snap.timing_view.clone().expect("a timing view after 2.5 s");
+    let t = texts(h.output());
+    let medians = painted_figures(&t, "median");
+    let p99s = painted_figures(&t, "p99");
+    let maxes = painted_figures(&t, "max");
+    eprintln!("painted: median {medians:?}, p99 {p99s:?}, max {maxes:?}; stops {stopped}");
+    assert_eq!(medians.len(), 3, "law, answer, round trip: {medians:?}");
+    assert_eq!((p99s.len(), maxes.len()), (3, 3), "{p99s:?} {maxes:?}");
+    for k in 0..3 {
+        assert!(
+            medians[k].1 <= p99s[k].1 && p99s[k].1 <= maxes[k].1,
+            "row {k}: median ≤ p99 ≤ max"
+        );
+    }
+    // The rows in the panel's order, each over its histogram: law < answer < round trip on the
+    // screen, and the round trip's median at least the answer's (it includes it).
+    assert!(medians[0].0 < medians[1].0 && medians[1].0 < medians[2].0);
+    let painted = |prefix: &str| t.iter().any(|(_, s)| s.starts_with(prefix));
+    for label in [
+        "| period 2.5 ms",
+        "| watchdog 10 ms",
+        "over 2.5 ms",
+        "host_late_ticks",
+        "rig_missed_cmds",
+        "rig_late_ticks",
+    ] {
+        assert!(painted(label), "{label} painted");
+    }
+    let answer = view.answer.expect("a rig's view has the answer").run;
+    let (counters, _) = view.counters.expect("and the counters");
+    eprintln!(
+        "answer: n {} median {} p99 {} max {} over {}; {counters:?}",
+        answer.count, answer.median_us, answer.p99_us, answer.max_us, answer.over_period
+    );
+    if stopped == 0 {
+        // The delayed answer: 6 ms after its sample, on the host's own clock.
+        assert!(answer.max_us >= 6000, "max {} µs", answer.max_us);
+        assert!(answer.over_period >= 1);
+        assert!(counters.host_late_ticks >= 1);
+        assert!(
+            counters.rig_missed_cmds >= 1,
+            "a 6 ms late answer misses the rig's next tick"
+        );
+        assert!(painted(&format!("over 2.5 ms {}", answer.over_period)));
+    }
+    save_screenshot(&mut h, "viewer-timing");
+    drop(emu);
+}
+
 #[test]
 fn a_replay_at_1280x800_keeps_the_status_and_every_plots_scale() {
     let dir = std::env::temp_dir().join(format!("rig-screen-replay-{}", std::process::id()));

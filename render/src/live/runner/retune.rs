@@ -7,7 +7,6 @@ use super::pacing::TimingWindow;
 use super::thread::Runner;
 use crate::live::channels::RunningShare;
 use crate::live::snapshot::LoopTiming;
-use controller::bridge::link::Histogram;
 use controller::control_loop::{ControlLoop, References};
 use controller::io::{AXES, Command};
 use controller::law::{ControlLaw, ParamKey, ParamValue};
@@ -132,8 +131,9 @@ impl Runner {
             windows: self.timing.windows,
             ..LoopTiming::default()
         };
-        *self.rtt = Histogram::default();
+        self.hist.reset();
         self.rtt_quantiles_window = None;
+        self.timing_view = None;
         self.window = TimingWindow::new(Instant::now());
         self.pacer.reanchor();
         self.stopped = None;

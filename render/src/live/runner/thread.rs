@@ -11,10 +11,10 @@ use crate::live::snapshot::{
     ArmWait, LiveSnapshot, LoopTiming, RttQuantiles, StopCounts, ZPlaneData,
 };
 use crate::live::source::Source;
+use crate::live::timing::TimingHistograms;
 use crate::live::tuning::Tuning;
 use crate::rig::RigPose;
 use crate::store::StoreWriter;
-use controller::bridge::link::Histogram;
 use controller::control_loop::{ControlLoop, LoopError, References};
 use controller::io::{AXES, Command, RigIo, RigIoError};
 use controller::law::ControlLaw;
@@ -65,8 +65,9 @@ pub(super) struct Runner {
     pub(super) pacer: Pacer,
     pub(super) window: TimingWindow,
     pub(super) timing: LoopTiming,
-    /// Round trips the rig measured since the last reset [µs] (physical rigs).
-    pub(super) rtt: Box<Histogram>,
+    /// The law's compute, the host's answer and the round trip since the last reset and since
+    /// the Timing panel's window reset [µs] (the last two: physical rigs).
+    pub(super) hist: TimingHistograms,
     /// Why the loop stopped, counted since it started.
     pub(super) stops: StopCounts,
     /// The last publish found the snapshot's lock busy (the UI held it): retry at the next tick.
@@ -75,6 +76,8 @@ pub(super) struct Runner {
     pub(super) publish_contended: u64,
     /// The timing window the round-trip quantiles were last computed in.
     pub(super) rtt_quantiles_window: Option<u64>,
+    /// The Timing panel's view, rebuilt once per timing window.
+    pub(super) timing_view: Option<Arc<crate::live::timing::TimingView>>,
     pub(super) last_publish: Instant,
     pub(super) last_design: Option<Instant>,
     pub(super) design_dirty: bool,
@@ -245,12 +248,17 @@ impl Runner {
                 let store_us = store_started.elapsed().as_secs_f64() * 1e6;
                 self.timing.store_max_us = self.timing.store_max_us.max(store_us);
                 self.tick += 1;
-                let law_s = self.rows.1[self.stores.dia.law_us.0] * 1e-6;
-                self.window.add(tick_s, law_s);
-                if let Some(link) = RigIo::link(&self.source) {
+                let law_us = self.rows.1[self.stores.dia.law_us.0];
+                self.window.add(tick_s, law_us * 1e-6);
+                let link = RigIo::link(&self.source);
+                self.hist.record(
+                    law_us,
+                    link.and_then(|l| l.answer_us),
+                    link.and_then(|l| l.rtt_us),
+                );
+                if let Some(link) = link {
                     if let Some(rtt_us) = link.rtt_us {
                         self.window.add_rtt(rtt_us, self.dt_s);
-                        self.rtt.record(u64::from(rtt_us));
                     }
                     // Over the serial path the bridge counts the samples the host answered
                     // late: shown at the next publish (the status line says so at once).
@@ -366,12 +374,21 @@ impl Runner {
 
     /// The session's round-trip quantiles (`None` before the first measured round trip).
     fn rtt_quantiles(&self) -> Option<RttQuantiles> {
-        (self.rtt.count() > 0).then(|| RttQuantiles {
-            p50_us: self.rtt.quantile_us(0.5) as f64,
-            p99_us: self.rtt.quantile_us(0.99) as f64,
-            max_us: self.rtt.max_us() as f64,
-            count: self.rtt.count(),
+        let rtt = self.hist.run_rtt();
+        (rtt.count() > 0).then(|| RttQuantiles {
+            p50_us: rtt.quantile_us(0.5) as f64,
+            p99_us: rtt.quantile_us(0.99) as f64,
+            max_us: rtt.max_us() as f64,
+            count: rtt.count(),
         })
+    }
+
+    /// The Timing panel's histograms as they are now.
+    fn timing_view_now(&self) -> crate::live::timing::TimingView {
+        let physical = self.source.is_physical();
+        let watchdog_us = RigIo::link(&self.source).map(|l| l.watchdog_us);
+        self.hist
+            .view(physical, self.source.deadline_counters(), watchdog_us)
     }
 
     fn maybe_publish(&mut self) {
@@ -430,11 +447,13 @@ impl Runner {
 
     pub(super) fn publish(&mut self) {
         self.last_publish = Instant::now();
-        // The quantiles walk the histogram's 3000 bins: once per timing window (2 Hz), not at
-        // every publish (60 Hz) of the loop thread.
+        // The quantiles walk the histograms' 3000 bins: once per timing window (2 Hz), not at
+        // every publish (60 Hz) of the loop thread. The Timing panel's view is built then too
+        // (six histograms, tens of µs, after the tick's command is on the wire).
         if self.rtt_quantiles_window != Some(self.timing.windows) {
             self.rtt_quantiles_window = Some(self.timing.windows);
             self.timing.rtt_session_us = self.rtt_quantiles();
+            self.timing_view = Some(Arc::new(self.timing_view_now()));
         }
         self.timing.publish_skips = self.publish_contended;
         let snap = LiveSnapshot {
@@ -461,6 +480,7 @@ impl Runner {
                 .map_or(ArmWait::NotHeld, |g| g.state(Instant::now())),
             rejection: self.rejection.as_ref().map(RejectionMonitor::view),
             rejection_curve: self.rejection_curve.clone(),
+            timing_view: self.timing_view.clone(),
         };
         // Never wait for the UI: it may hold the lock while the OS runs something else (a
         // rasteriser's threads), and a real-time loop blocked on it would miss the rig's deadline
@@ -521,6 +541,15 @@ impl Runner {
                     .set_law(section)
                     .map(|()| format!("law: {}", self.law_label()));
                 self.send(reply(r));
+            }
+            LoopCommand::ResetTimingWindow => {
+                let t_s = self.tick as f64 * self.dt_s;
+                self.hist.reset_window(t_s, self.source.deadline_counters());
+                // Shown at the next publish, not half a second later.
+                self.timing_view = Some(Arc::new(self.timing_view_now()));
+                self.send(LoopEvent::Applied(format!(
+                    "timing window reset at t = {t_s:.2} s"
+                )));
             }
             LoopCommand::SetReference { axis, signal } => {
                 let r = self
