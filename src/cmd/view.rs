@@ -63,6 +63,10 @@ pub struct ViewArgs {
     /// its y1, y2, voltages and prediction errors at their own t_s.
     #[arg(long, value_name = "TRACE.csv", conflicts_with = "headless")]
     pub ghost: Option<PathBuf>,
+    /// Open the Timing panel (View ▸ Timing) at the start: histograms of the law's compute and,
+    /// with a rig, the host's answer and the round trip.
+    #[arg(long, conflicts_with = "headless")]
+    pub timing: bool,
     /// Ignore the saved layout and settings for this run.
     #[arg(long)]
     pub reset_settings: bool,
@@ -141,6 +145,7 @@ pub fn run(a: &ViewArgs) -> Result<()> {
         persistence_path: None,
         metrics: a.metrics.clone(),
         ghost: a.ghost.clone(),
+        timing: a.timing,
     };
     if let Some(trace) = &a.replay {
         if a.headless {

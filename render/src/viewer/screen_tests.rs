@@ -394,12 +394,23 @@ fn painted_figures(texts: &[(egui::Rect, String)], name: &str) -> Vec<(f32, u64)
 /// once (one answer delayed 6 ms, 1.5 s in: [`controller::bridge::AnswerDelay`]). The panel
 /// paints three histograms (law, host answer, round trip), each with its median, p99 and max
 /// as numbers in that order, the period and the watchdog, and the deadline counters; the host
-/// answer's "over 2.5 ms" and `host_late_ticks` count the late answer, and the round trip's
-/// `rig_missed_cmds` the commands the rig missed meanwhile (a machine stall can only add to
-/// them; a run the machine stopped before the delay is reset and the late figures are not
-/// asserted, only painted).
+/// answer's max and "over 2.5 ms" hold the late answer, `host_late_ticks` counts it, and the
+/// round trip's `rig_missed_cmds` the commands the rig missed meanwhile (a machine stall can
+/// only add to them). An attempt that this machine's own stall stopped (a stale link under
+/// load) is retried with a fresh rig, up to three times; the last one's figures are checked
+/// whatever stopped it, the late host's only when nothing did.
 #[test]
 fn the_timing_panel_against_the_emulator_paints_three_histograms_and_the_late_host() {
+    for attempt in 1..=3 {
+        if timing_panel_attempt(attempt, attempt == 3) {
+            return;
+        }
+    }
+}
+
+/// One attempt of the test above: false when a stop of the machine's own made it inconclusive
+/// and `last` is not set.
+fn timing_panel_attempt(attempt: u32, last: bool) -> bool {
     use controller::bridge::{AnswerDelay, EmulatorConfig, PtyEmulator, SerialConfig, SerialRig};
     use sim::mirror::{EmulatedSim, rig_side_config};
     let loaded = tests::paper_scenario();
@@ -446,14 +457,18 @@ fn the_timing_panel_against_the_emulator_paints_three_histograms_and_the_late_ho
     app.set_show_timing_panel(true);
     let mut h = harness(app);
     let start = std::time::Instant::now();
-    let mut stopped = 0;
+    let mut stopped = None;
     while start.elapsed() < Duration::from_secs(60) {
         h.run_steps(1);
         std::thread::sleep(Duration::from_millis(20));
         let snap = h.state().snapshot().clone();
         if let Some(why) = &snap.stopped {
-            stopped += 1;
-            eprintln!("stopped at t {:.2} s: {why}", snap.t_s);
+            eprintln!("attempt {attempt}: stopped at t {:.2} s: {why}", snap.t_s);
+            stopped = Some(why.clone());
+            if !last {
+                return false;
+            }
+            // The last attempt goes on after a reset, to check what the panel paints.
             h.state()
                 .handle()
                 .expect("live")
@@ -471,18 +486,13 @@ fn the_timing_panel_against_the_emulator_paints_three_histograms_and_the_late_ho
         }
     }
     h.run_steps(3);
-    if let Ok(dir) = std::env::var("RIG_TIMING_SCREEN_TO") {
-        let img = h.render().expect("the frame renders");
-        img.save(std::path::Path::new(&dir).join("viewer-timing.png"))
-            .expect("written");
-    }
     let snap = h.state().snapshot().clone();
     let view = snap.timing_view.clone().expect("a timing view after 2.5 s");
     let t = texts(h.output());
     let medians = painted_figures(&t, "median");
     let p99s = painted_figures(&t, "p99");
     let maxes = painted_figures(&t, "max");
-    eprintln!("painted: median {medians:?}, p99 {p99s:?}, max {maxes:?}; stops {stopped}");
+    eprintln!("painted: median {medians:?}, p99 {p99s:?}, max {maxes:?}");
     assert_eq!(medians.len(), 3, "law, answer, round trip: {medians:?}");
     assert_eq!((p99s.len(), maxes.len()), (3, 3), "{p99s:?} {maxes:?}");
     for k in 0..3 {
@@ -491,8 +501,7 @@ fn the_timing_panel_against_the_emulator_paints_three_histograms_and_the_late_ho
             "row {k}: median ≤ p99 ≤ max"
         );
     }
-    // The rows in the panel's order, each over its histogram: law < answer < round trip on the
-    // screen, and the round trip's median at least the answer's (it includes it).
+    // The rows in the panel's order, top to bottom.
     assert!(medians[0].0 < medians[1].0 && medians[1].0 < medians[2].0);
     let painted = |prefix: &str| t.iter().any(|(_, s)| s.starts_with(prefix));
     for label in [
@@ -508,10 +517,10 @@ fn the_timing_panel_against_the_emulator_paints_three_histograms_and_the_late_ho
     let answer = view.answer.expect("a rig's view has the answer").run;
     let (counters, _) = view.counters.expect("and the counters");
     eprintln!(
-        "answer: n {} median {} p99 {} max {} over {}; {counters:?}",
+        "attempt {attempt}: answer n {} median {} p99 {} max {} over {}; {counters:?}",
         answer.count, answer.median_us, answer.p99_us, answer.max_us, answer.over_period
     );
-    if stopped == 0 {
+    if stopped.is_none() {
         // The delayed answer: 6 ms after its sample, on the host's own clock.
         assert!(answer.max_us >= 6000, "max {} µs", answer.max_us);
         assert!(answer.over_period >= 1);
@@ -521,9 +530,10 @@ fn the_timing_panel_against_the_emulator_paints_three_histograms_and_the_late_ho
             "a 6 ms late answer misses the rig's next tick"
         );
         assert!(painted(&format!("over 2.5 ms {}", answer.over_period)));
+        save_screenshot(&mut h, "viewer-timing");
     }
-    save_screenshot(&mut h, "viewer-timing");
     drop(emu);
+    true
 }
 
 #[test]

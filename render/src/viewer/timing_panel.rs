@@ -170,9 +170,11 @@ fn figures_ui(
             ui.monospace(over)
         }
         .on_hover_text("Values over the tick period: deadline misses of this time");
-        let Some(c) = counters else {
-            return;
-        };
+    });
+    let Some(c) = counters.filter(|_| kind != TimeKind::Law) else {
+        return;
+    };
+    ui.horizontal_wrapped(|ui| {
         let counter = |ui: &mut Ui, name: &str, n: u64, help: &str| {
             let text = RichText::new(format!("{name} {n}")).monospace();
             let text = if n > 0 { text.color(amber) } else { text };
@@ -329,7 +331,7 @@ pub fn window_ui(
     let mut cmd = None;
     egui::Window::new("Timing")
         .open(open)
-        .default_width(460.0)
+        .default_width(500.0)
         .default_height(600.0)
         .resizable(true)
         .vscroll(true)

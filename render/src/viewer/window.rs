@@ -53,6 +53,8 @@ pub struct WindowOptions {
     pub metrics: Option<PathBuf>,
     /// A recorded trace drawn faint on the plots as a reference (`rig view --ghost`).
     pub ghost: Option<PathBuf>,
+    /// Open the Timing panel (View ▸ Timing) at the start (`rig view --timing`).
+    pub timing: bool,
 }
 
 pub use crate::display::display_available;
@@ -214,6 +216,7 @@ pub fn run(content: WindowContent, opts: WindowOptions) -> Result<(), ViewerErro
     let metrics: Option<MetricsSlot> = opts.metrics.as_ref().map(|_| Arc::default());
     let metrics_slot = metrics.clone();
     let ghost = opts.ghost.clone();
+    let timing = opts.timing;
     eframe::run_native(
         "rig-view",
         options,
@@ -247,6 +250,9 @@ pub fn run(content: WindowContent, opts: WindowOptions) -> Result<(), ViewerErro
                 None => return Err("the viewer was already created".into()),
             };
             let mut app = app;
+            if timing {
+                app.set_show_timing_panel(true);
+            }
             if let Some(g) = &ghost {
                 app.load_ghost(g);
             }
