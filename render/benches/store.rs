@@ -167,6 +167,30 @@ fn benches(c: &mut Criterion) {
     c.bench_function("rig/scene_build", |b| {
         b.iter(|| black_box(scene::build(&pose, &geo, &opts).vertices.len()))
     });
+
+    // The Timing panel's cost on the loop thread (issue 24): one tick's record into the six
+    // histograms, and the view it builds once per timing window (2 Hz), over a run's worth of
+    // values spread over the histograms' bins.
+    let mut hist = render::live::timing::TimingHistograms::new();
+    for k in 0..100_000u32 {
+        hist.record(
+            f64::from(5 + k % 40),
+            Some(10 + k % 3000),
+            Some(100 + (k * 7) % 9000),
+        );
+    }
+    c.bench_function("timing/record_tick", |b| {
+        b.iter(|| hist.record(black_box(12.0), black_box(Some(40)), black_box(Some(250))))
+    });
+    let counters = render::live::timing::DeadlineCounters::default();
+    c.bench_function("timing/view_per_window", |b| {
+        b.iter(|| {
+            black_box(hist.view(true, counters, Some(10_000)))
+                .law
+                .run
+                .count
+        })
+    });
 }
 
 criterion_group! {

@@ -40,12 +40,16 @@ pub fn bin_edges_us() -> [f64; DISPLAY_BINS + 1] {
 
 /// The display bin of a value of `us` µs (whole µs, as [`Histogram`] records them).
 pub fn display_bin(us: u64) -> usize {
+    display_bin_in(&bin_edges_us(), us)
+}
+
+/// [`display_bin`] on edges computed once ([`bin_edges_us`]).
+fn display_bin_in(edges: &[f64; DISPLAY_BINS + 1], us: u64) -> usize {
     if us == 0 {
         return 0;
     }
     // The smallest k with 10^(k/10) > us, found on the edges themselves so that a value on an
     // edge (10 µs, 100 µs) lands in the bin that starts there.
-    let edges = bin_edges_us();
     let v = us as f64;
     edges[1..DISPLAY_BINS]
         .partition_point(|e| *e <= v)
@@ -84,16 +88,26 @@ impl Default for TimeStats {
 
 impl TimeStats {
     /// The figures of `h`, with the misses over `period_us` counted. Walks the histogram's
-    /// bins three times (about 9,000 steps): once per timing window, never per tick.
+    /// 3,040 bins up to three times: once per timing window, never per tick (the six of a view
+    /// took 0.09–0.11 ms on the shared 2-core build machine: `cargo bench -p render --bench
+    /// store -- timing/`).
     pub fn of(h: &Histogram, period_us: u64) -> Self {
+        let edges = bin_edges_us();
         let mut bins = [0u64; DISPLAY_BINS];
-        h.for_each_bin(|lo, _, c| bins[display_bin(lo)] += c);
+        let mut over_period = 0;
+        // One pass for the display bins and the misses (as `Histogram::count_above_us`).
+        h.for_each_bin(|lo, _, c| {
+            bins[display_bin_in(&edges, lo)] += c;
+            if lo > period_us {
+                over_period += c;
+            }
+        });
         TimeStats {
             count: h.count(),
             median_us: h.quantile_us(0.5),
             p99_us: h.quantile_us(0.99),
             max_us: h.max_us(),
-            over_period: h.count_above_us(period_us),
+            over_period,
             bins,
         }
     }
