@@ -44,6 +44,7 @@ struct Ran {
     stderr: String,
     metrics: serde_json::Value,
     trace: sim::trace::TraceReader,
+    trace_path: PathBuf,
 }
 
 /// `rig run --quiet --no-plots` of a fresh emulator (`emulate_args`) with the host delay
@@ -67,6 +68,7 @@ fn run(name: &str, emulate_args: &[&str], delay: &str, duration_s: f64) -> Ran {
         ok: o.status.success(),
         metrics: serde_json::from_str(&metrics).unwrap(),
         trace: sim::trace::TraceReader::open(&out.join("serial/trace.csv")).unwrap(),
+        trace_path: out.join("serial/trace.csv"),
         stderr,
     }
 }
@@ -136,6 +138,40 @@ fn a_host_late_by_two_periods_is_counted_and_the_rig_misses_its_commands() {
         assert!(r.metrics["stopped"].is_null());
         let t_s = r.trace.require("t_s").unwrap();
         assert!(t_s.last().is_some_and(|t| *t >= 2.99), "{:?}", t_s.last());
+        // The viewer's replay of this trace (View ▸ Timing) shows the figures the bridge
+        // measured itself: its histograms of the trace's columns against metrics.json's.
+        let replay = render::live::Replay::open(&r.trace_path).expect("the trace replays");
+        let v = replay.timing.expect("a rig trace has the timing columns");
+        let answer = v.answer.expect("host_answer_s").run;
+        let rtt = v.rtt.expect("rtt_s").run;
+        assert_eq!(answer.max_us, n(&link["host_answer_max_us"]));
+        assert_eq!(rtt.max_us, n(&link["rtt_max_us"]));
+        for (got, want) in [
+            (answer.median_us, &link["host_answer_median_us"]),
+            (answer.p99_us, &link["host_answer_p99_us"]),
+            (rtt.median_us, &link["rtt_median_us"]),
+            (rtt.p99_us, &link["rtt_p99_us"]),
+        ] {
+            // The bridge also timed the arming's few 0 V answers, before the trace's rows: a
+            // rank may move by a bin (1 µs below 2048 µs, 64 µs above).
+            let bin = if got.max(n(want)) < 2048 { 2 } else { 64 };
+            assert!(
+                got.abs_diff(n(want)) <= bin,
+                "replay {got} µs, metrics.json {want}"
+            );
+        }
+        assert!(
+            answer.over_period >= 1,
+            "the 6 ms answer is over the period"
+        );
+        let (counters, _) = v.counters.expect("the counters of the last row");
+        assert_eq!(counters.host_late_ticks, n(&link["host_late_ticks"]));
+        assert_eq!(counters.rig_missed_cmds, n(&link["rig_missed_cmds"]));
+        assert_eq!(
+            v.watchdog_us,
+            Some(40_000),
+            "from metrics.json beside the trace"
+        );
         return;
     }
     panic!("three attempts stopped by this machine's own stalls");
