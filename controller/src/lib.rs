@@ -11,6 +11,7 @@
 #![warn(missing_docs)]
 
 pub mod arx;
+mod blas;
 pub mod bridge;
 pub mod control_loop;
 pub mod design;

@@ -1,11 +1,11 @@
 //! The paper's modified least squares, eqs. (5)–(10): constant trace with a dead zone.
 
-use super::blas;
 use super::recursive::{RecursiveState, recursive_accessors};
 use super::robust::ExcitationGate;
 use super::{
     Estimator, EstimatorConfig, EstimatorDiagnostics, EstimatorError, InformationMatrix, check,
 };
+use crate::blas;
 use nalgebra::{DMatrix, DVector};
 
 /// Parameters of [`ConstantTraceDeadZone`]; see its docs for the equations.
@@ -174,7 +174,7 @@ impl Estimator for ConstantTraceDeadZone {
             _ => (false, 0.0),
         };
         let st = &mut self.s;
-        // nalgebra's arithmetic on the storage (estimator::blas): the same bits, fewer
+        // nalgebra's arithmetic on the storage (crate::blas): the same bits, fewer
         // instructions. Ψ has θ's length (the regressor's layout).
         let psi = psi.as_slice();
         let e = y - blas::dot(st.theta.as_slice(), psi);

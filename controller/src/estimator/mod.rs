@@ -9,12 +9,10 @@
 //! prediction error and the dead-zone threshold δ are in millimetres.
 
 //! One concept per module: the trait and its report here; [`recursive`] the state the recursive
-//! estimators share, [`blas`] their vector arithmetic; [`rls`], [`constant_trace`] and [`batch`]
-//! the estimators; [`robust`] the robustness options of the constant-trace estimator; [`config`]
-//! the serializable choice.
+//! estimators share; [`rls`], [`constant_trace`] and [`batch`] the estimators; [`robust`] the
+//! robustness options of the constant-trace estimator; [`config`] the serializable choice.
 
 mod batch;
-mod blas;
 mod config;
 mod constant_trace;
 mod information;

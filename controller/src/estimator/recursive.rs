@@ -70,7 +70,7 @@ impl RecursiveState {
             std::mem::swap(&mut self.p, &mut self.p_new);
         }
         self.diag = EstimatorDiagnostics {
-            trace_p: super::blas::trace(self.p.as_slice(), self.p.nrows()),
+            trace_p: crate::blas::trace(self.p.as_slice(), self.p.nrows()),
             prediction_error: if e.is_finite() { e } else { 0.0 },
             dead_zone_active,
             guarded: !ok,

@@ -1,8 +1,8 @@
 //! Recursive least squares with a forgetting factor (the paper's λ = 0.995 baseline).
 
-use super::blas;
 use super::recursive::{RecursiveState, recursive_accessors};
 use super::{Estimator, EstimatorConfig, EstimatorDiagnostics, EstimatorError, check};
+use crate::blas;
 use nalgebra::{DMatrix, DVector};
 
 /// Recursive least squares with exponential forgetting:
@@ -47,7 +47,7 @@ impl RlsForgetting {
 impl Estimator for RlsForgetting {
     fn update(&mut self, psi: &DVector<f64>, y: f64) -> EstimatorDiagnostics {
         let st = &mut self.s;
-        // nalgebra's arithmetic on the storage (estimator::blas): the same bits, fewer
+        // nalgebra's arithmetic on the storage (crate::blas): the same bits, fewer
         // instructions. Ψ has θ's length (the regressor's layout).
         let psi = psi.as_slice();
         let e = y - blas::dot(st.theta.as_slice(), psi);

@@ -206,7 +206,7 @@ fn copy_coeffs(dst: &mut Vec<DMatrix<f64>>, src: &[DMatrix<f64>]) {
     dst.truncate(src.len());
     for (d, s) in dst.iter_mut().zip(src) {
         if d.shape() == s.shape() {
-            d.copy_from(s);
+            d.as_mut_slice().copy_from_slice(s.as_slice());
         } else {
             d.clone_from(s);
         }

@@ -613,26 +613,30 @@ impl ControlLaw for SelfTuning {
         let mut est_diag = self.diag.estimator.unwrap_or_default();
         if warm {
             let psi = self.regressor.psi();
+            // θ and the step RMS are rows × parameters, column-major: element (i, j) at
+            // j·rows + i.
+            let rows = self.theta.nrows();
             for (i, est) in self.estimators.iter_mut().enumerate().take(m) {
                 let d = est.update(psi, y[i]);
                 est_diag[i] = d;
                 // An update outside the dead zone, or leakage moving a frozen θ.
-                let th = est.theta();
-                let moved = (0..th.len()).any(|j| self.theta[(i, j)] != th[j]);
+                let th = est.theta().as_slice();
+                let theta = self.theta.as_mut_slice();
+                let moved = th
+                    .iter()
+                    .enumerate()
+                    .any(|(j, t)| theta[j * rows + i] != *t);
                 let took = (!d.dead_zone_active && !d.excitation_gated || moved) && !d.guarded;
-                for j in 0..th.len() {
-                    let step = if took {
-                        th[j] - self.theta[(i, j)]
-                    } else {
-                        0.0
-                    };
-                    let ms = &mut self.step_ms[(i, j)];
+                let step_ms = self.step_ms.as_mut_slice();
+                for (j, t) in th.iter().enumerate() {
+                    let step = if took { t - theta[j * rows + i] } else { 0.0 };
+                    let ms = &mut step_ms[j * rows + i];
                     *ms = STEP_RMS_MU * *ms + (1.0 - STEP_RMS_MU) * step * step;
                 }
                 if took {
                     changed = true;
-                    for j in 0..th.len() {
-                        self.theta[(i, j)] = th[j];
+                    for (j, t) in th.iter().enumerate() {
+                        theta[j * rows + i] = *t;
                     }
                 }
             }
@@ -712,9 +716,13 @@ impl ControlLaw for SelfTuning {
         self.diag.conditioned = out.conditioned;
         self.diag.estimator = Some(est_diag);
         if changed {
+            // Row by row (θ's storage is column-major).
+            let (rows, theta) = (self.theta.nrows(), self.theta.as_slice());
             self.diag.theta.clear();
-            for i in 0..self.theta.nrows() {
-                self.diag.theta.extend(self.theta.row(i).iter());
+            for i in 0..rows {
+                self.diag
+                    .theta
+                    .extend(theta.iter().skip(i).step_by(rows.max(1)));
             }
         }
         Command { volts: u }

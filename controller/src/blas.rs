@@ -1,7 +1,8 @@
-//! The recursive updates' vector arithmetic on plain slices: nalgebra's `dot`, `gemv`, `axpy`,
-//! `ger` and `trace`, operation for operation and in the same order (no fused multiply-add, no
-//! reassociation), so the results are the same bits as nalgebra's, without its shape checks and
-//! stride arithmetic per element. Matrices are n×n, column-major (nalgebra's storage).
+//! The recursive estimators' vector arithmetic on plain slices: nalgebra's `dot`, `gemv`,
+//! `axpy`, `ger` and `trace`, operation for operation and in the same order (no fused
+//! multiply-add, no reassociation), so the results are the same bits as nalgebra's, without its
+//! shape checks and stride arithmetic per element. Matrices are n×n, column-major (nalgebra's
+//! storage).
 //!
 //! `the_slice_kernels_give_nalgebras_bits` checks each against nalgebra bit for bit.
 
@@ -9,7 +10,7 @@
 /// (accᵣ = 0 + Σ x₈ₖ₊ᵣ y₈ₖ₊ᵣ), combined as ((((0 + (acc₀ + acc₄)) + (acc₁ + acc₅)) + (acc₂ + acc₆))
 /// + (acc₃ + acc₇)), then the remaining elements added one by one.
 #[inline]
-pub(super) fn dot(x: &[f64], y: &[f64]) -> f64 {
+pub(crate) fn dot(x: &[f64], y: &[f64]) -> f64 {
     let n = x.len().min(y.len());
     let (x, y) = (&x[..n], &y[..n]);
     let mut acc = [0.0; 8];
@@ -33,7 +34,7 @@ pub(super) fn dot(x: &[f64], y: &[f64]) -> f64 {
 /// y = A x (A n×n column-major, x and y of length n), nalgebra's `gemv` with α = 1, β = 0:
 /// y = A₍:,0₎ x₀, then y ← A₍:,j₎ xⱼ + y for j = 1 … n − 1.
 #[inline]
-pub(super) fn gemv(a: &[f64], x: &[f64], y: &mut [f64]) {
+pub(crate) fn gemv(a: &[f64], x: &[f64], y: &mut [f64]) {
     let n = y.len();
     if n == 0 {
         return;
@@ -52,7 +53,7 @@ pub(super) fn gemv(a: &[f64], x: &[f64], y: &mut [f64]) {
 /// y ← α x + y, nalgebra's `y.axpy(α, x, 1)` (its `α·x·1 + 1·y`: both unit factors are exact,
 /// and IEEE addition is commutative).
 #[inline]
-pub(super) fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
+pub(crate) fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
     for (yi, xi) in y.iter_mut().zip(x) {
         *yi += alpha * *xi;
     }
@@ -61,7 +62,7 @@ pub(super) fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
 /// A ← α x yᵀ + A (A n×n column-major), nalgebra's `A.ger(α, x, y, 1)`: column j gets
 /// (α yⱼ) x + A₍:,j₎.
 #[inline]
-pub(super) fn ger(alpha: f64, x: &[f64], y: &[f64], a: &mut [f64]) {
+pub(crate) fn ger(alpha: f64, x: &[f64], y: &[f64], a: &mut [f64]) {
     let n = x.len();
     if n == 0 {
         return;
@@ -73,7 +74,7 @@ pub(super) fn ger(alpha: f64, x: &[f64], y: &[f64], a: &mut [f64]) {
 
 /// tr A = 0 + a₀₀ + a₁₁ + … (nalgebra's order), A n×n column-major.
 #[inline]
-pub(super) fn trace(a: &[f64], n: usize) -> f64 {
+pub(crate) fn trace(a: &[f64], n: usize) -> f64 {
     let mut res = 0.0;
     for i in 0..n {
         res += a[i * n + i];
