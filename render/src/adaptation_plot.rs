@@ -7,8 +7,8 @@
 //! 0.2 h).
 
 use crate::report::{
-    AxisTicks, PALETTE, PngBuffer, ReportError, draw_err, linear_axis, log_axis, log_label,
-    log_ticks, register_font,
+    AxisTicks, LEGEND_BORDER, PALETTE, PngBuffer, ReportError, draw_err, draw_legend, linear_axis,
+    log_axis, log_label, log_ticks, register_font,
 };
 use plotters::prelude::*;
 use sim::adaptation_analysis::AdaptationReport;
@@ -223,14 +223,13 @@ pub fn adaptation_plot(r: &AdaptationReport, title: &str, path: &Path) -> Result
                                 PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
                             });
                     }
-                    chart
-                        .configure_series_labels()
-                        .position(SeriesLabelPosition::UpperLeft)
-                        .label_font(("sans-serif", 13))
-                        .background_style(WHITE.mix(0.85))
-                        .border_style(RGBColor(180, 180, 180))
-                        .draw()
-                        .map_err(&err)?;
+                    draw_legend(
+                        &mut chart,
+                        SeriesLabelPosition::UpperLeft,
+                        13,
+                        LEGEND_BORDER,
+                        path,
+                    )?;
                 }};
             }
             let x_range = linear_axis(x0, x1, &x_axis.ticks);

@@ -5,8 +5,8 @@
 //! Nyquist. The title carries the modulus margin and each loop's gain, phase and delay margins.
 
 use crate::report::{
-    AxisTicks, BodeAxes, PALETTE, PngBuffer, ReportError, bode_chart, db, draw_err, draw_legend,
-    log_ticks, register_font,
+    AxisTicks, BODE_LEGEND_BORDER, BodeAxes, PALETTE, PngBuffer, ReportError, bode_chart, db,
+    draw_err, draw_legend, log_ticks, register_font,
 };
 use controller::freq::LoopAnalysis;
 use plotters::prelude::*;
@@ -167,7 +167,13 @@ pub fn frequency_plot(an: &LoopAnalysis, title: &str, path: &Path) -> Result<(),
                     .label(format!("max σ(S) = 1/{:.3}", an.modulus_margin))
                     .legend(|(x, y)| Circle::new((x + 10, y), 5, PALETTE[3].filled()));
             }
-            draw_legend(&mut chart, SeriesLabelPosition::UpperLeft, 15, path)?;
+            draw_legend(
+                &mut chart,
+                SeriesLabelPosition::UpperLeft,
+                15,
+                BODE_LEGEND_BORDER,
+                path,
+            )?;
         }
         root.present().map_err(&err)?;
     }
@@ -280,7 +286,13 @@ pub fn water_bed_plot(
                     .label(c.label.as_str())
                     .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
             }
-            draw_legend(&mut chart, SeriesLabelPosition::LowerRight, 15, path)?;
+            draw_legend(
+                &mut chart,
+                SeriesLabelPosition::LowerRight,
+                15,
+                BODE_LEGEND_BORDER,
+                path,
+            )?;
         }
         root.present().map_err(&err)?;
     }

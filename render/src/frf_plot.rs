@@ -4,8 +4,8 @@
 //! ±σ band (thin lines) and, when given, the parametric model's response (a line).
 
 use crate::report::{
-    AxisTicks, BodeAxes, PALETTE, PngBuffer, ReportError, bode_chart, draw_err, draw_legend,
-    log_ticks, register_font,
+    AxisTicks, BODE_LEGEND_BORDER, BodeAxes, PALETTE, PngBuffer, ReportError, bode_chart, draw_err,
+    draw_legend, log_ticks, register_font,
 };
 use nalgebra::Complex;
 use plotters::prelude::*;
@@ -175,7 +175,13 @@ pub fn frf_plot(
                 }))
                 .map_err(&err)?;
             if pi == 0 {
-                draw_legend(&mut chart, SeriesLabelPosition::LowerLeft, 13, path)?;
+                draw_legend(
+                    &mut chart,
+                    SeriesLabelPosition::LowerLeft,
+                    13,
+                    BODE_LEGEND_BORDER,
+                    path,
+                )?;
             }
         }
         root.present().map_err(&err)?;

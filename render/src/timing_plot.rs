@@ -10,7 +10,7 @@
 //! late), `link_lost_samples` (link lost), `rig_late_ticks` (rig late), and the rig's
 //! `rig_missed_cmds`.
 
-use crate::report::{PngBuffer, ReportError, draw_err, register_font};
+use crate::report::{PngBuffer, ReportError, draw_err, draw_legend, register_font};
 use plotters::prelude::*;
 use sim::trace::TraceReader;
 use std::path::Path;
@@ -255,14 +255,7 @@ pub fn timing_plot(
                         )
                     });
             }
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::UpperLeft)
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .label_font(("sans-serif", 15))
-                .draw()
-                .map_err(&err)?;
+            draw_legend(&mut chart, SeriesLabelPosition::UpperLeft, 15, BLACK, path)?;
         }
         root.present().map_err(&err)?;
     }

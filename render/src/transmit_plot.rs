@@ -6,8 +6,8 @@
 //! is the 0 dB line by definition.
 
 use crate::report::{
-    AxisTicks, BodeAxes, PALETTE, PngBuffer, ReportError, bode_chart, db, draw_err, draw_legend,
-    log_ticks, register_font,
+    AxisTicks, BODE_LEGEND_BORDER, BodeAxes, PALETTE, PngBuffer, ReportError, bode_chart, db,
+    draw_err, draw_legend, log_ticks, register_font,
 };
 use plotters::prelude::*;
 use sim::transmissibility::{TransmitLaw, TransmitResult};
@@ -157,7 +157,13 @@ pub fn transmissibility_plot(
                         });
                 }
             }
-            draw_legend(&mut chart, SeriesLabelPosition::UpperRight, 15, path)?;
+            draw_legend(
+                &mut chart,
+                SeriesLabelPosition::UpperRight,
+                15,
+                BODE_LEGEND_BORDER,
+                path,
+            )?;
         }
         root.present().map_err(&err)?;
     }

@@ -1,6 +1,6 @@
 //! The axes of a frequency-response panel, Bode style: frequency on a logarithmic axis labelled
 //! at its decades ([`log_ticks`], [`log_label`]), a linear y axis on round ticks ([`AxisTicks`]),
-//! the mesh, and the legend box. `rig frf`, `rig design --freq` and `rig transmissibility` draw
+//! and the mesh (the legend box is [`super::draw_legend`]'s, with [`BODE_LEGEND_BORDER`]). `rig frf`, `rig design --freq` and `rig transmissibility` draw
 //! their panels on it, so the three look alike and a change of style is made once.
 
 use super::{AxisTicks, ReportError, Ticked, draw_err, linear_axis, log_axis, log_label};
@@ -8,6 +8,9 @@ use plotters::coord::Shift;
 use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use std::path::Path;
+
+/// The Bode panels' legend border.
+pub(crate) const BODE_LEGEND_BORDER: RGBAColor = RGBAColor(0, 0, 0, 0.3);
 
 /// A panel's chart: log frequency [Hz] against a linear y.
 type BodeChart<'a, 'b> =
@@ -80,22 +83,4 @@ pub(crate) fn bode_chart<'a, 'b>(
     }
     mesh.draw().map_err(&err)?;
     Ok(chart)
-}
-
-/// Draws the legend of the series labelled so far at `position`, in `font_px` text on a
-/// translucent white box.
-pub(crate) fn draw_legend<'a, 'b: 'a>(
-    chart: &mut BodeChart<'a, 'b>,
-    position: SeriesLabelPosition,
-    font_px: u32,
-    path: &Path,
-) -> Result<(), ReportError> {
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK.mix(0.3))
-        .label_font(("sans-serif", font_px))
-        .position(position)
-        .draw()
-        .map_err(draw_err(path))
 }

@@ -359,14 +359,13 @@ pub fn draw_figure(fig: &Figure, path: &Path) -> Result<(), ReportError> {
                         EmptyElement::at((x, y)) + a + b + c
                     });
                 }
-                chart
-                    .configure_series_labels()
-                    .position(SeriesLabelPosition::UpperRight)
-                    .label_font(("sans-serif", LABEL_FONT_PX))
-                    .background_style(WHITE.mix(0.85))
-                    .border_style(RGBColor(180, 180, 180))
-                    .draw()
-                    .map_err(&err)?;
+                draw_legend(
+                    &mut chart,
+                    SeriesLabelPosition::UpperRight,
+                    LABEL_FONT_PX,
+                    LEGEND_BORDER,
+                    path,
+                )?;
             }};
         }
             if panel.log_y {

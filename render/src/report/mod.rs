@@ -8,17 +8,20 @@
 //! - `ticks`: axis ranges and "nice" tick labels;
 //! - `runs`: the plots of one run, of an identification and of a comparison;
 //! - `sweep`: the line plots and heatmaps of a parameter sweep;
+//! - `legend`: the legend box they all draw;
 //! - `png`: the pixel buffer every plot draws into, written as a PNG.
 
 mod bode;
 mod figure;
+mod legend;
 mod png;
 mod runs;
 mod sweep;
 mod ticks;
 
-pub(crate) use bode::{BodeAxes, bode_chart, db, draw_legend};
+pub(crate) use bode::{BODE_LEGEND_BORDER, BodeAxes, bode_chart, db};
 pub use figure::*;
+pub(crate) use legend::{LEGEND_BORDER, draw_legend};
 pub use png::PngBuffer;
 pub use runs::*;
 pub use sweep::*;

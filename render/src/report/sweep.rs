@@ -191,14 +191,13 @@ pub fn sweep_lines(
                             .map_err(&err)?;
                     }
                 }
-                chart
-                    .configure_series_labels()
-                    .position(SeriesLabelPosition::UpperMiddle)
-                    .label_font(("sans-serif", 16))
-                    .background_style(WHITE.mix(0.85))
-                    .border_style(RGBColor(180, 180, 180))
-                    .draw()
-                    .map_err(&err)?;
+                draw_legend(
+                    &mut chart,
+                    SeriesLabelPosition::UpperMiddle,
+                    16,
+                    LEGEND_BORDER,
+                    path,
+                )?;
             }};
         }
         if log_x {
@@ -524,14 +523,13 @@ pub fn panel_lines(
                         .map_err(&err)?;
                 }
             }
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::LowerMiddle)
-                .label_font(("sans-serif", 15))
-                .background_style(WHITE.mix(0.85))
-                .border_style(RGBColor(180, 180, 180))
-                .draw()
-                .map_err(&err)?;
+            draw_legend(
+                &mut chart,
+                SeriesLabelPosition::LowerMiddle,
+                15,
+                LEGEND_BORDER,
+                path,
+            )?;
         }
         root.present().map_err(&err)?;
     }
