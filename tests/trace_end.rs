@@ -245,7 +245,16 @@ fn the_rigs_watchdog_ends_the_trace_with_code_1_and_the_link_up() {
         ],
         "stale_ms = 100",
         "rig fault 1",
-        |r| assert_end_row(r, 1.0, &[2.0]),
+        |r| {
+            assert_end_row(r, 1.0, &[2.0]);
+            // The fault's text gives this rig's watchdog (HELLO_ACK's), not the default's.
+            assert!(
+                r.stopped
+                    .contains("missed 10 consecutive commands (25.0 ms"),
+                "{}",
+                r.stopped
+            );
+        },
     );
 }
 

@@ -783,11 +783,25 @@ impl SerialRig {
         }
     }
 
+    /// A fault code's meaning; the watchdog's with this rig's own figure from HELLO_ACK (the
+    /// protocol's text can only give the default).
+    fn fault_text(&self, code: u8) -> String {
+        match (code, self.session.rig_info()) {
+            (fault::WATCHDOG, Some(i)) => format!(
+                "watchdog: the host missed {} consecutive commands ({:.1} ms, this rig's \
+                 watchdog_ticks)",
+                i.hello.watchdog_ticks,
+                i.watchdog_s() * 1e3
+            ),
+            _ => fault::text(code).to_string(),
+        }
+    }
+
     fn loop_error(&self, e: SessionError) -> RigIoError {
         match e {
             SessionError::Fault { code } => RigIoError::Fault {
                 code,
-                text: fault::text(code).to_string(),
+                text: self.fault_text(code),
             },
             SessionError::HostLimit { axis, .. } => RigIoError::Fault {
                 code: if axis == 0 {
