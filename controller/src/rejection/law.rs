@@ -187,6 +187,7 @@ impl Rejecting {
             .filter(|c| c.modulus_margin_min > 0.0)
             .cloned();
         let judge_grid = judge.clone().unwrap_or_default().grid(1.0 / dt_s);
+        let first_judgement = judge.as_ref().map_or(0, |c| c.every_ticks);
         let mut law = Rejecting {
             diag: base.diagnostics().clone(),
             base,
@@ -211,7 +212,8 @@ impl Rejecting {
             wanted: sections.iter().map(|s| s.gain > 0.0).collect(),
             judge,
             judge_grid,
-            since_judged: 0,
+            // The first tick with a tone wanted is judged at once.
+            since_judged: first_judgement,
             refused: false,
             judged_margin: None,
             sections,
@@ -523,7 +525,7 @@ impl ControlLaw for Rejecting {
         self.challenge.fill(0);
         self.refused = false;
         self.judged_margin = None;
-        self.since_judged = 0;
+        self.since_judged = self.judge.as_ref().map_or(0, |c| c.every_ticks);
         self.sync_theta();
         if self.trackers.is_empty() {
             // Known tones start in, as at construction (a refusal may have faded them).
@@ -735,7 +737,12 @@ mod tests {
         let y_plain = closed_loop(&mut supervised_base(0.0), tones(6.0, 7.5), 6.0);
         let tail = y_plain.len() - 400;
         // A minimum between the two: the central controller passes, the internal model does not.
-        let mut refused = supervised(0.5 * (with_q + central), tones_hz.clone());
+        let mid = 0.5 * (with_q + central);
+        // Known tones are wanted from the first tick, and judged on it.
+        let mut first = supervised(mid, tones_hz.clone());
+        first.step(&Sample::default(), &[0.0; 2]);
+        assert!(first.refused, "the first tick is judged");
+        let mut refused = supervised(mid, tones_hz.clone());
         let y = closed_loop(&mut refused, tones(6.0, 7.5), 6.0);
         let d = refused.diagnostics();
         let ds = d.design.clone().unwrap();
