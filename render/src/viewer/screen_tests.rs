@@ -300,9 +300,12 @@ fn the_simulated_viewer_at_1280x800_keeps_the_status_and_every_plots_scale() {
     );
 }
 
-#[test]
-fn the_port_viewer_against_the_emulator_keeps_the_link_and_every_plots_scale() {
-    use controller::bridge::{EmulatorConfig, PtyEmulator, SerialConfig, SerialRig};
+/// The `--port` viewer on paper scenario 05 against an in-process emulator of its rig, the
+/// bridge configured by `serial`; the emulator is returned so that it lives as long as the test.
+fn port_viewer(
+    serial: controller::bridge::SerialConfig,
+) -> (controller::bridge::PtyEmulator, ViewerApp) {
+    use controller::bridge::{EmulatorConfig, PtyEmulator, SerialRig};
     use sim::mirror::{EmulatedSim, rig_side_config};
     let loaded = tests::paper_scenario();
     let plant = loaded
@@ -319,19 +322,26 @@ fn the_port_viewer_against_the_emulator_keeps_the_link_and_every_plots_scale() {
     )
     .expect("the emulator starts");
     let port = emu.path().display().to_string();
-    let rig = SerialRig::connect(port.clone(), SerialConfig::default()).expect("connects");
+    let rig = SerialRig::connect(port.clone(), serial).expect("connects");
     let mut cfg = LoopConfig::new(loaded.clone());
     cfg.serial = Some(SerialConnection {
-        port: port.clone(),
+        port,
         rig: Box::new(rig),
     });
     let handle = LoopHandle::spawn(cfg).expect("the loop starts");
-    let mut app = ViewerApp::live(
+    let app = ViewerApp::live(
         handle,
         &loaded,
         ViewerSettings::default(),
         sim::scenario::BUILTIN_PAPER_RIG.into(),
     );
+    (emu, app)
+}
+
+#[test]
+fn the_port_viewer_against_the_emulator_keeps_the_link_and_every_plots_scale() {
+    let (emu, mut app) = port_viewer(controller::bridge::SerialConfig::default());
+    let port = emu.path().display().to_string();
     all_panels(&mut app);
     let mut h = harness(app);
     // Frames until the rig is armed and a second of samples is in (a stale link on a loaded
@@ -411,48 +421,16 @@ fn the_timing_panel_against_the_emulator_paints_three_histograms_and_the_late_ho
 /// One attempt of the test above: false when a stop of the machine's own made it inconclusive
 /// and `last` is not set.
 fn timing_panel_attempt(attempt: u32, last: bool) -> bool {
-    use controller::bridge::{AnswerDelay, EmulatorConfig, PtyEmulator, SerialConfig, SerialRig};
-    use sim::mirror::{EmulatedSim, rig_side_config};
-    let loaded = tests::paper_scenario();
-    let plant = loaded
-        .scenario
-        .plant
-        .build(&loaded.params)
-        .expect("the plant");
-    let emu = PtyEmulator::spawn(
-        EmulatedSim::new(plant, loaded.params.metres_per_count(0)),
-        EmulatorConfig {
-            rig: rig_side_config(&loaded.params).expect("the rig side"),
-            ..EmulatorConfig::default()
-        },
-    )
-    .expect("the emulator starts");
-    let port = emu.path().display().to_string();
+    use controller::bridge::{AnswerDelay, SerialConfig};
     let delay = AnswerDelay {
         after_answers: 600,
         delay_s: 0.006,
         answers: 1,
     };
-    let rig = SerialRig::connect(
-        port.clone(),
-        SerialConfig {
-            answer_delay: Some(delay),
-            ..SerialConfig::default()
-        },
-    )
-    .expect("connects");
-    let mut cfg = LoopConfig::new(loaded.clone());
-    cfg.serial = Some(SerialConnection {
-        port: port.clone(),
-        rig: Box::new(rig),
+    let (emu, mut app) = port_viewer(SerialConfig {
+        answer_delay: Some(delay),
+        ..SerialConfig::default()
     });
-    let handle = LoopHandle::spawn(cfg).expect("the loop starts");
-    let mut app = ViewerApp::live(
-        handle,
-        &loaded,
-        ViewerSettings::default(),
-        sim::scenario::BUILTIN_PAPER_RIG.into(),
-    );
     app.show_rig = false;
     app.set_show_timing_panel(true);
     let mut h = harness(app);
