@@ -97,14 +97,26 @@ impl Clone for LawDiagnostics {
     }
 
     fn clone_from(&mut self, source: &Self) {
-        self.unsaturated_v = source.unsaturated_v;
-        self.saturated = source.saturated;
-        self.estimator = source.estimator;
-        self.theta.clone_from(&source.theta);
-        self.design.clone_from(&source.design);
-        self.state_limited = source.state_limited;
-        self.conditioned = source.conditioned;
-        self.rejection = source.rejection;
+        // An exhaustive pattern: a field added to the struct is a compile error here, not a
+        // field silently left uncopied.
+        let LawDiagnostics {
+            unsaturated_v,
+            saturated,
+            estimator,
+            theta,
+            design,
+            state_limited,
+            conditioned,
+            rejection,
+        } = source;
+        self.unsaturated_v = *unsaturated_v;
+        self.saturated = *saturated;
+        self.estimator = *estimator;
+        self.theta.clone_from(theta);
+        self.design.clone_from(design);
+        self.state_limited = *state_limited;
+        self.conditioned = *conditioned;
+        self.rejection = *rejection;
     }
 }
 
